@@ -1,0 +1,6 @@
+find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+find_package(pybind11 CONFIG REQUIRED)
+file(GLOB MANREG_BINDING_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+pybind11_add_module(_core ${MANREG_BINDING_SOURCES})
+target_link_libraries(_core PRIVATE manreg::core)
+install(TARGETS _core DESTINATION manreg_core)

@@ -1,0 +1,107 @@
+// The controller: tracking (clock) and maneuver regulation (projection) with one set of gains.
+#include <pybind11/eigen.h>
+#include <pybind11/native_enum.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <sstream>
+
+#include "manreg/controller.hpp"
+
+namespace py = pybind11;
+using namespace manreg;
+
+namespace {
+
+Vec7 as_state(const Eigen::Ref<const Eigen::VectorXd>& z) {
+  if (z.size() != 7) {
+    std::ostringstream msg;
+    msg << "z must have 7 entries [p (3), v (3), psi], got " << z.size();
+    throw py::type_error(msg.str());
+  }
+  return z;
+}
+
+}  // namespace
+
+void bind_controller(py::module_& m) {
+  py::native_enum<TimeSource>(m, "TimeSource", "enum.Enum",
+                              "Where the controller's reference time comes from.")
+      .value("clock", TimeSource::clock, "trajectory tracking: tau = t - t_start")
+      .value("projection", TimeSource::projection, "maneuver regulation: tau = pi(z)")
+      .finalize();
+
+  py::class_<ControllerConfig>(m, "ControllerConfig", "Configuration of a Controller.")
+      .def(py::init([](const VehicleParams& vehicle, const Gains& gains, TimeSource time_source,
+                       const ProjectorOptions& projector, const Vec3& integral_limit,
+                       bool project_with_integral) {
+             ControllerConfig c;
+             c.vehicle = vehicle;
+             c.gains = gains;
+             c.time_source = time_source;
+             c.projector = projector;
+             c.integral_limit = integral_limit;
+             c.project_with_integral = project_with_integral;
+             c.validate();
+             return c;
+           }),
+           py::kw_only(), py::arg("vehicle") = VehicleParams{}, py::arg("gains") = Gains{},
+           py::arg("time_source") = TimeSource::projection,
+           py::arg("projector") = ProjectorOptions{},
+           py::arg("integral_limit") = ControllerConfig{}.integral_limit,
+           py::arg("project_with_integral") = true)
+      .def_readwrite("vehicle", &ControllerConfig::vehicle)
+      .def_readwrite("gains", &ControllerConfig::gains)
+      .def_readwrite("time_source", &ControllerConfig::time_source)
+      .def_readwrite("projector", &ControllerConfig::projector)
+      .def_readwrite("integral_limit", &ControllerConfig::integral_limit,
+                     "per-axis bound on the integrator state eta, m s")
+      .def_readwrite("project_with_integral", &ControllerConfig::project_with_integral,
+                     "with PID, project z + S eta (exact minimizer of the full cost)")
+      .def("validate", &ControllerConfig::validate);
+
+  py::class_<ControlOutput>(m, "ControlOutput", "What one control step writes.")
+      .def(py::init<>())
+      .def_readonly("command", &ControlOutput::command)
+      .def_readonly("tau", &ControlOutput::tau, "reference time used")
+      .def_readonly("z_ref", &ControlOutput::z_ref, "z_d(tau)")
+      .def_readonly("mu", &ControlOutput::mu, "virtual input asked for")
+      .def_readonly("mu_applied", &ControlOutput::mu_applied, "virtual input after limits")
+      .def_readonly("integral", &ControlOutput::integral, "integrator state eta")
+      .def_readonly("lyapunov", &ControlOutput::lyapunov, "error in the metric P")
+      .def_readonly("projection", &ControlOutput::projection)
+      .def_readonly("status", &ControlOutput::status)
+      .def("__repr__", [](const ControlOutput& o) {
+        std::ostringstream s;
+        s << "ControlOutput(tau=" << o.tau << ", thrust=" << o.command.thrust
+          << ", roll=" << o.command.roll << ", pitch=" << o.command.pitch
+          << ", yaw_rate=" << o.command.yaw_rate
+          << ", status=" << static_cast<unsigned>(o.status) << ")";
+        return s.str();
+      });
+
+  py::class_<Controller>(m, "Controller",
+                         "The paper's tracking law and its maneuver-regulation form: the same "
+                         "gains, the time source is the clock or the projection pi(z).")
+      .def(py::init<Trajectory, const ControllerConfig&>(), py::arg("trajectory"),
+           py::arg("config") = ControllerConfig{})
+      .def("reset", &Controller::reset, py::arg("t_start") = 0.0,
+           "Restart the maneuver at t_start (clears the integrator; next projection global).")
+      .def(
+          "step",
+          [](Controller& c, double t, const Eigen::Ref<const Eigen::VectorXd>& z) {
+            ControlOutput out;
+            c.step(t, as_state(z), out);
+            return out;
+          },
+          py::arg("t"), py::arg("z"),
+          "One control step from the measured z = [p; v; psi] at time t -> ControlOutput.")
+      .def_property("time_source", &Controller::time_source, &Controller::set_time_source)
+      .def_property_readonly("config", &Controller::config)
+      .def_property_readonly("metric", &Controller::metric)
+      .def_property_readonly("trajectory", &Controller::trajectory,
+                             py::return_value_policy::reference_internal)
+      .def_property_readonly("projector", &Controller::projector,
+                             py::return_value_policy::reference_internal);
+}

@@ -1,0 +1,81 @@
+// One controller for both schemes of the paper: the tracking law (eqs. 10-11, with
+// optional integral action) and its maneuver-regulation form (eqs. 13-14). The gains
+// are the same; only the time source differs: the clock, or the projection pi(z).
+#pragma once
+
+#include <cstdint>
+
+#include "manreg/feedback_linearization.hpp"
+#include "manreg/gains.hpp"
+#include "manreg/projection.hpp"
+#include "manreg/status.hpp"
+#include "manreg/trajectory.hpp"
+#include "manreg/vehicle.hpp"
+
+namespace manreg {
+
+enum class TimeSource : std::uint8_t {
+  clock,       // trajectory tracking: tau = t - t_start
+  projection,  // maneuver regulation: tau = pi(z)
+};
+
+struct ControllerConfig {
+  VehicleParams vehicle{};
+  Gains gains{};
+  TimeSource time_source = TimeSource::projection;
+  ProjectorOptions projector{};
+  // m s, per-axis bound on eta (anti-windup); the firmware's i_range_xy, i_range_z.
+  Vec3 integral_limit{2.0, 2.0, 0.4};
+  // With integral action, project z + S eta (the exact minimizer of the full cost with
+  // the integrator, see LyapunovMetric) instead of z.
+  bool project_with_integral = true;
+
+  void validate() const;  // throws std::invalid_argument naming the bad value
+};
+
+struct ControlOutput {
+  AttitudeCommand command{};  // thrust, roll, pitch, yaw rate
+  double tau = 0.0;           // the reference time used
+  Vec7 z_ref = Vec7::Zero();  // z_d(tau)
+  Vec4 mu = Vec4::Zero();     // virtual input asked for
+  Vec4 mu_applied = Vec4::Zero();  // what the command achieves after limits
+  Vec3 integral = Vec3::Zero();    // eta
+  double lyapunov = 0.0;      // ||z - z_d(tau)||_P^2 (plus the integral terms with PID)
+  ProjectionResult projection{};  // valid in maneuver regulation
+  Status status = Status::ok;
+};
+
+class Controller {
+ public:
+  // Throws std::invalid_argument for a bad configuration (non-Hurwitz gains, bad vehicle).
+  Controller(Trajectory trajectory, const ControllerConfig& config);
+
+  // Restarts the maneuver at time t_start: tracking's clock starts there, maneuver
+  // regulation projects globally on its next step, the integrator is cleared.
+  void reset(double t_start = 0.0) noexcept;
+
+  // One control step at time t from the measured z = [p; v; psi]. Allocation-free.
+  // Non-finite z or t writes a level hover command with Status::invalid_input.
+  Status step(double t, const Vec7& z, ControlOutput& out) noexcept;
+
+  const ControllerConfig& config() const noexcept { return config_; }
+  const Trajectory& trajectory() const noexcept { return projector_.trajectory(); }
+  const Projector& projector() const noexcept { return projector_; }
+  const LyapunovMetric& metric() const noexcept { return metric_; }
+  TimeSource time_source() const noexcept { return config_.time_source; }
+  void set_time_source(TimeSource source) noexcept;
+
+ private:
+  ControllerConfig config_;
+  LyapunovMetric metric_;
+  Projector projector_;
+  // Workspace, reused every step.
+  double t_start_ = 0.0;
+  double t_prev_ = 0.0;
+  double tau_prev_ = 0.0;
+  bool started_ = false;     // t_prev_ valid: integrate from it
+  bool warm_valid_ = false;  // tau_prev_ valid: warm-start the projection from it
+  Vec3 eta_ = Vec3::Zero();
+};
+
+}  // namespace manreg

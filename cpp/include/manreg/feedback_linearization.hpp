@@ -1,0 +1,38 @@
+// Feedback linearization of the reduced model (paper Section III):
+// virtual input mu = [mu_p; mu_psi] -> command u = [thrust; roll; pitch; yaw_rate].
+#pragma once
+
+#include "manreg/status.hpp"
+#include "manreg/types.hpp"
+#include "manreg/vehicle.hpp"
+
+namespace manreg {
+
+struct AttitudeCommand {
+  double thrust = 0.0;    // N
+  double roll = 0.0;      // rad
+  double pitch = 0.0;     // rad
+  double yaw_rate = 0.0;  // rad/s (psi')
+
+  Vec4 as_vector() const noexcept { return {thrust, roll, pitch, yaw_rate}; }
+};
+
+// Writes the command that gives p'' = mu_p and psi' = mu_psi on the reduced model.
+// Limits, in this order: vertical (thrust >= thrust_min even at zero tilt, so a free
+// fall mu3 >= g is clipped), tilt (horizontal mu scaled to vehicle.max_tilt),
+// total thrust (clipped to [thrust_min, thrust_max], direction kept).
+// `mu_applied` (optional) receives the mu the command actually achieves.
+// Non-finite input writes a level hover command and returns Status::invalid_input.
+Status feedback_linearize(const VehicleParams& vehicle, double yaw, const Vec4& mu,
+                          AttitudeCommand& out, Vec4* mu_applied = nullptr) noexcept;
+
+// The exact map without limits (differential flatness of a reference): needs mu3 < g;
+// otherwise it writes the thrust_min level command and returns thrust_saturated_low.
+Status feedback_linearize_exact(const VehicleParams& vehicle, double yaw, const Vec4& mu,
+                                AttitudeCommand& out) noexcept;
+
+// The inverse map: the mu that command u achieves at yaw psi (exact, no limits).
+Vec4 achieved_virtual_input(const VehicleParams& vehicle, double yaw,
+                            const AttitudeCommand& u) noexcept;
+
+}  // namespace manreg

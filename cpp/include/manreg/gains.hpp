@@ -1,0 +1,59 @@
+// Gains of the linear tracking loop and the Lyapunov metric P they induce.
+#pragma once
+
+#include <Eigen/Core>
+
+#include "manreg/types.hpp"
+
+namespace manreg {
+
+// mu_p = a_d - kp (p - p_d) - kd (v - v_d) - ki eta,  mu_psi = psi_d' - kpsi wrap(psi - psi_d).
+// Per-axis position gains (NED x, y, z). ki = 0 on every axis means no integral action.
+struct Gains {
+  // Defaults: the crazyflie-firmware Mellinger position PID (kp_xy 0.4, kd_xy 0.2,
+  // ki_xy 0.05, kp_z 1.25, kd_z 0.4, ki_z 0.05 in N/m units, for its mass 0.032 kg),
+  // divided by that mass to give acceleration units. Yaw: kpsi = 3 1/s.
+  Vec3 kp{12.5, 12.5, 39.0625};
+  Vec3 kd{6.25, 6.25, 12.5};
+  Vec3 ki{1.5625, 1.5625, 1.5625};
+  double kpsi = 3.0;
+
+  static Gains crazyflie() { return Gains{}; }
+  // The same loop without integral action.
+  static Gains crazyflie_pd() {
+    Gains g;
+    g.ki.setZero();
+    return g;
+  }
+
+  bool has_integral() const noexcept { return (ki.array() != 0.0).any(); }
+  // Throws std::invalid_argument naming the gain when the loop is not Hurwitz:
+  // PD needs kp, kd > 0; PID needs kp, kd, ki > 0 and kp kd > ki; yaw needs kpsi > 0.
+  void validate() const;
+};
+
+// Per-axis closed forms of P solving A_c^T P + P A_c = -I (design notes).
+Eigen::Matrix2d pd_axis_metric(double kp, double kd);             // state [e, e']
+Eigen::Matrix3d pid_axis_metric(double kp, double kd, double ki);  // state [int e, e, e']
+
+// The metric used by the projection and its relation to the integrator state.
+struct LyapunovMetric {
+  // Full P of the error dynamics. PD: over [e_p(3); e_v(3); e_psi]  (7x7).
+  // PID: over [eta(3); e_p(3); e_v(3); e_psi] (10x10).
+  Eigen::MatrixXd P_full;
+  // The block of P on z = [p; v; psi]: the projection minimizes ||z - z_d(tau)||_{P_z}.
+  Mat7 P_z = Mat7::Identity();
+  // Upper-triangular W with W^T W = P_z (whitening).
+  Mat7 W = Mat7::Identity();
+  // With integral action the full cost adds 2 eta^T P_eta,z e, which is linear in e:
+  // minimizing it over tau is minimizing ||z + S eta - z_d(tau)||_{P_z}.  S = P_z^-1 P_z,eta.
+  Eigen::Matrix<double, 7, 3> integral_shift = Eigen::Matrix<double, 7, 3>::Zero();
+  // Fixed-size blocks of P_full for the integrator (zero without integral action).
+  Mat3 P_eta = Mat3::Zero();
+  Eigen::Matrix<double, 3, 7> P_eta_z = Eigen::Matrix<double, 3, 7>::Zero();
+};
+
+// Closed forms; throws std::invalid_argument for non-Hurwitz gains.
+LyapunovMetric lyapunov_metric(const Gains& gains);
+
+}  // namespace manreg

@@ -1,0 +1,93 @@
+// The projection operator pi(z) = argmin_tau ||z - z_d(tau)||_P^2 (paper eq. 12):
+// a precomputed table of whitened samples plus safeguarded Newton refinement.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "manreg/trajectory.hpp"
+#include "manreg/types.hpp"
+
+namespace manreg {
+
+enum class ProjectionStatus : std::uint8_t {
+  converged = 0,        // interior minimum, |g| and |delta tau| small
+  clamped_start,        // finite maneuver, KKT at tau = 0
+  clamped_end,          // finite maneuver, KKT at tau = T
+  degenerate,           // z_d' = 0 there, or several tau equally close: tau valid, not unique
+  fell_back_to_global,  // warm Newton failed; the global result is returned
+  not_converged,        // iteration cap hit; best tau found is returned
+  invalid_input,        // non-finite z or tau_prev; tau is the previous (or 0)
+};
+
+const char* to_string(ProjectionStatus status) noexcept;
+
+struct ProjectionResult {
+  double tau = 0.0;       // unwrapped for periodic maneuvers (near tau_prev when given)
+  double cost = 0.0;      // ||z - z_d(tau)||_P^2
+  double gradient = 0.0;  // d cost / d tau / 2 = -(z - z_d)^T P z_d'
+  int iterations = 0;     // Newton iterations
+  int evaluations = 0;    // trajectory evaluations
+  ProjectionStatus status = ProjectionStatus::converged;
+};
+
+struct ProjectorOptions {
+  int table_size = 0;           // samples over one duration; 0 = auto (about 2000)
+  int max_iterations = 8;       // Newton cap
+  double tau_tolerance = 1e-10;  // s, stop when |delta tau| is below
+  double gradient_tolerance = 1e-13;  // stop when |g| <= tol * (1 + ||z_d'||_P^2)
+  double warm_window = 0.0;     // s, half-width of the warm bracket; 0 = 4 table spacings
+  double hysteresis = 1e-9;     // relative cost; ties within it go to the candidate near tau_prev
+  double degenerate_speed = 1e-9;  // ||z_d'||_P below this is degenerate
+
+  void validate() const;  // throws std::invalid_argument
+};
+
+struct UniquenessTube {
+  double c_star = 0.0;      // pi is unique where ||z - z_d||_P^2 < c_star
+  double rho_local = 0.0;   // min over tau of ||z_d'||_P^2 / ||z_d''||_P
+  double bottleneck = 0.0;  // smallest P-distance between parts of the curve far apart in tau
+};
+
+class Projector {
+ public:
+  // P must be symmetric positive definite; throws std::invalid_argument otherwise.
+  Projector(Trajectory trajectory, const Mat7& P, const ProjectorOptions& options = {});
+
+  // Global search over the whole table, then Newton polish of the best two minima.
+  // tau_hint (optional): ties break toward it, and for periodic maneuvers the
+  // unwrapped tau nearest to it is returned.
+  ProjectionResult project_global(
+      const Vec7& z, double tau_hint = std::numeric_limits<double>::quiet_NaN()) const noexcept;
+  // Control-loop mode: safeguarded Newton in a bracket around tau_prev; falls back to
+  // the global search when it fails or leaves the tube.
+  ProjectionResult project_warm(const Vec7& z, double tau_prev) const noexcept;
+
+  // ||z - z_d(tau)||_P^2 (yaw error wrapped), independent of the table.
+  double cost(const Vec7& z, double tau) const noexcept;
+
+  // A sequence of queries (rows of Z, N x 7 row-major). warm: each from the previous
+  // answer, the first global from tau0 (NaN: no hint). Writes n entries.
+  void project_sequence(const double* Z, int n, bool warm, double tau0, ProjectionResult* out) const noexcept;
+
+  UniquenessTube uniqueness_tube() const;
+
+  const Trajectory& trajectory() const noexcept { return trajectory_; }
+  const Mat7& metric() const noexcept { return P_; }
+  const ProjectorOptions& options() const noexcept { return options_; }
+  int table_size() const noexcept { return table_size_; }
+  double table_spacing() const noexcept { return spacing_; }
+
+ private:
+  Trajectory trajectory_;
+  Mat7 P_;
+  Mat7 W_;  // upper triangular, W^T W = P
+  ProjectorOptions options_;
+  int table_size_ = 0;
+  double spacing_ = 0.0;
+  // Whitened samples W z_d(tau_i), structure of arrays (7 rows of table_size_ + padding).
+  std::vector<double> table_;
+};
+
+}  // namespace manreg

@@ -1,0 +1,31 @@
+// Status flags returned by the real-time calls. Several can be set at once.
+#pragma once
+
+#include <cstdint>
+
+namespace manreg {
+
+enum class Status : std::uint32_t {
+  ok = 0,
+  thrust_saturated_high = 1u << 0,  // commanded thrust above the limit, clipped
+  thrust_saturated_low = 1u << 1,   // below the minimum, or a free fall (mu3 - g >= 0) asked for
+  tilt_saturated = 1u << 2,         // horizontal acceleration clipped to the tilt limit
+  invalid_input = 1u << 3,          // non-finite state or time: a safe hover command was written
+  projection_clamped = 1u << 4,     // tau at an end of a finite maneuver
+  projection_degenerate = 1u << 5,  // z_d' = 0 or equidistant: tau is valid but not unique
+  projection_fallback = 1u << 6,    // warm projection failed, the global search was used
+  projection_not_converged = 1u << 7,
+  integrator_saturated = 1u << 8,
+};
+
+constexpr Status operator|(Status a, Status b) noexcept {
+  return static_cast<Status>(static_cast<std::uint32_t>(a) | static_cast<std::uint32_t>(b));
+}
+constexpr Status operator&(Status a, Status b) noexcept {
+  return static_cast<Status>(static_cast<std::uint32_t>(a) & static_cast<std::uint32_t>(b));
+}
+inline Status& operator|=(Status& a, Status b) noexcept { return a = a | b; }
+constexpr bool any(Status s) noexcept { return static_cast<std::uint32_t>(s) != 0; }
+constexpr bool has(Status s, Status flag) noexcept { return any(s & flag); }
+
+}  // namespace manreg

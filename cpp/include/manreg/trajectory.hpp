@@ -1,0 +1,118 @@
+// Maneuvers as flat-output curves (p(tau), psi(tau)) with derivatives up to snap.
+// State and input references follow by differential flatness.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "manreg/feedback_linearization.hpp"
+#include "manreg/types.hpp"
+#include "manreg/vehicle.hpp"
+
+namespace manreg {
+
+struct FlatOutput {
+  Vec3 p = Vec3::Zero();  // position, NED
+  Vec3 v = Vec3::Zero();  // and its derivatives up to snap
+  Vec3 a = Vec3::Zero();
+  Vec3 j = Vec3::Zero();
+  Vec3 s = Vec3::Zero();
+  double yaw = 0.0;
+  double yaw_rate = 0.0;
+  double yaw_accel = 0.0;
+};
+
+// z_d(tau), z_d'(tau), z_d''(tau) with z = [p; v; psi]: all the projection needs.
+struct StateJet {
+  Vec7 z = Vec7::Zero();
+  Vec7 dz = Vec7::Zero();
+  Vec7 ddz = Vec7::Zero();
+};
+
+class Trajectory {
+ public:
+  enum class Kind : std::uint8_t { circle, line, lemniscate, piecewise_polynomial };
+  static constexpr int kMaxDegree = 9;
+  static constexpr int kCoefficients = kMaxDegree + 1;
+  static constexpr int kChannels = 4;  // x, y, z, yaw
+
+  // All factories validate their arguments and throw std::invalid_argument naming the bad one.
+
+  // Horizontal circle at constant speed, periodic. p(tau) = center + r [cos a, sin a, 0]
+  // with a = phase + direction * (speed / r) tau; direction +1 turns from north to east
+  // (clockwise seen from above), -1 the other way.
+  static Trajectory circle(const Vec3& center, double radius, double speed, double yaw = 0.0,
+                           double phase = 0.0, int direction = 1);
+  // Straight segment from start to end at constant speed; finite.
+  static Trajectory line(const Vec3& start, const Vec3& end, double speed, double yaw = 0.0);
+  // Lemniscate of Gerono, periodic: p = center + [ax sin(w tau), ay sin(2 w tau) / 2, 0],
+  // w = 2 pi / period. It crosses itself at the centre at tau = 0 and period / 2.
+  static Trajectory lemniscate(const Vec3& center, double half_length_x, double half_width_y,
+                               double period, double yaw = 0.0);
+  // A horizontal turn: from rest at `start`, accelerate along `heading` (rad from north)
+  // to `speed` over `ramp_time`, go straight, turn by `turn_angle` (rad, +90 deg = to the
+  // right seen from above) through a smooth corner of about `corner_radius`, go straight,
+  // and stop at rest. `leg_in` and `leg_out` are the lengths from start to the corner
+  // vertex and from the vertex to the end. Finite; piecewise polynomial, C^4 everywhere.
+  static Trajectory turn(const Vec3& start, double heading, double turn_angle, double speed,
+                         double leg_in, double leg_out, double corner_radius, double ramp_time,
+                         double yaw = 0.0);
+  // Pieces of polynomials in local time, ascending powers, up to kMaxDegree.
+  // coefficients has durations.size() * kChannels * kCoefficients entries, laid out
+  // [piece][channel x, y, z, yaw][power]. Periodic curves must close with continuous state.
+  static Trajectory piecewise_polynomial(const std::vector<double>& durations,
+                                         const std::vector<double>& coefficients,
+                                         bool periodic = false);
+  // Crazyswarm / Crazyswarm2 uav_trajectory CSV (z-up: x forward, y left). Converted to
+  // NED (x, -y, -z, -yaw) and then shifted by `offset_ned`.
+  static Trajectory from_crazyswarm_csv(const std::string& path,
+                                        const Vec3& offset_ned = Vec3::Zero());
+  static Trajectory from_crazyswarm_text(const std::string& text,
+                                         const Vec3& offset_ned = Vec3::Zero());
+  // Interpolating quintic spline (C^4, not-a-knot ends) through user samples, finite.
+  // times strictly increasing, at least 6 samples; yaw empty means yaw = 0.
+  static Trajectory from_samples(const std::vector<double>& times,
+                                 const std::vector<Vec3>& positions,
+                                 const std::vector<double>& yaw = {});
+
+  Kind kind() const noexcept { return kind_; }
+  bool periodic() const noexcept { return periodic_; }
+  // The period for a periodic curve, the length in time otherwise.
+  double duration() const noexcept { return duration_; }
+  int piece_count() const noexcept { return static_cast<int>(durations_.size()); }
+  const std::vector<double>& piece_durations() const noexcept { return durations_; }
+  const std::vector<double>& piece_coefficients() const noexcept { return coefficients_; }
+
+  // Periodic: tau modulo the period. Finite: tau outside [0, T] holds the end point at
+  // rest (all derivatives zero), what a vehicle does when a maneuver is over.
+  void evaluate(double tau, FlatOutput& out) const noexcept;
+  void evaluate_state(double tau, StateJet& out) const noexcept;
+  Vec7 state(double tau) const noexcept;
+  // u_d(tau) = [f; roll; pitch; yaw_rate] by differential flatness (exact, no limits).
+  AttitudeCommand input(const VehicleParams& vehicle, double tau) const noexcept;
+
+ private:
+  Trajectory() = default;
+  // Position and yaw jets at tau already mapped into [0, T].
+  void evaluate_inside(double tau, FlatOutput& out) const noexcept;
+  int find_piece(double tau) const noexcept;
+
+  Kind kind_ = Kind::line;
+  bool periodic_ = false;
+  double duration_ = 0.0;
+  // circle / line / lemniscate parameters
+  Vec3 origin_ = Vec3::Zero();     // circle and lemniscate centre, line start
+  Vec3 direction_ = Vec3::Zero();  // line unit direction
+  double radius_ = 0.0;            // circle radius
+  double rate_ = 0.0;              // circle signed angular rate, lemniscate w, line speed
+  double phase_ = 0.0;
+  double ax_ = 0.0, ay_ = 0.0;     // lemniscate half sizes
+  double yaw_ = 0.0;
+  // piecewise polynomial data
+  std::vector<double> durations_;
+  std::vector<double> breaks_;  // size pieces + 1, breaks_[0] = 0
+  std::vector<double> coefficients_;
+};
+
+}  // namespace manreg

@@ -1,0 +1,152 @@
+#include "manreg/controller.hpp"
+
+#include <sstream>
+#include <stdexcept>
+
+namespace manreg {
+
+namespace {
+
+const ControllerConfig& validated(const ControllerConfig& config) {
+  config.validate();
+  return config;
+}
+
+Status status_of(ProjectionStatus s) noexcept {
+  switch (s) {
+    case ProjectionStatus::converged: return Status::ok;
+    case ProjectionStatus::clamped_start:
+    case ProjectionStatus::clamped_end: return Status::projection_clamped;
+    case ProjectionStatus::degenerate: return Status::projection_degenerate;
+    case ProjectionStatus::fell_back_to_global: return Status::projection_fallback;
+    case ProjectionStatus::not_converged: return Status::projection_not_converged;
+    case ProjectionStatus::invalid_input: return Status::invalid_input;
+  }
+  return Status::ok;
+}
+
+}  // namespace
+
+void ControllerConfig::validate() const {
+  vehicle.validate();
+  gains.validate();
+  projector.validate();
+  for (int i = 0; i < 3; ++i) {
+    if (!std::isfinite(integral_limit[i]) || integral_limit[i] <= 0.0) {
+      std::ostringstream msg;
+      msg << "ControllerConfig.integral_limit[" << i << "] = " << integral_limit[i]
+          << ": must be positive and finite";
+      throw std::invalid_argument(msg.str());
+    }
+  }
+}
+
+Controller::Controller(Trajectory trajectory, const ControllerConfig& config)
+    : config_(validated(config)),
+      metric_(lyapunov_metric(config.gains)),
+      projector_(std::move(trajectory), metric_.P_z, config.projector) {}
+
+void Controller::reset(double t_start) noexcept {
+  t_start_ = std::isfinite(t_start) ? t_start : 0.0;
+  t_prev_ = t_start_;
+  tau_prev_ = 0.0;
+  started_ = false;
+  warm_valid_ = false;
+  eta_.setZero();
+}
+
+void Controller::set_time_source(TimeSource source) noexcept {
+  if (source != config_.time_source) warm_valid_ = false;  // re-project globally next step
+  config_.time_source = source;
+}
+
+Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
+  const VehicleParams& vehicle = config_.vehicle;
+  const Gains& k = config_.gains;
+  const Trajectory& trajectory = projector_.trajectory();
+
+  if (!std::isfinite(t) || !z.allFinite()) {
+    out.command = AttitudeCommand{vehicle.hover_thrust(), 0.0, 0.0, 0.0};
+    out.tau = tau_prev_;
+    out.z_ref = trajectory.state(tau_prev_);
+    out.mu.setZero();
+    out.mu_applied.setZero();
+    out.integral = eta_;
+    out.lyapunov = 0.0;
+    out.projection = ProjectionResult{};
+    out.projection.tau = tau_prev_;
+    out.projection.status = ProjectionStatus::invalid_input;
+    out.status = Status::invalid_input;
+    return out.status;
+  }
+
+  const bool integral = k.has_integral();
+  Status status = Status::ok;
+
+  // The reference time: the only line where tracking and maneuver regulation differ.
+  double tau;
+  if (config_.time_source == TimeSource::clock) {
+    tau = t - t_start_;
+    out.projection = ProjectionResult{};
+    out.projection.tau = tau;
+    out.projection.cost = projector_.cost(z, tau);
+  } else {
+    Vec7 query = z;
+    if (integral && config_.project_with_integral) query.noalias() += metric_.integral_shift * eta_;
+    out.projection = warm_valid_ ? projector_.project_warm(query, tau_prev_)
+                                 : projector_.project_global(query);
+    tau = out.projection.tau;
+    status |= status_of(out.projection.status);
+  }
+
+  // Past the end of a finite maneuver the reference is its end point at rest.
+  FlatOutput ref;
+  const bool past_end = !trajectory.periodic() &&
+                        (tau > trajectory.duration() ||
+                         out.projection.status == ProjectionStatus::clamped_end);
+  trajectory.evaluate(past_end ? trajectory.duration() + 1.0 : tau, ref);
+
+  const Vec3 e_p = z.segment<3>(zi::p) - ref.p;
+  const Vec3 e_v = z.segment<3>(zi::v) - ref.v;
+  const double e_psi = wrap_angle(z[zi::psi] - ref.yaw);
+
+  out.mu.head<3>() = ref.a - k.kp.cwiseProduct(e_p) - k.kd.cwiseProduct(e_v);
+  if (integral) out.mu.head<3>() -= k.ki.cwiseProduct(eta_);
+  out.mu[3] = ref.yaw_rate - k.kpsi * e_psi;
+  status |= feedback_linearize(vehicle, z[zi::psi], out.mu, out.command, &out.mu_applied);
+
+  // Lyapunov function of the error dynamics, with the integrator state when present.
+  Vec7 e;
+  e << e_p, e_v, e_psi;
+  out.lyapunov = e.dot(metric_.P_z * e);
+  if (integral) {
+    out.lyapunov += eta_.dot(metric_.P_eta * eta_) + 2.0 * eta_.dot(metric_.P_eta_z * e);
+  }
+
+  // Integrator (forward Euler over the time since the last step), clamped.
+  if (integral && started_) {
+    const double dt = t - t_prev_;
+    if (dt > 0.0) {
+      eta_ += dt * e_p;
+      for (int i = 0; i < 3; ++i) {
+        const double lim = config_.integral_limit[i];
+        if (eta_[i] > lim || eta_[i] < -lim) {
+          eta_[i] = eta_[i] > lim ? lim : -lim;
+          status |= Status::integrator_saturated;
+        }
+      }
+    }
+  }
+
+  out.tau = tau;
+  out.z_ref << ref.p, ref.v, ref.yaw;
+  out.integral = eta_;
+  out.status = status;
+  t_prev_ = t;
+  tau_prev_ = tau;
+  started_ = true;
+  warm_valid_ = true;
+  return status;
+}
+
+}  // namespace manreg

@@ -1,0 +1,93 @@
+#include "manreg/feedback_linearization.hpp"
+
+#include "manreg/model.hpp"
+
+namespace manreg {
+
+namespace {
+
+// Paper eqs. 8-10: theta first, then phi from c(theta).
+void angles_from_specific_force(double yaw, double fx, double fy, double fz,
+                                AttitudeCommand& out) noexcept {
+  // [u1~; u2~] = Q(psi)^T mu_xy / (mu3 - g) with mu_xy = -[fx; fy], mu3 - g = -fz.
+  const double s = std::sin(yaw), c = std::cos(yaw);
+  const double u1 = (s * fx - c * fy) / fz;
+  const double u2 = (c * fx + s * fy) / fz;
+  out.pitch = std::atan(u2);
+  out.roll = std::atan(std::cos(out.pitch) * u1);
+}
+
+void write_hover(const VehicleParams& vehicle, AttitudeCommand& out, Vec4* mu_applied) noexcept {
+  out = AttitudeCommand{vehicle.hover_thrust(), 0.0, 0.0, 0.0};
+  if (mu_applied) mu_applied->setZero();
+}
+
+}  // namespace
+
+Status feedback_linearize(const VehicleParams& vehicle, double yaw, const Vec4& mu,
+                          AttitudeCommand& out, Vec4* mu_applied) noexcept {
+  if (!std::isfinite(yaw) || !mu.allFinite()) {
+    write_hover(vehicle, out, mu_applied);
+    return Status::invalid_input;
+  }
+  Status status = Status::ok;
+  const double g = vehicle.gravity;
+  // Specific thrust force F = g e3 - mu_p = (f / m) R e3; F_z = c(phi) c(theta) f / m.
+  double fx = -mu[0], fy = -mu[1], fz = g - mu[2];
+  const double fz_min = vehicle.thrust_min() / vehicle.mass;
+  if (fz < fz_min) {  // includes free fall and upward acceleration beyond g
+    fz = fz_min;
+    status |= Status::thrust_saturated_low;
+  }
+  const double horizontal = std::hypot(fx, fy);
+  const double horizontal_max = fz * std::tan(vehicle.max_tilt);
+  if (horizontal > horizontal_max) {
+    const double k = horizontal_max / horizontal;
+    fx *= k;
+    fy *= k;
+    status |= Status::tilt_saturated;
+  }
+  double norm = std::sqrt(fx * fx + fy * fy + fz * fz);
+  const double norm_max = vehicle.thrust_max() / vehicle.mass;
+  if (norm > norm_max) {  // keep the direction, give up magnitude
+    const double k = norm_max / norm;
+    fx *= k;
+    fy *= k;
+    fz *= k;
+    norm = norm_max;
+    status |= Status::thrust_saturated_high;
+  }
+  out.thrust = vehicle.mass * norm;
+  angles_from_specific_force(yaw, fx, fy, fz, out);
+  out.yaw_rate = mu[3];
+  if (mu_applied) *mu_applied << -fx, -fy, g - fz, mu[3];
+  return status;
+}
+
+Status feedback_linearize_exact(const VehicleParams& vehicle, double yaw, const Vec4& mu,
+                                AttitudeCommand& out) noexcept {
+  if (!std::isfinite(yaw) || !mu.allFinite()) {
+    write_hover(vehicle, out, nullptr);
+    return Status::invalid_input;
+  }
+  const double fx = -mu[0], fy = -mu[1], fz = vehicle.gravity - mu[2];
+  if (!(fz > 0.0)) {
+    out = AttitudeCommand{vehicle.thrust_min(), 0.0, 0.0, mu[3]};
+    return Status::thrust_saturated_low;
+  }
+  out.thrust = vehicle.mass * std::sqrt(fx * fx + fy * fy + fz * fz);
+  angles_from_specific_force(yaw, fx, fy, fz, out);
+  out.yaw_rate = mu[3];
+  return Status::ok;
+}
+
+Vec4 achieved_virtual_input(const VehicleParams& vehicle, double yaw,
+                            const AttitudeCommand& u) noexcept {
+  Vec4 mu;
+  mu.head<3>() = vehicle.gravity * Vec3::UnitZ() -
+                 (u.thrust / vehicle.mass) * body_z_axis(u.roll, u.pitch, yaw);
+  mu[3] = u.yaw_rate;
+  return mu;
+}
+
+}  // namespace manreg

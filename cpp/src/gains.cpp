@@ -1,0 +1,109 @@
+#include "manreg/gains.hpp"
+
+#include <Eigen/Cholesky>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+namespace manreg {
+
+namespace {
+
+[[noreturn]] void reject(const std::string& field, double value, const char* why) {
+  std::ostringstream msg;
+  msg << "Gains." << field << " = " << value << ": " << why;
+  throw std::invalid_argument(msg.str());
+}
+
+std::string axis_name(const char* gain, int axis) {
+  return std::string(gain) + "[" + std::to_string(axis) + "]";
+}
+
+}  // namespace
+
+void Gains::validate() const {
+  const bool integral = has_integral();
+  for (int i = 0; i < 3; ++i) {
+    if (!std::isfinite(kp[i]) || kp[i] <= 0.0)
+      reject(axis_name("kp", i), kp[i], "must be positive (Hurwitz)");
+    if (!std::isfinite(kd[i]) || kd[i] <= 0.0)
+      reject(axis_name("kd", i), kd[i], "must be positive (Hurwitz)");
+    if (!std::isfinite(ki[i])) reject(axis_name("ki", i), ki[i], "must be finite");
+    if (integral && ki[i] <= 0.0)
+      reject(axis_name("ki", i), ki[i],
+             "with integral action every axis needs ki > 0 (all zero disables it)");
+    if (integral && kp[i] * kd[i] <= ki[i])
+      reject(axis_name("ki", i), ki[i], "PID is Hurwitz only when kp * kd > ki");
+  }
+  if (!std::isfinite(kpsi) || kpsi <= 0.0) reject("kpsi", kpsi, "must be positive (Hurwitz)");
+}
+
+Eigen::Matrix2d pd_axis_metric(double kp, double kd) {
+  if (!(kp > 0.0) || !(kd > 0.0) || !std::isfinite(kp) || !std::isfinite(kd))
+    reject(kp > 0.0 ? "kd" : "kp", kp > 0.0 ? kd : kp, "must be positive (Hurwitz)");
+  Eigen::Matrix2d P;
+  P(0, 0) = (kd * kd + kp * kp + kp) / (2.0 * kp * kd);
+  P(0, 1) = P(1, 0) = 1.0 / (2.0 * kp);
+  P(1, 1) = (kp + 1.0) / (2.0 * kp * kd);
+  return P;
+}
+
+Eigen::Matrix3d pid_axis_metric(double kp, double kd, double ki) {
+  if (!(kp > 0.0) || !std::isfinite(kp)) reject("kp", kp, "must be positive (Hurwitz)");
+  if (!(kd > 0.0) || !std::isfinite(kd)) reject("kd", kd, "must be positive (Hurwitz)");
+  if (!(ki > 0.0) || !std::isfinite(ki)) reject("ki", ki, "must be positive (Hurwitz)");
+  if (!(kp * kd > ki)) reject("ki", ki, "PID is Hurwitz only when kp * kd > ki");
+  const double D = 2.0 * ki * (kp * kd - ki);
+  Eigen::Matrix3d P;
+  P(0, 0) = (kd * kd * ki + kd * ki * ki + kd * kp * kp + ki * ki * ki - ki * kp) / D;
+  P(0, 1) = (kd * kd * kp + ki * ki * kp + ki * ki) / D;
+  P(0, 2) = 1.0 / (2.0 * ki);
+  P(1, 1) = (kd * kd * kd + kd * kd * ki + kd * ki * ki + ki * kp * kp + ki * kp + ki) / D;
+  P(1, 2) = (kd * kd + kd * ki + ki * ki) / D;
+  P(2, 2) = (kd + ki * kp + ki) / D;
+  P(1, 0) = P(0, 1);
+  P(2, 0) = P(0, 2);
+  P(2, 1) = P(1, 2);
+  return P;
+}
+
+LyapunovMetric lyapunov_metric(const Gains& gains) {
+  gains.validate();
+  LyapunovMetric m;
+  m.P_z.setZero();
+  const bool integral = gains.has_integral();
+  const int offset = integral ? 3 : 0;  // eta comes first in P_full
+  m.P_full = Eigen::MatrixXd::Zero(7 + offset, 7 + offset);
+  for (int i = 0; i < 3; ++i) {
+    const int pi = zi::p + i, vi = zi::v + i;
+    if (integral) {
+      const Eigen::Matrix3d A = pid_axis_metric(gains.kp[i], gains.kd[i], gains.ki[i]);
+      const int idx[3] = {i, offset + pi, offset + vi};
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) m.P_full(idx[r], idx[c]) = A(r, c);
+      const Eigen::Matrix2d Pee = A.bottomRightCorner<2, 2>();
+      m.P_z(pi, pi) = Pee(0, 0);
+      m.P_z(pi, vi) = m.P_z(vi, pi) = Pee(0, 1);
+      m.P_z(vi, vi) = Pee(1, 1);
+      const Eigen::Vector2d shift = Pee.ldlt().solve(A.block<2, 1>(1, 0));
+      m.integral_shift(pi, i) = shift[0];
+      m.integral_shift(vi, i) = shift[1];
+    } else {
+      const Eigen::Matrix2d A = pd_axis_metric(gains.kp[i], gains.kd[i]);
+      m.P_z(pi, pi) = A(0, 0);
+      m.P_z(pi, vi) = m.P_z(vi, pi) = A(0, 1);
+      m.P_z(vi, vi) = A(1, 1);
+    }
+  }
+  m.P_z(zi::psi, zi::psi) = 1.0 / (2.0 * gains.kpsi);
+  m.P_full(offset + zi::psi, offset + zi::psi) = m.P_z(zi::psi, zi::psi);
+  if (!integral) m.P_full = m.P_z;
+  if (integral) {
+    m.P_eta = m.P_full.topLeftCorner<3, 3>();
+    m.P_eta_z = m.P_full.block<3, 7>(0, 3);
+  }
+  m.W = m.P_z.llt().matrixU();
+  return m;
+}
+
+}  // namespace manreg

@@ -1,0 +1,44 @@
+#include "manreg/vehicle.hpp"
+
+#include <sstream>
+#include <stdexcept>
+
+namespace manreg {
+
+namespace {
+void require(bool ok, const char* field, double value, const char* what) {
+  if (ok) return;
+  std::ostringstream msg;
+  msg << "VehicleParams." << field << " = " << value << ": " << what;
+  throw std::invalid_argument(msg.str());
+}
+bool positive(double x) { return std::isfinite(x) && x > 0.0; }
+}  // namespace
+
+void VehicleParams::validate() const {
+  require(positive(mass), "mass", mass, "must be positive and finite");
+  for (int i = 0; i < 3; ++i) {
+    const char* names[] = {"inertia[0]", "inertia[1]", "inertia[2]"};
+    require(positive(inertia[i]), names[i], inertia[i], "must be positive and finite");
+  }
+  // Principal moments of a rigid body satisfy the triangle inequality.
+  require(inertia[0] + inertia[1] >= inertia[2] && inertia[1] + inertia[2] >= inertia[0] &&
+              inertia[0] + inertia[2] >= inertia[1],
+          "inertia[2]", inertia[2], "principal moments must satisfy the triangle inequality");
+  require(positive(gravity), "gravity", gravity, "must be positive and finite");
+  require(positive(arm_length), "arm_length", arm_length, "must be positive and finite");
+  require(positive(thrust_to_torque), "thrust_to_torque", thrust_to_torque,
+          "must be positive and finite");
+  require(std::isfinite(motor_thrust_min) && motor_thrust_min >= 0.0, "motor_thrust_min",
+          motor_thrust_min, "must be finite and non-negative");
+  require(std::isfinite(motor_thrust_max) && motor_thrust_max > motor_thrust_min,
+          "motor_thrust_max", motor_thrust_max, "must be finite and above motor_thrust_min");
+  require(thrust_max() > hover_thrust(), "motor_thrust_max", motor_thrust_max,
+          "four motors cannot lift mass * gravity");
+  require(thrust_min() < hover_thrust(), "motor_thrust_min", motor_thrust_min,
+          "four idle motors already lift more than mass * gravity");
+  require(std::isfinite(max_tilt) && max_tilt > 0.0 && max_tilt < 0.5 * kPi, "max_tilt", max_tilt,
+          "must be in (0, pi/2) rad");
+}
+
+}  // namespace manreg

@@ -1,0 +1,11 @@
+find_package(doctest CONFIG REQUIRED)
+file(GLOB MANREG_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
+add_executable(manreg_tests ${MANREG_TEST_SOURCES})
+target_link_libraries(manreg_tests PRIVATE manreg::core doctest::doctest)
+# Real trajectory files live in ../shared next to the checkout; MANREG_DATA_DIR overrides.
+get_filename_component(MANREG_DEFAULT_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data/crazyswarm" ABSOLUTE)
+target_compile_definitions(manreg_tests PRIVATE MANREG_DEFAULT_DATA_DIR="${MANREG_DEFAULT_DATA_DIR}")
+if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(manreg_tests PRIVATE -Wall -Wextra)
+endif()
+add_test(NAME manreg_tests COMMAND manreg_tests)

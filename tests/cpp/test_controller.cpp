@@ -1,0 +1,151 @@
+// The controller: tracking and maneuver regulation share gains and differ only in tau.
+#include <doctest/doctest.h>
+
+#include <limits>
+
+#include "manreg/controller.hpp"
+#include "manreg/model.hpp"
+#include "test_support.hpp"
+
+using namespace manreg;
+
+namespace {
+
+ControllerConfig config_for(TimeSource source, const Gains& gains) {
+  ControllerConfig c;
+  c.gains = gains;
+  c.time_source = source;
+  return c;
+}
+
+Trajectory paper_circle() { return Trajectory::circle(Vec3(0, 0, -1), 0.25, 0.1); }
+
+// RK4 on the reduced model with the command held over the step.
+Vec7 rk4(const VehicleParams& v, const Vec7& x, const Vec4& u, double dt) {
+  const Vec7 k1 = reduced_dynamics(v, x, u);
+  const Vec7 k2 = reduced_dynamics(v, x + 0.5 * dt * k1, u);
+  const Vec7 k3 = reduced_dynamics(v, x + 0.5 * dt * k2, u);
+  const Vec7 k4 = reduced_dynamics(v, x + dt * k3, u);
+  return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4);
+}
+
+}  // namespace
+
+TEST_CASE("on the reference, tracking and maneuver regulation give identical commands") {
+  for (const Gains& gains : {Gains::crazyflie(), Gains::crazyflie_pd()}) {
+    for (const Trajectory& traj :
+         {paper_circle(), Trajectory::lemniscate(Vec3(0, 0, -1), 1.0, 0.6, 8.0, 0.4)}) {
+      Controller tracking(traj, config_for(TimeSource::clock, gains));
+      Controller regulation(traj, config_for(TimeSource::projection, gains));
+      ControlOutput a, b;
+      for (double t = 0.0; t < 1.5 * traj.duration(); t += 0.01) {
+        const Vec7 z = traj.state(t);
+        tracking.step(t, z, a);
+        regulation.step(t, z, b);
+        REQUIRE(a.tau == doctest::Approx(t).epsilon(1e-12));
+        REQUIRE(b.tau == doctest::Approx(t).epsilon(1e-9));
+        CHECK((a.command.as_vector() - b.command.as_vector()).norm() <= 1e-7);
+        CHECK(a.lyapunov <= 1e-20);
+        CHECK(b.lyapunov <= 1e-16);
+      }
+    }
+  }
+}
+
+TEST_CASE("maneuver regulation converges from an offset with V non-increasing") {
+  const Gains gains = Gains::crazyflie_pd();
+  const Trajectory traj = paper_circle();
+  Controller regulation(traj, config_for(TimeSource::projection, gains));
+  const VehicleParams vehicle;
+  Vec7 x = traj.state(0.0);
+  x.segment<3>(0) += Vec3(0.04, -0.03, 0.02);
+  x.segment<3>(3) += Vec3(-0.05, 0.02, 0.03);
+  x[6] += 0.2;
+  const double dt = 1e-3;
+  ControlOutput out;
+  double v_prev = std::numeric_limits<double>::infinity(), v0 = 0.0;
+  int increases = 0;
+  for (int k = 0; k < 8000; ++k) {
+    regulation.step(k * dt, x, out);
+    REQUIRE(out.status == Status::ok);
+    if (k == 0) v0 = out.lyapunov;
+    if (out.lyapunov > v_prev * (1.0 + 1e-9) + 1e-15) ++increases;
+    v_prev = out.lyapunov;
+    x = rk4(vehicle, x, out.command.as_vector(), dt);
+  }
+  CHECK(increases == 0);
+  CHECK(v_prev < 1e-8 * v0);
+}
+
+TEST_CASE("held still, maneuver regulation keeps its reference; tracking's runs away") {
+  const Trajectory traj = paper_circle();
+  Controller tracking(traj, config_for(TimeSource::clock, Gains::crazyflie()));
+  Controller regulation(traj, config_for(TimeSource::projection, Gains::crazyflie()));
+  Vec7 held = traj.state(0.0);
+  held.segment<3>(3).setZero();  // held in the hand at p_d(0), not moving
+  ControlOutput a, b;
+  for (double t = 0.0; t <= 5.0; t += 0.01) {
+    tracking.step(t, held, a);
+    regulation.step(t, held, b);
+  }
+  CHECK(a.tau == doctest::Approx(5.0).epsilon(1e-9));
+  CHECK(std::abs(b.tau) < 0.05);
+  CHECK((a.z_ref.head<3>() - held.head<3>()).norm() > 0.3);
+  CHECK((b.z_ref.head<3>() - held.head<3>()).norm() < 0.01);
+}
+
+TEST_CASE("the control step allocates nothing and survives bad input") {
+  const Trajectory traj = Trajectory::lemniscate(Vec3(0, 0, -1), 1.0, 0.5, 6.0);
+  for (TimeSource source : {TimeSource::clock, TimeSource::projection}) {
+    Controller c(traj, config_for(source, Gains::crazyflie()));
+    ControlOutput out;
+    Vec7 z = traj.state(0.0);
+    c.step(0.0, z, out);  // first step may do the global search
+    const long before = manreg_test::allocation_count();
+    for (int k = 1; k < 5000; ++k) {
+      const double t = 0.01 * k;
+      z = traj.state(t);
+      z.head<3>() += Vec3(0.01 * std::sin(t), 0.02, -0.01);
+      c.step(t, z, out);
+    }
+    CHECK(manreg_test::allocation_count() == before);
+
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    z[2] = nan;
+    CHECK(has(c.step(60.0, z, out), Status::invalid_input));
+    CHECK(out.command.as_vector().allFinite());
+    CHECK(out.command.thrust == doctest::Approx(VehicleParams{}.hover_thrust()));
+    CHECK(std::isfinite(out.tau));
+    CHECK(out.z_ref.allFinite());
+    CHECK(has(c.step(nan, traj.state(0.0), out), Status::invalid_input));
+    CHECK(out.command.as_vector().allFinite());
+  }
+}
+
+TEST_CASE("a finite maneuver ends at rest at its end point") {
+  const Trajectory line = Trajectory::line(Vec3(0, 0, -1), Vec3(1, 0, -1), 0.5);
+  Controller regulation(line, config_for(TimeSource::projection, Gains::crazyflie_pd()));
+  ControlOutput out;
+  Vec7 z = Vec7::Zero();
+  z << 1.3, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0;  // beyond the end
+  regulation.step(0.0, z, out);
+  CHECK(has(out.status, Status::projection_clamped));
+  CHECK(out.tau == doctest::Approx(line.duration()));
+  CHECK((out.z_ref.head<3>() - Vec3(1, 0, -1)).norm() < 1e-12);
+  CHECK(out.z_ref.segment<3>(3).norm() == 0.0);
+}
+
+TEST_CASE("bad configuration is rejected at construction with the value named") {
+  ControllerConfig c;
+  c.gains.kd[0] = -2.0;
+  CHECK_THROWS_WITH_AS(Controller(paper_circle(), c), doctest::Contains("kd[0]"),
+                       std::invalid_argument);
+  c = ControllerConfig{};
+  c.vehicle.mass = 0.0;
+  CHECK_THROWS_WITH_AS(Controller(paper_circle(), c), doctest::Contains("mass"),
+                       std::invalid_argument);
+  c = ControllerConfig{};
+  c.integral_limit[2] = -1.0;
+  CHECK_THROWS_WITH_AS(Controller(paper_circle(), c), doctest::Contains("integral_limit[2]"),
+                       std::invalid_argument);
+}
