@@ -89,7 +89,7 @@ TEST_CASE("held still, maneuver regulation keeps its reference; tracking's runs 
     regulation.step(t, held, b);
   }
   CHECK(a.tau == doctest::Approx(5.0).epsilon(1e-9));
-  CHECK(std::abs(b.tau) < 0.05);
+  CHECK(std::abs(std::remainder(b.tau, traj.duration())) < 0.05);  // periodic: modulo T
   CHECK((a.z_ref.head<3>() - held.head<3>()).norm() > 0.3);
   CHECK((b.z_ref.head<3>() - held.head<3>()).norm() < 0.01);
 }

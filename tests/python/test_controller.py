@@ -1,0 +1,63 @@
+"""Tracking and maneuver regulation from Python: same gains, different time source."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import manreg_core as mc
+
+
+def rk4(vehicle, x, u, dt):
+    f = lambda s: mc.reduced_dynamics(vehicle, s, u)  # noqa: E731
+    k1 = f(x)
+    k2 = f(x + 0.5 * dt * k1)
+    k3 = f(x + 0.5 * dt * k2)
+    k4 = f(x + dt * k3)
+    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+
+
+def paper_circle():
+    return mc.Trajectory.circle(center=np.array([0.0, 0.0, -1.0]), radius=0.25, speed=0.1)
+
+
+def test_same_commands_on_the_reference():
+    traj = paper_circle()
+    track = mc.Controller(traj, mc.ControllerConfig(time_source=mc.TimeSource.clock))
+    regulate = mc.Controller(traj, mc.ControllerConfig(time_source=mc.TimeSource.projection))
+    for t in np.arange(0.0, 20.0, 0.05):
+        z = traj.state(t)
+        a, b = track.step(t, z), regulate.step(t, z)
+        assert b.tau == pytest.approx(t, abs=1e-9)
+        np.testing.assert_allclose(a.command.as_array(), b.command.as_array(), atol=1e-7)
+
+
+def test_regulation_converges_from_an_offset_with_v_non_increasing():
+    traj = paper_circle()
+    config = mc.ControllerConfig(gains=mc.Gains.crazyflie_pd(), time_source=mc.TimeSource.projection)
+    ctrl = mc.Controller(traj, config)
+    x = traj.state(0.0) + np.array([0.03, -0.02, 0.02, 0.04, 0.0, -0.02, 0.1])
+    values = []
+    for k in range(3000):
+        out = ctrl.step(k * 1e-3, x)
+        assert out.status == mc.Status.ok
+        values.append(out.lyapunov)
+        x = rk4(config.vehicle, x, out.command.as_array(), 1e-3)
+    values = np.array(values)
+    assert np.all(np.diff(values) <= 1e-9 * values[:-1] + 1e-15)
+    assert values[-1] < 1e-4 * values[0]
+
+
+def test_config_errors_name_the_value():
+    with pytest.raises(ValueError, match="integral_limit"):
+        mc.ControllerConfig(integral_limit=np.array([1.0, -1.0, 1.0]))
+    with pytest.raises(TypeError):
+        mc.Controller(paper_circle()).step(0.0, np.zeros(6))
+
+
+def test_bad_state_gives_hover_not_nan():
+    ctrl = mc.Controller(paper_circle())
+    out = ctrl.step(0.0, np.full(7, np.nan))
+    assert out.status & mc.Status.invalid_input
+    assert np.all(np.isfinite(out.command.as_array()))
+    assert np.isfinite(out.tau)
