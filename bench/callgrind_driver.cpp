@@ -1,0 +1,142 @@
+// A fixed amount of work for instruction counting under valgrind (bench/callgrind.sh):
+//   callgrind_driver SCENARIO COUNT
+// Everything before the loop (trajectory, table, query set) is the same for every COUNT,
+// so (Ir(COUNT) - Ir(0)) / COUNT is the instructions per call.
+#include <cstdio>
+#include <cstdlib>
+#include <string>
+
+#include "bench_support.hpp"
+#include "manreg/controller.hpp"
+#ifdef MANREG_BENCH_HAVE_SIMULATOR
+#include "manreg/simulator.hpp"
+#endif
+
+namespace {
+
+using manreg_bench::Shape;
+
+template <typename T>
+inline void keep(const T& value) noexcept {
+  asm volatile("" : : "g"(&value) : "memory");
+}
+
+// The loops live in functions of their own (named timed_*) so that callgrind.sh can
+// collect inside them alone (--toggle-collect) for its annotated profile.
+__attribute__((noinline)) long timed_warm(const manreg::Projector& projector,
+                                          const manreg_bench::QuerySet& q,
+                                          manreg_bench::QueryWalk& walk, double tau, long count) {
+  long evals = 0;
+  for (long i = 0; i < count; ++i) {
+    const manreg::ProjectionResult r = projector.project_warm(q.z[walk.next()], tau);
+    tau = r.tau;
+    evals += r.evaluations;
+  }
+  keep(tau);
+  return evals;
+}
+
+__attribute__((noinline)) void timed_global(const manreg::Projector& projector,
+                                            const manreg_bench::QuerySet& q, long count) {
+  for (long i = 0; i < count; ++i) keep(projector.project_global(q.z[static_cast<std::size_t>(i) % q.size()]));
+}
+
+__attribute__((noinline)) void timed_controller(manreg::Controller& c, const manreg_bench::QuerySet& q,
+                                                long count) {
+  manreg::ControlOutput out;
+  std::size_t k = 0;
+  for (long i = 0; i < count; ++i) {
+    if (k == q.size()) {
+      k = 0;
+      c.reset();
+    }
+    c.step(q.tau[k], q.z[k], out);
+    ++k;
+    keep(out);
+  }
+}
+
+// closed_loop: states from a closed-loop simulation (walked back and forth).
+int warm(Shape shape, bool closed_loop, long count) {
+  const manreg::Trajectory traj = manreg_bench::make_trajectory(shape);
+  const manreg::Projector projector(traj, manreg_bench::metric());
+#ifdef MANREG_BENCH_HAVE_SIMULATOR
+  const manreg_bench::QuerySet q =
+      closed_loop ? manreg_bench::closed_loop_queries(traj, manreg::TimeSource::projection,
+                                                      traj.periodic() ? 20.0 : traj.duration())
+                  : manreg_bench::make_queries(traj);
+#else
+  if (closed_loop) return 2;
+  const manreg_bench::QuerySet q = manreg_bench::make_queries(traj);
+#endif
+  manreg_bench::QueryWalk walk(q.size(), traj.periodic() && !closed_loop);
+  const double tau0 = projector.project_global(q.z[0], 0.0).tau;
+  const long evals = timed_warm(projector, q, walk, tau0, count);
+  if (count > 0) std::printf("evaluations/query %.3f\n", static_cast<double>(evals) / count);
+  return 0;
+}
+
+int global(Shape shape, int table_size, long count) {
+  const manreg::Trajectory traj = manreg_bench::make_trajectory(shape);
+  manreg::ProjectorOptions options;
+  options.table_size = table_size;
+  const manreg::Projector projector(traj, manreg_bench::metric(), options);
+  const manreg_bench::QuerySet q = manreg_bench::make_queries(traj);
+  timed_global(projector, q, count);
+  return 0;
+}
+
+int controller(Shape shape, manreg::TimeSource source, long count) {
+  const manreg::Trajectory traj = manreg_bench::make_trajectory(shape);
+  manreg::ControllerConfig config;
+  config.time_source = source;
+  manreg::Controller c(traj, config);
+#ifdef MANREG_BENCH_HAVE_SIMULATOR
+  const manreg_bench::QuerySet q = manreg_bench::closed_loop_queries(traj, source, 20.0);
+#else
+  const manreg_bench::QuerySet q = manreg_bench::make_queries(traj);
+#endif
+  timed_controller(c, q, count);
+  return 0;
+}
+
+#ifdef MANREG_BENCH_HAVE_SIMULATOR
+__attribute__((noinline)) void timed_simulator(manreg::Simulator& sim, long count) {
+  for (long i = 0; i < count; ++i) keep(sim.step());
+}
+
+int simulator(long count) {
+  manreg::ControllerConfig config;
+  manreg::Simulator sim(manreg_bench::make_trajectory(Shape::circle), config);
+  timed_simulator(sim, count);
+  return 0;
+}
+#endif
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  if (argc != 3) {
+    std::fprintf(stderr,
+                 "usage: callgrind_driver SCENARIO COUNT\n"
+                 "  SCENARIO: warm_circle warm_figure8 warm_turn warm_sim_circle warm_sim_figure8\n"
+                 "            global_circle_10000 "
+                 "controller_regulation_circle controller_tracking_circle simulator_circle\n");
+    return 2;
+  }
+  const std::string s = argv[1];
+  const long n = std::atol(argv[2]);
+  if (s == "warm_circle") return warm(Shape::circle, false, n);
+  if (s == "warm_figure8") return warm(Shape::figure8, false, n);
+  if (s == "warm_turn") return warm(Shape::turn, false, n);
+  if (s == "warm_sim_circle") return warm(Shape::circle, true, n);
+  if (s == "warm_sim_figure8") return warm(Shape::figure8, true, n);
+  if (s == "global_circle_10000") return global(Shape::circle, 10000, n);
+  if (s == "controller_regulation_circle") return controller(Shape::circle, manreg::TimeSource::projection, n);
+  if (s == "controller_tracking_circle") return controller(Shape::circle, manreg::TimeSource::clock, n);
+#ifdef MANREG_BENCH_HAVE_SIMULATOR
+  if (s == "simulator_circle") return simulator(n);
+#endif
+  std::fprintf(stderr, "unknown scenario %s\n", s.c_str());
+  return 2;
+}
