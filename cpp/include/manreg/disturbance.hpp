@@ -1,0 +1,197 @@
+// Disturbances for the simulator: each kind is a plain, validated parameter struct; a run
+// takes any list of them (several of a kind allowed). DisturbanceSet is their composition:
+// built once, it keeps one vector per kind and their run-time state, so a physics step
+// iterates plain arrays (no virtual call, no allocation).
+#pragma once
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <variant>
+#include <vector>
+
+#include "manreg/types.hpp"
+#include "manreg/vehicle.hpp"
+
+namespace manreg {
+
+// A stiff hand: a spring-damper pulls the vehicle toward `point` and damps its velocity,
+// the total force limited to `force_limit` (a hand is not infinitely strong), and a
+// damper brakes the attitude rate. Active for start <= t < end, then released at once.
+// Defaults: 20 N/m keeps a Crazyflie whose controller pushes with the ~0.25 N it can produce
+// sideways within about 1 cm; damping 1.5 N s/m is about critical for 29 g; the angular
+// damper (time constant I / c ~ 80 ms) slows the body's rotation without pinning it, so
+// the angles still follow the commands as in the paper's experiment.
+struct Hold {
+  double start = 0.0;           // s
+  double end = 5.0;             // s, may be +inf (never released)
+  std::optional<Vec3> point{};  // NED m; none: the vehicle's position when the hold starts
+  double stiffness = 20.0;      // N/m
+  double damping = 1.5;         // N s/m, on the vehicle velocity
+  double angular_damping = 2e-4;  // N m s, on the body rate
+  double force_limit = 1.0;     // N, bound on |spring + damper force|
+
+  void validate() const;  // throws std::invalid_argument naming the field
+};
+
+// A box on the floor dragged through a thread tied to the vehicle's centre of mass. The
+// thread is inextensible when taut (a stiff unilateral spring-damper, tension >= 0) and
+// exerts nothing when slack. The box: a point mass with Coulomb friction on the floor
+// (sticks while the horizontal pull is within mu N, slides against kinetic friction mu N
+// otherwise, N = m g minus the thread's lift), leaves the floor when the thread lifts more
+// than its weight, lands inelastically.
+struct Payload {
+  double mass = 0.005;                // kg
+  double friction_coefficient = 0.5;  // mu, static and kinetic
+  double thread_length = 1.2;         // m; > the hover altitude, so the box starts on the floor
+  std::optional<Vec3> box_position{};  // NED m; none: on the floor right below the vehicle at reset
+  double floor_altitude = 0.0;        // m, the box's floor (altitude, = -z)
+  double thread_stiffness = 500.0;    // N/m when taut (0.1 mm stretch per 0.05 N)
+  double thread_damping_ratio = 0.5;  // of the taut thread's box-vehicle mode
+
+  void validate() const;
+};
+
+// Wind: air velocity = mean + gusts; force on the vehicle = drag_coefficient (air velocity -
+// vehicle velocity), linear drag. Gusts per axis are the first-order (exponentially
+// correlated) Dryden form: an Ornstein-Uhlenbeck process with standard deviation
+// gust_intensity and correlation time length_scale / V, V = max(|mean|, 1 m/s), discretized
+// exactly at the physics step, seeded. V does not depend on the vehicle, so every controller
+// meets the same gust history for a given seed.
+// Default drag: Foerster 2015's Crazyflie rotor-drag coefficient 9.2e-7 kg/rad times the
+// four rotors' hover speed (~8400 rad/s in total): 7.7e-3 N s/m.
+struct Wind {
+  Vec3 mean = Vec3::Zero();       // m/s, NED
+  double gust_intensity = 0.0;    // m/s, std per axis
+  double length_scale = 1.0;      // m
+  std::uint64_t seed = 0;
+  double drag_coefficient = 7.7e-3;  // N s/m
+
+  void validate() const;
+};
+
+// The true vehicle differs from the one the controllers know: its mass is mass_scale times
+// (same inertia), every motor gives thrust_scale times the force asked (battery), and the
+// attitude measured (by the onboard loop and in the outer loop's yaw) is the true roll,
+// pitch, yaw plus attitude_bias. Several combine: scales multiply, biases add.
+struct ModelMismatch {
+  double mass_scale = 1.0;
+  double thrust_scale = 1.0;
+  Vec3 attitude_bias = Vec3::Zero();  // rad, [roll, pitch, yaw]
+
+  void validate() const;
+};
+
+using Disturbance = std::variant<Hold, Payload, Wind, ModelMismatch>;
+
+// Counter-based splitmix64 stream with Box-Muller normals: portable (bit-identical across
+// standard libraries, unlike std::normal_distribution), tiny, allocation-free.
+class NormalRng {
+ public:
+  explicit NormalRng(std::uint64_t seed = 0) noexcept { reseed(seed); }
+  void reseed(std::uint64_t seed) noexcept;
+  std::uint64_t next_u64() noexcept;
+  double uniform() noexcept;  // in (0, 1)
+  double normal() noexcept;   // standard normal
+
+ private:
+  std::uint64_t state_ = 0;
+  double spare_ = 0.0;
+  bool has_spare_ = false;
+};
+
+// The point-mass box of a Payload: part of the simulator's RK4 state.
+struct BoxState {
+  Vec3 p = Vec3::Zero();
+  Vec3 v = Vec3::Zero();
+};
+
+enum class BoxContact : std::uint8_t { stuck, sliding, airborne };
+
+// Force (NED) and torque (body) on the vehicle from every disturbance.
+struct DisturbanceWrench {
+  Vec3 force = Vec3::Zero();
+  Vec3 torque = Vec3::Zero();
+};
+
+class DisturbanceSet {
+ public:
+  static constexpr int kMaxPayloads = 4;
+  using Boxes = std::array<BoxState, kMaxPayloads>;
+
+  DisturbanceSet() = default;
+  // Validates every entry (std::invalid_argument naming the kind, index and field) and checks
+  // that the stiff ones are resolved by the physics step dt (RK4 needs |lambda| dt <= 1 for
+  // the hold's and the thread's spring-damper modes). `vehicle` is the true vehicle before
+  // any ModelMismatch.
+  DisturbanceSet(const std::vector<Disturbance>& list, const VehicleParams& vehicle, double dt);
+
+  // Combined model mismatch.
+  double mass_scale() const noexcept { return mass_scale_; }
+  double thrust_scale() const noexcept { return thrust_scale_; }
+  const Vec3& attitude_bias() const noexcept { return attitude_bias_; }
+
+  int hold_count() const noexcept { return static_cast<int>(holds_.size()); }
+  int payload_count() const noexcept { return static_cast<int>(payloads_.size()); }
+  int wind_count() const noexcept { return static_cast<int>(winds_.size()); }
+
+  // Restarts the run-time state: boxes at their initial place (throws std::invalid_argument
+  // when a thread would start stretched or a box below its floor), winds reseeded with their
+  // gusts drawn from the stationary distribution, holds forget their captured point. A throw
+  // changes nothing.
+  void reset(const Vec3& vehicle_position, Boxes& boxes);
+
+  // At the start of the step [t, t + dt]: holds switch on or off (and capture their point),
+  // each box chooses stick / slide / flight from the forces now. Allocation-free.
+  void begin_step(double t, const Vec3& p, const Vec3& v, Boxes& boxes) noexcept;
+  // Wrench on the vehicle and the boxes' derivatives at one RK4 stage (modes and the air
+  // velocity held over the step). `box_rates[i]` receives (p', v') of box i.
+  void evaluate(const Vec3& p, const Vec3& v, const Vec3& omega, const Boxes& boxes,
+                DisturbanceWrench& out, Boxes& box_rates) const noexcept;
+  // After the step: a sliding box whose velocity friction reversed sticks, a box in flight
+  // that reached its floor lands; the gusts advance by dt.
+  void end_step(Boxes& boxes) noexcept;
+
+  // Diagnostics for the log (valid after begin_step).
+  double thread_tension(int payload, const Vec3& p, const Vec3& v, const Boxes& boxes) const noexcept;
+  BoxContact box_contact(int payload) const noexcept { return payloads_[payload].contact; }
+  Vec3 air_velocity(int wind) const noexcept { return winds_[wind].config.mean + winds_[wind].gust; }
+  bool hold_active(int hold) const noexcept { return holds_[hold].active; }
+
+ private:
+  struct HoldRuntime {
+    Hold config;
+    Vec3 point = Vec3::Zero();
+    bool captured = false;
+    bool active = false;
+  };
+  struct PayloadRuntime {
+    Payload config;
+    double damping = 0.0;   // N s/m of the taut thread
+    double floor_z = 0.0;   // NED z of the floor
+    BoxContact contact = BoxContact::stuck;
+    Vec3 slide_direction = Vec3::Zero();  // horizontal unit vector while sliding
+  };
+  struct WindRuntime {
+    Wind config;
+    double decay = 0.0;       // exp(-dt / correlation time)
+    double innovation = 0.0;  // gust_intensity sqrt(1 - decay^2)
+    Vec3 gust = Vec3::Zero();
+    NormalRng rng;
+  };
+
+  // Force of the thread on the box (the vehicle gets its opposite).
+  Vec3 thread_force_on_box(const PayloadRuntime& payload, const Vec3& p, const Vec3& v,
+                           const BoxState& box) const noexcept;
+
+  std::vector<HoldRuntime> holds_;
+  std::vector<PayloadRuntime> payloads_;
+  std::vector<WindRuntime> winds_;
+  double mass_scale_ = 1.0;
+  double thrust_scale_ = 1.0;
+  Vec3 attitude_bias_ = Vec3::Zero();
+  double gravity_ = 9.81;
+  double dt_ = 1e-3;
+};
+
+}  // namespace manreg
