@@ -35,7 +35,7 @@ void bind_controller(py::module_& m) {
   py::class_<ControllerConfig>(m, "ControllerConfig", "Configuration of a Controller.")
       .def(py::init([](const VehicleParams& vehicle, const Gains& gains, TimeSource time_source,
                        const ProjectorOptions& projector, const Vec3& integral_limit,
-                       bool project_with_integral) {
+                       bool project_with_integral, double max_thrust, double rest_speed) {
              ControllerConfig c;
              c.vehicle = vehicle;
              c.gains = gains;
@@ -43,6 +43,8 @@ void bind_controller(py::module_& m) {
              c.projector = projector;
              c.integral_limit = integral_limit;
              c.project_with_integral = project_with_integral;
+             c.max_thrust = max_thrust;
+             c.rest_speed = rest_speed;
              c.validate();
              return c;
            }),
@@ -50,7 +52,8 @@ void bind_controller(py::module_& m) {
            py::arg("time_source") = TimeSource::projection,
            py::arg("projector") = ProjectorOptions{},
            py::arg("integral_limit") = ControllerConfig{}.integral_limit,
-           py::arg("project_with_integral") = true)
+           py::arg("project_with_integral") = true, py::arg("max_thrust") = 0.0,
+           py::arg("rest_speed") = ControllerConfig{}.rest_speed)
       .def_readwrite("vehicle", &ControllerConfig::vehicle)
       .def_readwrite("gains", &ControllerConfig::gains)
       .def_readwrite("time_source", &ControllerConfig::time_source)
@@ -59,6 +62,10 @@ void bind_controller(py::module_& m) {
                      "per-axis bound on the integrator state eta, m s")
       .def_readwrite("project_with_integral", &ControllerConfig::project_with_integral,
                      "with PID, project z + S eta (exact minimizer of the full cost)")
+      .def_readwrite("max_thrust", &ControllerConfig::max_thrust,
+                     "N, limit on the commanded total thrust; 0 = the vehicle's")
+      .def_readwrite("rest_speed", &ControllerConfig::rest_speed,
+                     "m/s; where the maneuver is at rest tau advances with the clock")
       .def("validate", &ControllerConfig::validate);
 
   py::class_<ControlOutput>(m, "ControlOutput", "What one control step writes.")

@@ -12,6 +12,12 @@ const ControllerConfig& validated(const ControllerConfig& config) {
   return config;
 }
 
+VehicleParams with_thrust_limit(const VehicleParams& vehicle, double max_thrust) {
+  VehicleParams v = vehicle;
+  if (max_thrust > 0.0) v.motor_thrust_max = max_thrust / 4.0;
+  return v;
+}
+
 Status status_of(ProjectionStatus s) noexcept {
   switch (s) {
     case ProjectionStatus::converged: return Status::ok;
@@ -39,10 +45,24 @@ void ControllerConfig::validate() const {
       throw std::invalid_argument(msg.str());
     }
   }
+  if (!std::isfinite(max_thrust) || max_thrust < 0.0 ||
+      (max_thrust > 0.0 && max_thrust <= vehicle.hover_thrust())) {
+    std::ostringstream msg;
+    msg << "ControllerConfig.max_thrust = " << max_thrust
+        << ": must be 0 (the vehicle's limit) or above the hover thrust " << vehicle.hover_thrust()
+        << " N";
+    throw std::invalid_argument(msg.str());
+  }
+  if (!std::isfinite(rest_speed) || rest_speed < 0.0) {
+    std::ostringstream msg;
+    msg << "ControllerConfig.rest_speed = " << rest_speed << ": must be finite and >= 0";
+    throw std::invalid_argument(msg.str());
+  }
 }
 
 Controller::Controller(Trajectory trajectory, const ControllerConfig& config)
     : config_(validated(config)),
+      command_vehicle_(with_thrust_limit(config.vehicle, config.max_thrust)),
       metric_(lyapunov_metric(config.gains)),
       projector_(std::move(trajectory), metric_.P_z, config.projector) {}
 
@@ -61,7 +81,7 @@ void Controller::set_time_source(TimeSource source) noexcept {
 }
 
 Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
-  const VehicleParams& vehicle = config_.vehicle;
+  const VehicleParams& vehicle = command_vehicle_;
   const Gains& k = config_.gains;
   const Trajectory& trajectory = projector_.trajectory();
 
@@ -101,10 +121,22 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
 
   // Past the end of a finite maneuver the reference is its end point at rest.
   FlatOutput ref;
-  const bool past_end = !trajectory.periodic() &&
-                        (tau > trajectory.duration() ||
-                         out.projection.status == ProjectionStatus::clamped_end);
-  trajectory.evaluate(past_end ? trajectory.duration() + 1.0 : tau, ref);
+  const auto reference_at = [&](double s) {
+    const bool past_end =
+        !trajectory.periodic() &&
+        (s > trajectory.duration() || out.projection.status == ProjectionStatus::clamped_end);
+    trajectory.evaluate(past_end ? trajectory.duration() + 1.0 : s, ref);
+  };
+  reference_at(tau);
+  if (config_.time_source == TimeSource::projection && warm_valid_ &&
+      ref.v.norm() < config_.rest_speed && t > t_prev_) {
+    const double advanced = tau_prev_ + (t - t_prev_);
+    if (advanced > tau) {
+      tau = advanced;
+      reference_at(tau);
+    }
+    status |= Status::reference_at_rest;
+  }
 
   const Vec3 e_p = z.segment<3>(zi::p) - ref.p;
   const Vec3 e_v = z.segment<3>(zi::v) - ref.v;

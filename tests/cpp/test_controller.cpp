@@ -1,7 +1,9 @@
 // The controller: tracking and maneuver regulation share gains and differ only in tau.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <limits>
+#include <vector>
 
 #include "manreg/controller.hpp"
 #include "manreg/model.hpp"
@@ -148,4 +150,66 @@ TEST_CASE("bad configuration is rejected at construction with the value named") 
   c.integral_limit[2] = -1.0;
   CHECK_THROWS_WITH_AS(Controller(paper_circle(), c), doctest::Contains("integral_limit[2]"),
                        std::invalid_argument);
+}
+
+TEST_CASE("a rest-to-rest maneuver starts and finishes under maneuver regulation") {
+  const Trajectory figure8 = Trajectory::from_crazyswarm_csv(
+      manreg_test::data_dir() + "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
+      Vec3(0, 0, -1));
+  const VehicleParams vehicle;
+  const double dt = 2e-4;
+  std::vector<Vec4> commands[2];
+  int source_index = 0;
+  for (TimeSource source : {TimeSource::clock, TimeSource::projection}) {
+    Controller c(figure8, config_for(source, Gains::crazyflie()));
+    Vec7 x = figure8.state(0.0);  // at rest, exactly on the reference
+    ControlOutput out;
+    double worst = 0.0;
+    for (int k = 0; k * dt < figure8.duration() + 1.0; ++k) {
+      c.step(k * dt, x, out);
+      commands[source_index].push_back(out.command.as_vector());
+      worst = std::max(worst, (x.head<3>() - out.z_ref.head<3>()).norm());
+      x = rk4(vehicle, x, out.command.as_vector(), dt);
+    }
+    CHECK(out.tau >= figure8.duration());
+    INFO("worst " << worst);
+    CHECK(worst < 1e-4);  // the zero-order hold's error, O(dt)
+    CHECK((x.head<3>() - figure8.state(figure8.duration()).head<3>()).norm() < 1e-5);
+    ++source_index;
+  }
+  double difference = 0.0;
+  for (std::size_t k = 0; k < commands[0].size(); ++k)
+    difference = std::max(difference, (commands[0][k] - commands[1][k]).norm());
+  INFO("difference " << difference);
+  CHECK(difference < 1e-3);
+}
+
+TEST_CASE("the commanded thrust respects max_thrust") {
+  ControllerConfig c = config_for(TimeSource::clock, Gains::crazyflie_pd());
+  c.max_thrust = 0.31;  // the limit the paper's ground station hit
+  Controller tracking(paper_circle(), c);
+  ControlOutput out;
+  Vec7 z = paper_circle().state(0.0);
+  z[2] += 1.0;  // a metre too low: climb hard
+  CHECK(has(tracking.step(0.0, z, out), Status::thrust_saturated_high));
+  CHECK(out.command.thrust == doctest::Approx(0.31));
+  c.max_thrust = 0.2;  // below hover
+  CHECK_THROWS_WITH_AS(Controller(paper_circle(), c), doctest::Contains("max_thrust"),
+                       std::invalid_argument);
+}
+
+TEST_CASE("without the rest rule, pure projection never leaves a rest start") {
+  const Trajectory turn = Trajectory::turn(Vec3(0.5, 0, -1), kPi, 0.5 * kPi, 0.2, 0.5, 0.5, 0.15, 0.5);
+  ControllerConfig c = config_for(TimeSource::projection, Gains::crazyflie());
+  c.rest_speed = 0.0;
+  Controller regulation(turn, c);
+  const VehicleParams vehicle;
+  Vec7 x = turn.state(0.0);
+  ControlOutput out;
+  for (int k = 0; k < 2000; ++k) {
+    regulation.step(k * 1e-3, x, out);
+    x = rk4(vehicle, x, out.command.as_vector(), 1e-3);
+  }
+  CHECK(out.tau < 0.05);  // stuck where z_d' = 0: the degenerate place the rule handles
+  CHECK((x.head<3>() - Vec3(0.5, 0, -1)).norm() < 1e-3);
 }

@@ -29,6 +29,12 @@ struct ControllerConfig {
   // With integral action, project z + S eta (the exact minimizer of the full cost with
   // the integrator, see LyapunovMetric) instead of z.
   bool project_with_integral = true;
+  // N, limit on the commanded total thrust; 0 = the vehicle's (4 motor_thrust_max).
+  double max_thrust = 0.0;
+  // m/s. Where the maneuver is at rest (||v_d(pi(z))|| below it: a rest-to-rest start or
+  // end) pi is degenerate and cannot make progress; there tau = max(pi(z), tau_prev + dt),
+  // so the maneuver starts and finishes. 0 disables.
+  double rest_speed = 0.02;
 
   void validate() const;  // throws std::invalid_argument naming the bad value
 };
@@ -67,6 +73,7 @@ class Controller {
 
  private:
   ControllerConfig config_;
+  VehicleParams command_vehicle_;  // config_.vehicle with max_thrust applied
   LyapunovMetric metric_;
   Projector projector_;
   // Workspace, reused every step.

@@ -16,6 +16,7 @@ enum class Status : std::uint32_t {
   projection_fallback = 1u << 6,    // warm projection failed, the global search was used
   projection_not_converged = 1u << 7,
   integrator_saturated = 1u << 8,
+  reference_at_rest = 1u << 9,  // maneuver at rest at pi(z): tau advanced with the clock
 };
 
 constexpr Status operator|(Status a, Status b) noexcept {
