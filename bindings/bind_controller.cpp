@@ -48,9 +48,10 @@ void bind_controller(py::module_& m) {
              c.validate();
              return c;
            }),
-           py::kw_only(), py::arg("vehicle") = VehicleParams{}, py::arg("gains") = Gains{},
-           py::arg("time_source") = TimeSource::projection,
-           py::arg("projector") = ProjectorOptions{},
+           py::kw_only(), py::arg_v("vehicle", VehicleParams{}, "VehicleParams()"),
+           py::arg_v("gains", Gains{}, "Gains()"),
+           py::arg_v("time_source", TimeSource::projection, "TimeSource.projection"),
+           py::arg_v("projector", ProjectorOptions{}, "ProjectorOptions()"),
            py::arg("integral_limit") = ControllerConfig{}.integral_limit,
            py::arg("project_with_integral") = true, py::arg("max_thrust") = 0.0,
            py::arg("rest_speed") = ControllerConfig{}.rest_speed)
@@ -92,7 +93,7 @@ void bind_controller(py::module_& m) {
                          "The paper's tracking law and its maneuver-regulation form: the same "
                          "gains, the time source is the clock or the projection pi(z).")
       .def(py::init<Trajectory, const ControllerConfig&>(), py::arg("trajectory"),
-           py::arg("config") = ControllerConfig{})
+           py::arg_v("config", ControllerConfig{}, "ControllerConfig()"))
       .def("reset", &Controller::reset, py::arg("t_start") = 0.0,
            "Restart the maneuver at t_start (clears the integrator; next projection global).")
       .def(

@@ -451,8 +451,10 @@ void bind_simulator(py::module_& m) {
              if (controller_start) config.controller_start = *controller_start;
              return Simulator(trajectory, controller_config, config, disturbances, vehicle);
            }),
-           py::arg("trajectory"), py::arg("controller_config") = ControllerConfig{},
-           py::arg("config") = SimulatorConfig{}, py::arg("disturbances") = std::vector<Disturbance>{},
+           py::arg("trajectory"),
+           py::arg_v("controller_config", ControllerConfig{}, "ControllerConfig()"),
+           py::arg_v("config", SimulatorConfig{}, "SimulatorConfig()"),
+           py::arg_v("disturbances", std::vector<Disturbance>{}, "[]"),
            py::arg("vehicle") = py::none(), py::kw_only(), py::arg("controller_start") = py::none(),
            "`vehicle`: the true vehicle (None: controller_config.vehicle). `disturbances`: a list of "
            "Hold, Payload, Wind, ModelMismatch. `controller_start` overrides config.controller_start. "

@@ -113,8 +113,9 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   } else {
     Vec7 query = z;
     if (integral && config_.project_with_integral) query.noalias() += metric_.integral_shift * eta_;
+    // Start-up and recovery search globally, ties broken toward the clock.
     out.projection = warm_valid_ ? projector_.project_warm(query, tau_prev_)
-                                 : projector_.project_global(query);
+                                 : projector_.project_global(query, t - t_start_);
     tau = out.projection.tau;
     status |= status_of(out.projection.status);
   }
