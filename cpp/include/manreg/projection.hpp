@@ -36,7 +36,8 @@ struct ProjectorOptions {
   int table_size = 0;           // samples over one duration; 0 = auto (about 2000)
   int max_iterations = 8;       // Newton cap
   double tau_tolerance = 1e-10;  // s, stop when |delta tau| is below
-  double gradient_tolerance = 1e-13;  // stop when |g| <= tol * (1 + ||z_d'||_P^2)
+  double gradient_tolerance = 1e-13;  // where the cost is flat in tau (the Newton step says
+                                      // nothing), stop when |g| <= tol * (1 + ||z_d'||_P^2)
   double warm_window = 0.0;     // s, half-width of the warm bracket; 0 = 4 table spacings
   double hysteresis = 1e-9;     // relative cost; ties within it go to the candidate near tau_prev
   double degenerate_speed = 1e-9;  // ||z_d'||_P below this is degenerate
@@ -46,8 +47,10 @@ struct ProjectorOptions {
 
 struct UniquenessTube {
   double c_star = 0.0;      // pi is unique where ||z - z_d||_P^2 < c_star
-  double rho_local = 0.0;   // min over tau of ||z_d'||_P^2 / ||z_d''||_P
+  double rho_local = 0.0;   // min over tau of the radius of curvature of W z_d,
+                            // ||z_d'||_P^3 / ||z_d' ^ z_d''||_P (>= ||z_d'||_P^2 / ||z_d''||_P)
   double bottleneck = 0.0;  // smallest P-distance between parts of the curve far apart in tau
+                            // (or apart by a turn of the yaw circle)
 };
 
 class Projector {
@@ -80,14 +83,38 @@ class Projector {
   double table_spacing() const noexcept { return spacing_; }
 
  private:
+  struct Detail;  // the scan, Newton and table helpers (projection.cpp)
+  friend struct Detail;
+
   Trajectory trajectory_;
   Mat7 P_;
   Mat7 W_;  // upper triangular, W^T W = P
   ProjectorOptions options_;
   int table_size_ = 0;
   double spacing_ = 0.0;
-  // Whitened samples W z_d(tau_i), structure of arrays (7 rows of table_size_ + padding).
+  // Whitened samples, structure of arrays, rows of table_stride_ (table_size_ + padding):
+  // rows 0-5 U [p; v](tau_i), row 6 s b.[p; v](tau_i), row 7 s wrap(psi_d(tau_i)), with the
+  // split cost = ||U e_pv||^2 + (s (wrap(e_psi) + b.e_pv))^2 (U^T U = Schur complement of
+  // P_psipsi, b = P_pv,psi / P_psipsi, s = sqrt(P_psipsi)) so that yaw is wrapped alone.
   std::vector<double> table_;
+  int table_stride_ = 0;
+  Eigen::Matrix<double, 6, 6> scan_U_ = Eigen::Matrix<double, 6, 6>::Identity();
+  Eigen::Matrix<double, 6, 1> yaw_coupling_ = Eigen::Matrix<double, 6, 1>::Zero();  // s b
+  double yaw_scale_ = 1.0;    // s
+  bool yaw_coupled_ = false;  // b != 0: P couples yaw with p, v
+  bool axis_blocks_ = false;  // P only couples p_i with v_i (the Lyapunov metrics): fast path
+  double warm_window_ = 0.0;  // s, resolved from options
+  double max_speed_ = 0.0;    // max ||z_d'||_P over the table
+  double max_accel_ = 0.0;    // max ||z_d''||_P over the table
+  // Local tube: at tau near k * far_spacing_, a warm answer with cost below far_cost_[k] is
+  // the unique minimizer (no far part as close: local bottleneck / 2; no second critical
+  // point on the near part: where normal hyperplanes meet).
+  std::vector<double> far_cost_;
+  double far_spacing_ = 0.0;
+  // Piece boundaries where the state jumps (periodic: with 0 and T). Real data jumps there by
+  // its rounding and a minimum can sit at a one-sided limit: both sides are checked.
+  std::vector<double> knots_;
+  UniquenessTube tube_;
 };
 
 }  // namespace manreg

@@ -1,0 +1,969 @@
+// The projection operator pi(z) = argmin_tau ||z - z_d(tau)||_P^2.
+//
+// A table of whitened samples finds every basin of the cost (global mode); safeguarded
+// Newton on g(tau) = d(cost)/dtau / 2 = 0 refines a basin to machine precision (both modes).
+#include "manreg/projection.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+namespace manreg {
+
+namespace {
+
+constexpr double kInf = std::numeric_limits<double>::infinity();
+constexpr int kAutoTableSize = 2000;
+constexpr int kMaxTableSize = 10'000'000;
+// The bottleneck is O(M^2) over at most this many samples (construction only).
+constexpr int kMaxFarSamples = 512;
+constexpr int kBlock = 256;         // scan block, costs kept on the stack
+constexpr int kMaxCandidates = 4;   // local minima of the table kept by the scan
+constexpr int kPolishIterations = 40;  // global mode is robustness first
+constexpr int kMaxWalk = 64;           // intervals polished beside a candidate, each way
+// Relative cost differences below this are rounding, whatever the hysteresis option says.
+constexpr double kTieFloor = 1e-12;
+// A Hessian below this fraction of its terms is flat: no strict minimum.
+constexpr double kFlatHessian = 1e-10;
+
+std::string num(double x) {
+  std::ostringstream s;
+  s.precision(17);
+  s << x;
+  return s.str();
+}
+
+[[noreturn]] void fail_options(const std::string& what) {
+  throw std::invalid_argument("ProjectorOptions: " + what);
+}
+
+struct Candidate {
+  double cost;
+  int index;
+};
+
+// Cyclic or plain distance between two times.
+double tau_distance(double a, double b, double period, bool periodic) noexcept {
+  double d = std::abs(a - b);
+  if (periodic) {
+    d = std::fmod(d, period);
+    d = std::min(d, period - d);
+  }
+  return d;
+}
+
+}  // namespace
+
+const char* to_string(ProjectionStatus status) noexcept {
+  switch (status) {
+    case ProjectionStatus::converged: return "converged";
+    case ProjectionStatus::clamped_start: return "clamped_start";
+    case ProjectionStatus::clamped_end: return "clamped_end";
+    case ProjectionStatus::degenerate: return "degenerate";
+    case ProjectionStatus::fell_back_to_global: return "fell_back_to_global";
+    case ProjectionStatus::not_converged: return "not_converged";
+    case ProjectionStatus::invalid_input: return "invalid_input";
+  }
+  return "unknown";
+}
+
+void ProjectorOptions::validate() const {
+  if (table_size != 0 && (table_size < 8 || table_size > kMaxTableSize))
+    fail_options("table_size must be 0 (auto) or in [8, " + std::to_string(kMaxTableSize) +
+                 "], got " + std::to_string(table_size));
+  if (max_iterations < 1 || max_iterations > 1000)
+    fail_options("max_iterations must be in [1, 1000], got " + std::to_string(max_iterations));
+  if (!(tau_tolerance > 0.0) || !std::isfinite(tau_tolerance))
+    fail_options("tau_tolerance must be positive and finite, got " + num(tau_tolerance));
+  if (!(gradient_tolerance >= 0.0) || !std::isfinite(gradient_tolerance))
+    fail_options("gradient_tolerance must be >= 0 and finite, got " + num(gradient_tolerance));
+  if (!(warm_window >= 0.0) || !std::isfinite(warm_window))
+    fail_options("warm_window must be >= 0 (0 = auto) and finite, got " + num(warm_window));
+  if (!(hysteresis >= 0.0 && hysteresis < 1.0))
+    fail_options("hysteresis must be in [0, 1), got " + num(hysteresis));
+  if (!(degenerate_speed >= 0.0) || !std::isfinite(degenerate_speed))
+    fail_options("degenerate_speed must be >= 0 and finite, got " + num(degenerate_speed));
+}
+
+// ------------------------------------------------------------------------------ helpers
+
+struct Projector::Detail {
+  // A query in the scan coordinates (see the table layout in the header).
+  struct Query {
+    double q[6];  // U [p; v]
+    double qa;    // s b.[p; v]
+    double psi;   // s wrap(psi)
+  };
+
+  // Cost and its tau-derivatives at one tau, straight from the trajectory.
+  struct Point {
+    double tau = 0.0;
+    double cost = 0.0;
+    double g = 0.0;       // d cost / d tau / 2 = -(e^T P z_d')
+    double H = 0.0;       // d g / d tau = z_d'^T P z_d' - e^T P z_d''
+    double speed2 = 0.0;  // ||z_d'||_P^2
+    double curvature = 0.0;  // e^T P z_d''
+  };
+
+  struct Solve {
+    Point p;
+    int iterations = 0;
+    int evaluations = 0;
+    ProjectionStatus status = ProjectionStatus::converged;
+  };
+
+  struct Scan {
+    Candidate cand[kMaxCandidates];
+    int count = 0;
+    double min_cost = kInf;
+    double max_cost = -kInf;
+    int argmin = 0;
+  };
+
+  static Query prepare(const Projector& s, const Vec7& z) noexcept {
+    Query out;
+    const Eigen::Matrix<double, 6, 1> pv = z.head<6>();
+    Eigen::Map<Eigen::Matrix<double, 6, 1>>(out.q) = s.scan_U_ * pv;
+    out.qa = s.yaw_coupling_.dot(pv);
+    out.psi = s.yaw_scale_ * wrap_angle(z(zi::psi));
+    return out;
+  }
+
+  static const double* row(const Projector& s, int r) noexcept {
+    return s.table_.data() + static_cast<std::size_t>(r) * s.table_stride_;
+  }
+
+  // Yaw difference of two scaled angles in (-pi s, pi s], wrapped to the same range.
+  static inline double wrap_scaled(double d, double half, double period) noexcept {
+    d = d > half ? d - period : d;
+    d = d <= -half ? d + period : d;
+    return d;
+  }
+
+  // Costs of samples [begin, begin + n): the vectorizable inner loop of the global scan.
+  template <bool kCoupled>
+  static void block_costs(const Projector& s, const Query& q, int begin, int n,
+                          double* __restrict out) noexcept {
+    const double* __restrict r0 = row(s, 0) + begin;
+    const double* __restrict r1 = row(s, 1) + begin;
+    const double* __restrict r2 = row(s, 2) + begin;
+    const double* __restrict r3 = row(s, 3) + begin;
+    const double* __restrict r4 = row(s, 4) + begin;
+    const double* __restrict r5 = row(s, 5) + begin;
+    const double* __restrict r6 = row(s, 6) + begin;
+    const double* __restrict r7 = row(s, 7) + begin;
+    const double q0 = q.q[0], q1 = q.q[1], q2 = q.q[2], q3 = q.q[3], q4 = q.q[4], q5 = q.q[5];
+    const double qa = q.qa, psi = q.psi;
+    const double half = kPi * s.yaw_scale_, period = 2.0 * kPi * s.yaw_scale_;
+    for (int i = 0; i < n; ++i) {
+      const double d0 = q0 - r0[i], d1 = q1 - r1[i], d2 = q2 - r2[i];
+      const double d3 = q3 - r3[i], d4 = q4 - r4[i], d5 = q5 - r5[i];
+      double dy = psi - r7[i];
+      dy = dy > half ? dy - period : dy;
+      dy = dy <= -half ? dy + period : dy;
+      if constexpr (kCoupled) dy += qa - r6[i];
+      out[i] = d0 * d0 + d1 * d1 + d2 * d2 + d3 * d3 + d4 * d4 + d5 * d5 + dy * dy;
+    }
+    (void)qa;
+    (void)r6;
+  }
+
+  static double sample_cost(const Projector& s, const Query& q, int i) noexcept {
+    double c = 0.0;
+    for (int r = 0; r < 6; ++r) {
+      const double d = q.q[r] - row(s, r)[i];
+      c += d * d;
+    }
+    double dy = wrap_scaled(q.psi - row(s, 7)[i], kPi * s.yaw_scale_, 2.0 * kPi * s.yaw_scale_);
+    dy += q.qa - row(s, 6)[i];
+    return c + dy * dy;
+  }
+
+  static double sample_tau(const Projector& s, int i) noexcept {
+    if (!s.trajectory_.periodic() && i == s.table_size_ - 1) return s.trajectory_.duration();
+    return i * s.spacing_;
+  }
+
+  static void evaluate(const Projector& s, const Vec7& z, double tau, Point& p) noexcept {
+    StateJet jet;
+    s.trajectory_.evaluate_state(tau, jet);
+    Vec7 e = z - jet.z;
+    e(zi::psi) = wrap_angle(e(zi::psi));
+    Vec7 Pe, Pd;
+    if (s.axis_blocks_) {
+      const Mat7& P = s.P_;
+      for (int a = 0; a < 3; ++a) {
+        const int v = a + 3;
+        Pe(a) = P(a, a) * e(a) + P(a, v) * e(v);
+        Pe(v) = P(v, a) * e(a) + P(v, v) * e(v);
+        Pd(a) = P(a, a) * jet.dz(a) + P(a, v) * jet.dz(v);
+        Pd(v) = P(v, a) * jet.dz(a) + P(v, v) * jet.dz(v);
+      }
+      Pe(6) = P(6, 6) * e(6);
+      Pd(6) = P(6, 6) * jet.dz(6);
+    } else {
+      Pe.noalias() = s.P_ * e;
+      Pd.noalias() = s.P_ * jet.dz;
+    }
+    p.tau = tau;
+    p.cost = std::max(e.dot(Pe), 0.0);
+    p.g = -Pe.dot(jet.dz);
+    p.speed2 = std::max(jet.dz.dot(Pd), 0.0);
+    p.curvature = Pe.dot(jet.ddz);
+    p.H = p.speed2 - p.curvature;
+  }
+
+  // Safeguarded Newton on g = 0 inside [lo, hi] starting at tau. lo_end / hi_end: that edge is
+  // an end of a finite maneuver, where the KKT conditions may clamp. Unevaluated edges are a
+  // trust region: when Newton would leave it, step halfway toward the edge (or onto a curve
+  // end); once g has changed sign, bisect the bracket.
+  static Solve newton(const Projector& s, const Vec7& z, double tau, double lo, double hi,
+                      bool lo_end, bool hi_end, int max_iterations) noexcept {
+    const ProjectorOptions& o = s.options_;
+    Solve out;
+    evaluate(s, z, tau, out.p);
+    out.evaluations = 1;
+    bool have_lo = false, have_hi = false;
+    for (;;) {
+      const Point& p = out.p;
+      // KKT at the ends: the cost increases into the interval.
+      if (lo_end && p.tau <= lo && p.g >= 0.0) {
+        out.status = ProjectionStatus::clamped_start;
+        break;
+      }
+      if (hi_end && p.tau >= hi && p.g <= 0.0) {
+        out.status = ProjectionStatus::clamped_end;
+        break;
+      }
+      if (p.g > 0.0) {
+        hi = p.tau;
+        have_hi = true;
+      } else if (p.g < 0.0) {
+        lo = p.tau;
+        have_lo = true;
+      }
+      // Converged when the Newton step is below the tolerance, or, where the cost is flat in
+      // tau (the step says nothing), when the gradient is.
+      const bool curved = p.H > kFlatHessian * (p.speed2 + std::abs(p.curvature));
+      if ((curved && std::abs(p.g) <= o.tau_tolerance * p.H) ||
+          (!curved && std::abs(p.g) <= o.gradient_tolerance * (1.0 + p.speed2))) {
+        out.status = ProjectionStatus::converged;
+        break;
+      }
+      if (out.iterations >= max_iterations) {
+        out.status = ProjectionStatus::not_converged;
+        break;
+      }
+      double next = p.tau - p.g / p.H;
+      bool toward_open_edge = false, to_end = false;
+      if (!(p.H > 0.0) || !(next > lo && next < hi)) {
+        if (have_lo && have_hi) {
+          next = 0.5 * (lo + hi);
+        } else {
+          const bool down = p.g > 0.0;  // the cost decreases toward smaller tau
+          const double edge = down ? lo : hi;
+          to_end = down ? lo_end : hi_end;  // a curve end is tried directly (KKT)
+          next = to_end ? edge : 0.5 * (p.tau + edge);
+          toward_open_edge = !to_end;
+        }
+      }
+      if (std::abs(next - p.tau) <= o.tau_tolerance && !(to_end && next != p.tau)) {
+        // Pressed against an edge that was never bracketed: the minimum may lie beyond it.
+        out.status = toward_open_edge ? ProjectionStatus::not_converged
+                                      : ProjectionStatus::converged;
+        break;
+      }
+      ++out.iterations;
+      evaluate(s, z, next, out.p);
+      ++out.evaluations;
+    }
+    return out;
+  }
+
+  static ProjectionResult to_result(const Solve& r) noexcept {
+    ProjectionResult out;
+    out.tau = r.p.tau;
+    out.cost = r.p.cost;
+    out.gradient = r.p.g;
+    out.iterations = r.iterations;
+    out.evaluations = r.evaluations;
+    out.status = r.status;
+    return out;
+  }
+
+  static bool slow(const Projector& s, const Point& p) noexcept {
+    return std::sqrt(p.speed2) < s.options_.degenerate_speed;
+  }
+
+  static double tie_tolerance(const Projector& s) noexcept {
+    return std::max(s.options_.hysteresis, kTieFloor);
+  }
+
+  static void insert(Scan& r, double cost, int index, double& worst) noexcept {
+    int pos = r.count < kMaxCandidates ? r.count++ : kMaxCandidates - 1;
+    while (pos > 0 && r.cand[pos - 1].cost > cost) {
+      r.cand[pos] = r.cand[pos - 1];
+      --pos;
+    }
+    r.cand[pos] = Candidate{cost, index};
+    worst = r.count < kMaxCandidates ? kInf : r.cand[kMaxCandidates - 1].cost;
+  }
+
+  // One pass over the table: the best few local minima of the sampled cost, its range.
+  template <bool kCoupled>
+  static void scan(const Projector& s, const Query& q, Scan& r) noexcept {
+    const int N = s.table_size_;
+    const bool periodic = s.trajectory_.periodic();
+    double buf[kBlock];
+    double prev1 = periodic ? sample_cost(s, q, N - 1) : kInf;  // c(-1)
+    double prev2 = kInf;
+    double first = kInf;
+    double worst = kInf;
+    for (int begin = 0; begin < N; begin += kBlock) {
+      const int n = std::min(kBlock, N - begin);
+      block_costs<kCoupled>(s, q, begin, n, buf);
+      if (begin == 0) first = buf[0];
+      for (int k = 0; k < n; ++k) {
+        const double c = buf[k];
+        if (c < r.min_cost) {
+          r.min_cost = c;
+          r.argmin = begin + k;
+        }
+        r.max_cost = std::max(r.max_cost, c);
+        // prev1 (sample begin + k - 1) is a local minimum of the sampled cost.
+        if (prev1 < worst && prev1 <= prev2 && prev1 < c && begin + k > 0)
+          insert(r, prev1, begin + k - 1, worst);
+        prev2 = prev1;
+        prev1 = c;
+      }
+    }
+    const double after = periodic ? first : kInf;
+    if (prev1 < worst && prev1 <= prev2 && prev1 < after) insert(r, prev1, N - 1, worst);
+    if (r.count == 0) insert(r, r.min_cost, r.argmin, worst);  // a plateau
+  }
+
+  // Both one-sided limits at each piece boundary inside [lo, hi]: keep the best point.
+  // Periodic curves are evaluated in [0, T] (the one-ulp side of a knot would not survive
+  // the modulo) and answered in unwrapped time.
+  static void check_knots(const Projector& s, const Vec7& z, double lo, double hi,
+                          Solve& out) noexcept {
+    if (s.knots_.empty() || !(hi >= lo)) return;
+    const double T = s.trajectory_.duration();
+    const bool periodic = s.trajectory_.periodic();
+    const double base = periodic ? T * std::floor(lo / T) : 0.0;
+    for (int turn = 0; turn < (periodic ? 2 : 1); ++turn) {
+      const double shift = base + turn * T;
+      auto k = std::lower_bound(s.knots_.begin(), s.knots_.end(), lo - shift);
+      for (; k != s.knots_.end() && *k + shift <= hi; ++k) {
+        for (int side = 0; side < 2; ++side) {
+          if (side == 1 && *k == 0.0) continue;  // its left side is the one of T
+          const double tau = side == 0 ? *k : std::nextafter(*k, -kInf);
+          Point p;
+          evaluate(s, z, tau, p);
+          p.tau = tau + shift;
+          ++out.evaluations;
+          if (p.cost < out.p.cost) {
+            out.p = p;
+            out.status = ProjectionStatus::converged;
+          }
+        }
+      }
+    }
+  }
+
+  // Newton from table sample i inside its neighbours, which bracket a minimum.
+  static Solve polish(const Projector& s, const Vec7& z, int i) noexcept {
+    const double h = s.spacing_;
+    const double tau = sample_tau(s, i);
+    const int iterations = std::max(s.options_.max_iterations, kPolishIterations);
+    if (s.trajectory_.periodic()) {
+      Solve out = newton(s, z, tau, tau - h, tau + h, false, false, iterations);
+      check_knots(s, z, tau - h, tau + h, out);
+      return out;
+    }
+    const double T = s.trajectory_.duration();
+    const bool lo_end = i == 0, hi_end = i == s.table_size_ - 1;
+    const double lo = lo_end ? 0.0 : tau - h;
+    const double hi = hi_end ? T : std::min(tau + h, T);
+    Solve out = newton(s, z, tau, lo, hi, lo_end, hi_end, iterations);
+    check_knots(s, z, lo, hi, out);
+    // The KKT test at an end is local: where the cost is flat (a maneuver that starts or
+    // ends at rest has g = 0 there whatever z is) the end interval can hold a lower interior
+    // minimum, so search it from inside as well.
+    if (lo_end || hi_end) {
+      const double inside = 0.5 * (lo + hi);
+      const Solve other = newton(s, z, inside, lo, hi, lo_end, hi_end, iterations);
+      const int evaluations = out.evaluations + other.evaluations;
+      if (other.p.cost < out.p.cost) out = other;
+      out.evaluations = evaluations;
+    }
+    return out;
+  }
+
+  // Where the cost is flat (near a rest-to-rest end, say) a minimum deeper than the samples
+  // show can hide in the intervals beside a candidate: polish each interval next to sample i
+  // whose samples come within `threshold` (the best sample plus its sampling error).
+  static void walk(const Projector& s, const Vec7& z, const Query& q, int i, double threshold,
+                   Solve& best, int& evaluations) noexcept {
+    const int N = s.table_size_;
+    const bool periodic = s.trajectory_.periodic();
+    const double h = s.spacing_;
+    const int iterations = std::max(s.options_.max_iterations, kPolishIterations);
+    auto index = [&](long k) { return static_cast<int>(((k % N) + N) % N); };
+    for (int dir = -1; dir <= 1; dir += 2) {
+      long a = i + dir;
+      if (!periodic && (a < 0 || a >= N)) continue;
+      double ca = sample_cost(s, q, index(a));
+      for (int step = 0; step < kMaxWalk; ++step) {
+        const long b = a + dir;
+        if (!periodic && (b < 0 || b >= N)) break;
+        const double cb = sample_cost(s, q, index(b));
+        if (!(std::min(ca, cb) < threshold)) break;
+        double lo, hi;
+        if (periodic) {
+          lo = sample_tau(s, i) + (std::min(a, b) - i) * h;
+          hi = lo + h;
+        } else {
+          lo = sample_tau(s, static_cast<int>(std::min(a, b)));
+          hi = sample_tau(s, static_cast<int>(std::max(a, b)));
+        }
+        const bool lo_end = !periodic && std::min(a, b) == 0;
+        const bool hi_end = !periodic && std::max(a, b) == N - 1;
+        Solve r = newton(s, z, 0.5 * (lo + hi), lo, hi, lo_end, hi_end, iterations);
+        check_knots(s, z, lo, hi, r);
+        evaluations += r.evaluations;
+        if (r.p.cost < best.p.cost) best = r;
+        a = b;
+        ca = cb;
+      }
+    }
+  }
+
+  // tau into the domain: [0, T) for a periodic curve (then unwrapped near the hint), [0, T].
+  static double place(const Projector& s, double tau, double hint, bool has_hint) noexcept {
+    const double T = s.trajectory_.duration();
+    if (!s.trajectory_.periodic()) return std::min(std::max(tau, 0.0), T);
+    tau -= T * std::floor(tau / T);
+    if (!(tau >= 0.0 && tau < T)) tau = 0.0;
+    if (has_hint) tau += T * std::round((hint - tau) / T);
+    return tau;
+  }
+
+  static double far_cost_at(const Projector& s, double tau) noexcept {
+    const int M = static_cast<int>(s.far_cost_.size());
+    if (M == 0) return kInf;
+    const double T = s.trajectory_.duration();
+    if (s.trajectory_.periodic()) tau -= T * std::floor(tau / T);
+    long k = static_cast<long>(tau / s.far_spacing_ + 0.5);  // tau >= 0 here
+    if (s.trajectory_.periodic()) {
+      k %= M;
+      if (k < 0) k += M;
+    } else {
+      k = std::min<long>(std::max<long>(k, 0), M - 1);
+    }
+    return s.far_cost_[static_cast<std::size_t>(k)];
+  }
+
+  // The smallest table cost over samples in [lo, hi].
+  static double table_min(const Projector& s, const Query& q, double lo, double hi) noexcept {
+    const int N = s.table_size_;
+    const double h = s.spacing_;
+    double best = kInf;
+    const double first = std::ceil(lo / h), last = std::floor(hi / h);
+    if (!(last - first < 2.0 * N)) return kInf;  // a window longer than the table: skip
+    for (long k = static_cast<long>(first); k <= static_cast<long>(last); ++k) {
+      long i = k;
+      if (s.trajectory_.periodic()) {
+        i %= N;
+        if (i < 0) i += N;
+      } else if (i < 0 || i >= N) {
+        continue;
+      }
+      best = std::min(best, sample_cost(s, q, static_cast<int>(i)));
+    }
+    return best;
+  }
+
+  static ProjectionResult invalid(const Projector& s, double tau) noexcept {
+    ProjectionResult out;
+    if (!std::isfinite(tau)) tau = 0.0;
+    if (!s.trajectory_.periodic()) tau = std::min(std::max(tau, 0.0), s.trajectory_.duration());
+    out.tau = tau;
+    out.status = ProjectionStatus::invalid_input;
+    return out;
+  }
+};
+
+// ------------------------------------------------------------------------------ construction
+
+Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOptions& options)
+    : trajectory_(std::move(trajectory)), P_(P), options_(options) {
+  options_.validate();
+  if (!P.allFinite()) throw std::invalid_argument("Projector: P must be finite");
+  const double scale = P.cwiseAbs().maxCoeff();
+  const double asymmetry = (P - P.transpose()).cwiseAbs().maxCoeff();
+  if (asymmetry > 1e-9 * scale)
+    throw std::invalid_argument("Projector: P must be symmetric, max |P - P^T| = " +
+                                num(asymmetry) + " (max |P| = " + num(scale) + ")");
+  P_ = 0.5 * (P + P.transpose());
+  const Eigen::LLT<Mat7> llt(P_);
+  if (llt.info() == Eigen::Success) W_ = llt.matrixU();
+  if (llt.info() != Eigen::Success || !(W_.diagonal().minCoeff() > 0.0))
+    throw std::invalid_argument("Projector: P must be positive definite (Cholesky failed)");
+
+  // Split off yaw so that its wrapped error enters one channel.
+  const double p_yaw = P_(zi::psi, zi::psi);
+  const Eigen::Matrix<double, 6, 1> cross = P_.block<6, 1>(0, zi::psi);
+  const Eigen::Matrix<double, 6, 6> schur =
+      P_.topLeftCorner<6, 6>() - cross * cross.transpose() / p_yaw;
+  const Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt6(schur);
+  if (llt6.info() != Eigen::Success)
+    throw std::invalid_argument("Projector: P must be positive definite (Schur complement)");
+  scan_U_ = llt6.matrixU();
+  yaw_scale_ = std::sqrt(p_yaw);
+  yaw_coupling_ = cross / yaw_scale_;  // s b with b = cross / p_yaw
+  yaw_coupled_ = (cross.array() != 0.0).any();
+  axis_blocks_ = true;
+  for (int i = 0; i < 7; ++i)
+    for (int j = 0; j < 7; ++j)
+      if (P_(i, j) != 0.0 && i != j && !(i < 6 && j < 6 && i % 3 == j % 3)) axis_blocks_ = false;
+
+  const double T = trajectory_.duration();
+  if (trajectory_.kind() == Trajectory::Kind::piecewise_polynomial) {
+    // Only where the state jumps (by more than rounding): a kink alone is found by bisection.
+    auto jumps = [&](double knot, double before) {
+      Vec7 d = trajectory_.state(knot) - trajectory_.state(before);
+      d(zi::psi) = wrap_angle(d(zi::psi));
+      return (W_ * d).norm() > 1e-12 * (1.0 + (W_ * trajectory_.state(knot)).norm());
+    };
+    double b = 0.0;  // summed like the trajectory's own breaks
+    const auto& durations = trajectory_.piece_durations();
+    if (trajectory_.periodic() && jumps(0.0, std::nextafter(T, 0.0))) knots_.push_back(0.0);
+    for (std::size_t i = 0; i + 1 < durations.size(); ++i) {
+      b += durations[i];
+      if (jumps(b, std::nextafter(b, 0.0))) knots_.push_back(b);
+    }
+    if (trajectory_.periodic() && !knots_.empty() && knots_.front() == 0.0) knots_.push_back(T);
+  }
+  if (!(T > 0.0) || !std::isfinite(T))
+    throw std::invalid_argument("Projector: trajectory duration must be positive, got " + num(T));
+  const bool periodic = trajectory_.periodic();
+  const int N = options_.table_size > 0 ? options_.table_size : kAutoTableSize;
+  table_size_ = N;
+  spacing_ = periodic ? T / N : T / (N - 1);
+  table_stride_ = (N + 7) / 8 * 8;
+  table_.assign(static_cast<std::size_t>(8) * table_stride_, 0.0);
+  warm_window_ = options_.warm_window > 0.0 ? options_.warm_window : 4.0 * spacing_;
+  if (periodic) warm_window_ = std::min(warm_window_, 0.5 * T);
+
+  // A tangent in the table's (whitened) coordinates: an isometry of the P-metric.
+  auto to_table = [&](const Vec7& d) {
+    Vec7 out;
+    const Eigen::Matrix<double, 6, 1> pv = d.head<6>();
+    out.head<6>() = scan_U_ * pv;
+    out(6) = yaw_scale_ * d(zi::psi) + yaw_coupling_.dot(pv);
+    return out;
+  };
+  // Samples, their whitened tangents (for the turning angle) and the local radius.
+  std::vector<Vec7> tangent(static_cast<std::size_t>(N));
+  std::vector<double> yaw(static_cast<std::size_t>(N));  // unwrapped along the table
+  double rho = kInf;
+  double max_speed2 = 0.0, max_accel2 = 0.0;
+  StateJet jet;
+  for (int i = 0; i < N; ++i) {
+    trajectory_.evaluate_state(Detail::sample_tau(*this, i), jet);
+    const Eigen::Matrix<double, 6, 1> pv = jet.z.head<6>();
+    const Eigen::Matrix<double, 6, 1> u = scan_U_ * pv;
+    for (int r = 0; r < 6; ++r) table_[static_cast<std::size_t>(r) * table_stride_ + i] = u(r);
+    table_[6 * static_cast<std::size_t>(table_stride_) + i] = yaw_coupling_.dot(pv);
+    table_[7 * static_cast<std::size_t>(table_stride_) + i] =
+        yaw_scale_ * wrap_angle(jet.z(zi::psi));
+    yaw[static_cast<std::size_t>(i)] =
+        i == 0 ? jet.z(zi::psi)
+               : yaw[static_cast<std::size_t>(i - 1)] +
+                     wrap_angle(jet.z(zi::psi) - yaw[static_cast<std::size_t>(i - 1)]);
+    tangent[static_cast<std::size_t>(i)] = to_table(jet.dz);
+    const Vec7 wa = to_table(jet.ddz);
+    const double v2 = tangent[static_cast<std::size_t>(i)].squaredNorm();
+    const double a2 = wa.squaredNorm();
+    const double va = tangent[static_cast<std::size_t>(i)].dot(wa);
+    max_speed2 = std::max(max_speed2, v2);
+    max_accel2 = std::max(max_accel2, a2);
+    // Radius of curvature ||c'||^3 / ||c' ^ c''|| of the whitened curve c = W z_d.
+    const double wedge2 = v2 * a2 - va * va;
+    if (std::sqrt(v2) > options_.degenerate_speed && v2 > 0.0 && wedge2 > 0.0)
+      rho = std::min(rho, v2 * std::sqrt(v2) / std::sqrt(wedge2));
+  }
+  max_speed_ = std::sqrt(max_speed2);
+  max_accel_ = std::sqrt(max_accel2);
+
+  // Cumulative turning of the whitened tangent (stationary samples carry no direction).
+  std::vector<double> turning(static_cast<std::size_t>(N), 0.0);
+  const double still = std::max(options_.degenerate_speed, 1e-12 * max_speed_);
+  auto angle = [](const Vec7& a, const Vec7& b) {
+    const double c = a.dot(b);
+    const double s2 = std::max(a.squaredNorm() * b.squaredNorm() - c * c, 0.0);
+    return std::atan2(std::sqrt(s2), c);
+  };
+  int last = -1;
+  for (int i = 0; i < N; ++i) {
+    const Vec7& t = tangent[static_cast<std::size_t>(i)];
+    double add = 0.0;
+    if (t.norm() > still) {
+      if (last >= 0) add = angle(tangent[static_cast<std::size_t>(last)], t);
+      last = i;
+    }
+    turning[static_cast<std::size_t>(i)] = (i > 0 ? turning[static_cast<std::size_t>(i - 1)] : 0.0) + add;
+  }
+  double total_turning = turning.back();
+  if (periodic && last >= 0) {
+    int first_moving = 0;
+    while (tangent[static_cast<std::size_t>(first_moving)].norm() <= still) ++first_moving;
+    total_turning += angle(tangent[static_cast<std::size_t>(last)],
+                           tangent[static_cast<std::size_t>(first_moving)]);
+  }
+
+  // On a grid of at most kMaxFarSamples (O(M^2), construction only):
+  //  - the local tube: for each grid sample m, a radius r_m such that a state within r_m of
+  //    c(tau_m) has no second minimizer. A competitor sigma of the answer tau costs at most
+  //    r^2, so |D| <= 2 r for the chord D = c(sigma) - c(tau) (taken the way round the yaw
+  //    circle that the state's yaw error takes). If sigma is a critical point like tau, the
+  //    state also lies on both normal hyperplanes, so r >= |D.u_sigma| / sin(u_tau, u_sigma)
+  //    (u the unit tangents; this is the radius for a circle, and tends to the radius of
+  //    curvature for close samples). Ends of a finite maneuver (KKT points) and points at
+  //    rest compete from |D| / 2 alone. The yaw error wraps: the cost is not smooth across
+  //    the yaw cut, so the two nearest turns of the yaw circle both count.
+  //  - the reported bottleneck: the smallest distance to parts of the curve reached only with
+  //    the tangent turning by more than pi/2, the yaw by more than pi, or another turn of the
+  //    yaw circle than along the curve.
+  const int stride = (N + kMaxFarSamples - 1) / kMaxFarSamples;
+  const int M = periodic ? N / stride : (N - 1) / stride + 1;
+  far_spacing_ = stride * spacing_;
+  std::vector<double> coarse(static_cast<std::size_t>(8) * M);
+  std::vector<double> cum(static_cast<std::size_t>(M)), cum_yaw(static_cast<std::size_t>(M));
+  std::vector<Vec7> unit(static_cast<std::size_t>(M));  // zero where at rest
+  std::vector<char> free_point(static_cast<std::size_t>(M));  // competes without being critical
+  for (int m = 0; m < M; ++m) {
+    const std::size_t i = static_cast<std::size_t>(m) * stride;
+    for (int r = 0; r < 8; ++r)
+      coarse[static_cast<std::size_t>(r) * M + m] = table_[static_cast<std::size_t>(r) * table_stride_ + i];
+    cum[static_cast<std::size_t>(m)] = turning[i];
+    cum_yaw[static_cast<std::size_t>(m)] = yaw[i];
+    const double speed = tangent[i].norm();
+    unit[static_cast<std::size_t>(m)] = speed > still ? Vec7(tangent[i] / speed) : Vec7::Zero();
+    free_point[static_cast<std::size_t>(m)] =
+        (!periodic && (m == 0 || m == M - 1)) || !(speed > still);
+  }
+  const double period_yaw =
+      yaw.back() + wrap_angle(yaw.front() - yaw.back()) - yaw.front();  // periodic only
+  // Squared distances until the end.
+  std::vector<double> bottleneck2(static_cast<std::size_t>(M), kInf);
+  std::vector<double> local2(static_cast<std::size_t>(M), kInf);
+  const double quarter = 0.5 * kPi;
+  const double lap = 2.0 * kPi * yaw_scale_;
+  const long period_turns = periodic ? std::lround(period_yaw / (2.0 * kPi)) : 0;
+  for (int m = 0; m < M; ++m) {
+    const double base = cum[static_cast<std::size_t>(m)];
+    const double base_yaw = cum_yaw[static_cast<std::size_t>(m)];
+    const double* c[8];
+    double a[8];
+    for (int r = 0; r < 8; ++r) {
+      c[r] = coarse.data() + static_cast<std::size_t>(r) * M;
+      a[r] = c[r][m];
+    }
+    double best_far = bottleneck2[static_cast<std::size_t>(m)];
+    for (int j = m + 1; j < M; ++j) {
+      double d2 = 0.0;
+      for (int r = 0; r < 6; ++r) {
+        const double d = c[r][j] - a[r];
+        d2 += d * d;
+      }
+      // Whitened yaw difference along the forward path; its nearest turn k0 of the yaw circle.
+      const double dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw;
+      const double y = yaw_scale_ * dyaw + (c[6][j] - a[6]);
+      const double x = y / lap;
+      const long k0 = static_cast<long>(x + (x >= 0.0 ? 0.5 : -0.5));
+      const double rest = y - static_cast<double>(k0) * lap;  // |rest| <= lap / 2
+      const long k1 = k0 + (rest > 0.0 ? 1 : -1);             // the next nearest turn
+
+      const double turn = cum[static_cast<std::size_t>(j)] - base;
+      const bool near_forward = turn <= quarter && std::abs(dyaw) <= kPi;
+      const bool near_backward = periodic && total_turning - turn <= quarter &&
+                                 std::abs(dyaw - period_yaw) <= kPi;
+      auto taken = [&](long k) {
+        return (near_forward && k == 0) || (near_backward && k == period_turns);
+      };
+      if (!taken(k0) || !taken(k1)) {
+        const double dy = !taken(k0) ? std::abs(rest) : lap - std::abs(rest);
+        const double far2 = d2 + dy * dy;
+        best_far = std::min(best_far, far2);
+        bottleneck2[static_cast<std::size_t>(j)] = std::min(bottleneck2[static_cast<std::size_t>(j)], far2);
+      }
+    }
+    bottleneck2[static_cast<std::size_t>(m)] = best_far;
+  }
+
+  // Local tube: every other sample j (in order along the curve, so that the sign of
+  // f = D.u_j can be followed: where it changes between two samples the hyperplanes meet
+  // arbitrarily close to c_m, and only |D| / 2 is left), for the two nearest turns of the
+  // yaw circle.
+  for (int m = 0; m < M; ++m) {
+    const double base_yaw = cum_yaw[static_cast<std::size_t>(m)];
+    const Vec7& um = unit[static_cast<std::size_t>(m)];
+    const bool m_free = free_point[static_cast<std::size_t>(m)] != 0;
+    const double* c[8];
+    double a[8];
+    for (int r = 0; r < 8; ++r) {
+      c[r] = coarse.data() + static_cast<std::size_t>(r) * M;
+      a[r] = c[r][m];
+    }
+    double best = kInf;
+    long prev_k[2] = {0, 0};
+    double prev_f[2] = {0.0, 0.0}, prev_q[2] = {0.0, 0.0};
+    bool have_prev = false;
+    for (int step = 1; step < M; ++step) {
+      int j = m + step;
+      double dyaw;
+      if (periodic) {
+        const bool wrapped = j >= M;
+        if (wrapped) j -= M;
+        dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw + (wrapped ? period_yaw : 0.0);
+      } else {
+        if (j >= M) j -= M;  // then 0 .. m - 1: not contiguous with the part after m
+        if (j == 0) have_prev = false;
+        dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw;
+      }
+      const Vec7& uj = unit[static_cast<std::size_t>(j)];
+      const bool j_free = free_point[static_cast<std::size_t>(j)] != 0;
+      double d2 = 0.0, cj = 0.0;
+      for (int r = 0; r < 6; ++r) {
+        const double d = c[r][j] - a[r];
+        d2 += d * d;
+        cj += d * uj(r);
+      }
+      const double y = yaw_scale_ * dyaw + (c[6][j] - a[6]);
+      const double x = y / lap;
+      const long k0 = static_cast<long>(x + (x >= 0.0 ? 0.5 : -0.5));
+      const long ks[2] = {k0, k0 + (y - static_cast<double>(k0) * lap > 0.0 ? 1 : -1)};
+      const double cos_mj = um.dot(uj);
+      const double denom = m_free ? 1.0 : std::max(1.0 - cos_mj * cos_mj, 1e-300);
+      double f[2], q[2];
+      for (int n = 0; n < 2; ++n) {
+        const double yk = y - static_cast<double>(ks[n]) * lap;
+        q[n] = 0.25 * (d2 + yk * yk);
+        f[n] = cj + yk * uj(6);
+        double bound = j_free ? q[n] : std::max(q[n], f[n] * f[n] / denom);
+        if (have_prev && !j_free)
+          for (int o = 0; o < 2; ++o)
+            if (prev_k[o] == ks[n] && prev_f[o] * f[n] <= 0.0) bound = std::min(q[n], prev_q[o]);
+        best = std::min(best, bound);
+      }
+      for (int n = 0; n < 2; ++n) {
+        prev_k[n] = ks[n];
+        prev_f[n] = j_free ? 0.0 : f[n];  // a free point restarts the sign
+        prev_q[n] = q[n];
+      }
+      have_prev = !j_free;
+    }
+    local2[static_cast<std::size_t>(m)] = best;
+  }
+  // Curve points lie within max_speed * grid / 2 of a grid sample (up to a whole grid step
+  // before the end of a finite maneuver when the grid is coarser than the table).
+  const double slack = (!periodic && stride > 1 ? 1.5 : 1.0) * far_spacing_ * max_speed_;
+  far_cost_.assign(static_cast<std::size_t>(M), kInf);
+  double min_bottleneck = kInf;
+  for (int m = 0; m < M; ++m) {
+    const double b = std::sqrt(bottleneck2[static_cast<std::size_t>(m)]);
+    if (std::isfinite(b)) min_bottleneck = std::min(min_bottleneck, std::max(b - slack, 0.0));
+    const double r = std::max(std::sqrt(local2[static_cast<std::size_t>(m)]) - slack, 0.0);
+    far_cost_[static_cast<std::size_t>(m)] = std::isfinite(r) ? r * r : kInf;
+  }
+  tube_.rho_local = rho;
+  tube_.bottleneck = min_bottleneck;
+  const double radius = std::min(rho, 0.5 * min_bottleneck);
+  tube_.c_star = radius * radius;
+}
+
+UniquenessTube Projector::uniqueness_tube() const { return tube_; }
+
+// ------------------------------------------------------------------------------ queries
+
+double Projector::cost(const Vec7& z, double tau) const noexcept {
+  if (!z.allFinite() || !std::isfinite(tau)) return kInf;
+  Detail::Point p;
+  Detail::evaluate(*this, z, tau, p);
+  return p.cost;
+}
+
+ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const noexcept {
+  const bool has_hint = std::isfinite(tau_hint);
+  if (!z.allFinite()) return Detail::invalid(*this, has_hint ? tau_hint : 0.0);
+  const bool periodic = trajectory_.periodic();
+  const double T = trajectory_.duration();
+
+  const Detail::Query q = Detail::prepare(*this, z);
+  Detail::Scan scan;
+  if (yaw_coupled_)
+    Detail::scan<true>(*this, q, scan);
+  else
+    Detail::scan<false>(*this, q, scan);
+
+  const double tie = Detail::tie_tolerance(*this);
+  // Flat over the whole table: every tau is as close as any other (circle centre at rest).
+  if (scan.max_cost - scan.min_cost <= tie * scan.max_cost) {
+    const double tau = has_hint ? Detail::place(*this, tau_hint, tau_hint, true)
+                                : Detail::sample_tau(*this, scan.argmin);
+    Detail::Solve s;
+    Detail::evaluate(*this, z, tau, s.p);
+    s.evaluations = 1;
+    s.status = ProjectionStatus::degenerate;
+    return Detail::to_result(s);
+  }
+
+  // Polish the best two basins, and any other that sampling error could make the best.
+  Detail::Solve solved[kMaxCandidates];
+  int count = 0, evaluations = 0;
+  const double h = spacing_;
+  for (int k = 0; k < scan.count; ++k) {
+    const double c = scan.cand[k].cost;
+    const double margin =
+        0.5 * (max_speed_ * max_speed_ + (std::sqrt(c) + max_speed_ * h) * max_accel_) * h * h;
+    if (k >= 2 && c - margin > scan.cand[0].cost) continue;
+    solved[count] = Detail::polish(*this, z, scan.cand[k].index);
+    evaluations += solved[count].evaluations;
+    ++count;
+  }
+  int best = 0;
+  for (int k = 1; k < count; ++k)
+    if (solved[k].p.cost < solved[best].p.cost) best = k;
+  {
+    // Between two samples the cost dips below the lower one by at most max(H) h^2 / 4, with
+    // H = d^2 cost / dtau^2 / 2 <= max ||z_d'||^2 + ||e|| max ||z_d''|| (25 % spare for the
+    // maxima between samples).
+    const double c = solved[best].p.cost;
+    const double threshold =
+        c + 0.3125 * (max_speed_ * max_speed_ + (std::sqrt(c) + max_speed_ * h) * max_accel_) * h * h;
+    for (int k = 0; k < scan.count; ++k) {
+      if (!(scan.cand[k].cost < threshold)) continue;
+      Detail::Solve found;
+      found.p.cost = kInf;
+      Detail::walk(*this, z, q, scan.cand[k].index, threshold, found, evaluations);
+      if (found.p.cost < solved[best].p.cost) solved[best] = found;
+    }
+  }
+
+  // Near ties: another minimum as close within the hysteresis. Distinct minima make pi a
+  // set (degenerate); with a hint the tie goes to the one nearest to it.
+  // Costs closer than a 1e-9 relative distance are one cost (e.g. a curve's coinciding ends).
+  double q2 = q.qa * q.qa + q.psi * q.psi;
+  for (double x : q.q) q2 += x * x;
+  const double floor = 1e-18 * (1.0 + q2);
+  const double best_cost = solved[best].p.cost;
+  bool degenerate = false;
+  int chosen = best;
+  double chosen_distance = has_hint ? tau_distance(solved[best].p.tau, tau_hint, T, periodic) : 0.0;
+  for (int k = 0; k < count; ++k) {
+    if (k == best || solved[k].p.cost > best_cost + tie * best_cost + floor) continue;
+    if (tau_distance(solved[k].p.tau, solved[best].p.tau, T, periodic) > 2.0 * h) degenerate = true;
+    if (has_hint) {
+      const double d = tau_distance(solved[k].p.tau, tau_hint, T, periodic);
+      if (d < chosen_distance) {
+        chosen = k;
+        chosen_distance = d;
+      }
+    }
+  }
+
+  ProjectionResult out = Detail::to_result(solved[chosen]);
+  out.evaluations = evaluations;
+  out.tau = Detail::place(*this, out.tau, tau_hint, has_hint);
+  if (degenerate || Detail::slow(*this, solved[chosen].p)) out.status = ProjectionStatus::degenerate;
+  return out;
+}
+
+ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const noexcept {
+  if (!z.allFinite() || !std::isfinite(tau_prev)) return Detail::invalid(*this, tau_prev);
+  const bool periodic = trajectory_.periodic();
+  const double T = trajectory_.duration();
+  double tau0 = tau_prev;
+  double lo = tau0 - warm_window_, hi = tau0 + warm_window_;
+  bool lo_end = false, hi_end = false;
+  if (!periodic) {
+    tau0 = std::min(std::max(tau0, 0.0), T);
+    lo = tau0 - warm_window_;
+    hi = tau0 + warm_window_;
+    if (lo <= 0.0) {
+      lo = 0.0;
+      lo_end = true;
+    }
+    if (hi >= T) {
+      hi = T;
+      hi_end = true;
+    }
+  }
+  Detail::Solve s =
+      Detail::newton(*this, z, tau0, lo, hi, lo_end, hi_end, options_.max_iterations);
+  if (s.status != ProjectionStatus::not_converged) Detail::check_knots(*this, z, lo, hi, s);
+  const Detail::Point& p = s.p;
+  const bool slow = Detail::slow(*this, p);
+
+  bool accept = s.status != ProjectionStatus::not_converged;
+  // A strict minimum (a flat or concave point is not one), unless the curve stands still.
+  if (accept && s.status == ProjectionStatus::converged && !slow &&
+      !(p.H > kFlatHessian * (p.speed2 + std::abs(p.curvature))))
+    accept = false;
+  // Inside the local tube no far part of the curve can be as close.
+  if (accept && !(p.cost <= Detail::far_cost_at(*this, p.tau))) accept = false;
+  // No table sample next to the answer may beat it.
+  if (accept) {
+    const Detail::Query q = Detail::prepare(*this, z);
+    const double nearby = Detail::table_min(*this, q, std::max(lo, p.tau - 2.0 * spacing_),
+                                            std::min(hi, p.tau + 2.0 * spacing_));
+    const double tie = Detail::tie_tolerance(*this);
+    double q2 = q.qa * q.qa + q.psi * q.psi;
+    for (double x : q.q) q2 += x * x;
+    const double floor = 1e-18 * (1.0 + q2);
+    if (p.cost - nearby > tie * std::max(p.cost, nearby) + floor) accept = false;
+  }
+
+  // A P that couples yaw with p, v makes the wrapped cost jump where the yaw error crosses
+  // +-pi, which the local certificates above do not cover: confirm globally.
+  if (accept && yaw_coupled_) {
+    const ProjectionResult g = project_global(z, tau_prev);
+    if (g.cost < p.cost * (1.0 - Detail::tie_tolerance(*this))) accept = false;
+  }
+  if (!accept) {
+    ProjectionResult out = project_global(z, tau_prev);
+    out.evaluations += s.evaluations;
+    // Keep the statuses a caller acts on; a plain success says where it came from.
+    if (out.status == ProjectionStatus::converged) out.status = ProjectionStatus::fell_back_to_global;
+    return out;
+  }
+  ProjectionResult out = Detail::to_result(s);
+  if (slow) out.status = ProjectionStatus::degenerate;
+  return out;
+}
+
+void Projector::project_sequence(const double* Z, int n, bool warm, double tau0,
+                                 ProjectionResult* out) const noexcept {
+  if (Z == nullptr || out == nullptr || n <= 0) return;
+  double tau = tau0;
+  bool have_tau = false;  // a valid answer to warm-start from
+  for (int i = 0; i < n; ++i) {
+    const Vec7 z = Eigen::Map<const Vec7>(Z + static_cast<std::size_t>(i) * 7);
+    if (!warm) {
+      out[i] = project_global(z, tau0);
+      continue;
+    }
+    out[i] = have_tau ? project_warm(z, tau) : project_global(z, tau0);
+    if (out[i].status != ProjectionStatus::invalid_input) {
+      tau = out[i].tau;
+      have_tau = true;
+    }
+  }
+}
+
+}  // namespace manreg
