@@ -99,10 +99,7 @@ def plot_thrust(ax, result: Any) -> None:
     t = log["t"]
     ax.plot(t, log["thrust_cmd"], "r-", lw=0.8, label="command")
     ax.plot(t, log["thrust"], "b-", lw=1.0, label="actual")
-    limit = getattr(result.vehicle, "thrust_max", None)
-    limit = limit() if callable(limit) else limit
-    if limit is not None:
-        ax.axhline(float(limit), color="0.5", lw=0.8, ls="--", label="limit")
+    ax.axhline(result.thrust_limit, color="0.5", lw=0.8, ls="--", label="limit")
     ax.set_ylabel("thrust $f$ [N]")
 
 

@@ -480,6 +480,7 @@ class ScenarioResult:
     vehicle: Any
     gains: Any
     sim_config: Any  # the SimulatorConfig of the run
+    thrust_limit: float = math.inf  # N, the commanded-thrust limit the controller applied
 
     @property
     def crashed(self) -> bool:
@@ -588,7 +589,8 @@ def run_scenario(scenario: Union[str, Scenario], controller: str = "maneuver-reg
                                 crash_reason=str(simlog.crash_reason))
     return ScenarioResult(scenario=scen, controller=name, params=values, setup=setup,
                           simlog=simlog, log=log, path=path, metrics=m, vehicle=vehicle,
-                          gains=gains, sim_config=sim_config)
+                          gains=gains, sim_config=sim_config,
+                          thrust_limit=float(config.max_thrust or vehicle.thrust_max))
 
 
 def run_both(scenario: Union[str, Scenario], **kwargs: Any) -> Dict[str, ScenarioResult]:
