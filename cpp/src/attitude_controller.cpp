@@ -1,4 +1,5 @@
 #include "manreg/attitude_controller.hpp"
+#include "require.hpp"
 
 #include <cmath>
 #include <sstream>
@@ -11,12 +12,7 @@ namespace manreg {
 
 namespace {
 
-void require(bool ok, const std::string& field, double value, const char* what) {
-  if (ok) return;
-  std::ostringstream msg;
-  msg << field << " = " << value << ": " << what;
-  throw std::invalid_argument(msg.str());
-}
+using detail::require;
 
 template <int N>
 void require_each(const Eigen::Matrix<double, N, 1>& v, const char* name, bool strictly_positive) {

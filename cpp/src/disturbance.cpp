@@ -1,4 +1,5 @@
 #include "manreg/disturbance.hpp"
+#include "require.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -11,12 +12,7 @@ namespace manreg {
 
 namespace {
 
-void require(bool ok, const char* field, double value, const char* what) {
-  if (ok) return;
-  std::ostringstream msg;
-  msg << field << " = " << value << ": " << what;
-  throw std::invalid_argument(msg.str());
-}
+using detail::require;
 bool finite_non_negative(double x) { return std::isfinite(x) && x >= 0.0; }
 bool finite_positive(double x) { return std::isfinite(x) && x > 0.0; }
 

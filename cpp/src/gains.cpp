@@ -1,4 +1,5 @@
 #include "manreg/gains.hpp"
+#include "require.hpp"
 
 #include <Eigen/Cholesky>
 #include <sstream>
@@ -10,9 +11,7 @@ namespace manreg {
 namespace {
 
 [[noreturn]] void reject(const std::string& field, double value, const char* why) {
-  std::ostringstream msg;
-  msg << "Gains." << field << " = " << value << ": " << why;
-  throw std::invalid_argument(msg.str());
+  detail::reject("Gains." + field, value, why);
 }
 
 std::string axis_name(const char* gain, int axis) {

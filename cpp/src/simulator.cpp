@@ -1,4 +1,5 @@
 #include "manreg/simulator.hpp"
+#include "require.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -14,12 +15,7 @@ namespace manreg {
 
 namespace {
 
-void require(bool ok, const std::string& field, double value, const char* what) {
-  if (ok) return;
-  std::ostringstream msg;
-  msg << field << " = " << value << ": " << what;
-  throw std::invalid_argument(msg.str());
-}
+using detail::require;
 
 // True when x is an integer multiple of nothing but rounding: |x - round(x)| <= tol max(1, |x|).
 bool near_integer(double x, double tol) { return std::abs(x - std::round(x)) <= tol * std::max(1.0, std::abs(x)); }

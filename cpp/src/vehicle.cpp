@@ -1,4 +1,5 @@
 #include "manreg/vehicle.hpp"
+#include "require.hpp"
 
 #include <sstream>
 #include <stdexcept>
@@ -7,10 +8,7 @@ namespace manreg {
 
 namespace {
 void require(bool ok, const char* field, double value, const char* what) {
-  if (ok) return;
-  std::ostringstream msg;
-  msg << "VehicleParams." << field << " = " << value << ": " << what;
-  throw std::invalid_argument(msg.str());
+  detail::require(ok, std::string("VehicleParams.") + field, value, what);
 }
 bool positive(double x) { return std::isfinite(x) && x > 0.0; }
 }  // namespace
