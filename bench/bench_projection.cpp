@@ -37,7 +37,8 @@ void BM_ProjectWarmLatency(benchmark::State& state, Shape shape) {
     iterations += r.iterations;
     evaluations += r.evaluations;
     fallbacks += r.status == ProjectionStatus::fell_back_to_global;
-    benchmark::DoNotOptimize(tau);
+    // Not DoNotOptimize(tau): with GCC and benchmark 1.7.1 that breaks the warm chain.
+    benchmark::DoNotOptimize(r);
   }
   report_work(state, iterations, evaluations, fallbacks);
 }

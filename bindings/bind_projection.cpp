@@ -138,7 +138,7 @@ void bind_projection(py::module_& m) {
       .def_readwrite("gradient_tolerance", &ProjectorOptions::gradient_tolerance,
                      "where the cost is flat in tau, stop when |g| <= tol (1 + ||z_d'||_P^2)")
       .def_readwrite("warm_window", &ProjectorOptions::warm_window,
-                     "s, half-width of the warm bracket; 0 = 4 table spacings")
+                     "s, half-width of the warm bracket; 0 = max(4 table spacings, 0.05 s)")
       .def_readwrite("hysteresis", &ProjectorOptions::hysteresis,
                      "relative cost; ties within it go to the candidate nearest the hint")
       .def_readwrite("degenerate_speed", &ProjectorOptions::degenerate_speed,

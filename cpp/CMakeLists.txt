@@ -31,3 +31,10 @@ if(NOT SKBUILD)
   install(FILES ${CMAKE_CURRENT_BINARY_DIR}/manregConfig.cmake
     ${CMAKE_CURRENT_BINARY_DIR}/manregConfigVersion.cmake DESTINATION ${MANREG_CMAKE_DIR})
 endif()
+
+# Opt-in for builds that run only where they are built (never for wheels). PUBLIC: Eigen's
+# alignment of fixed-size members depends on the instruction set, so users must match.
+option(MANREG_NATIVE "Compile manreg with -march=native (not portable)" OFF)
+if(MANREG_NATIVE AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_compile_options(manreg_core PUBLIC -march=native)
+endif()

@@ -5,6 +5,9 @@
 #include "manreg/projection.hpp"
 
 #include <Eigen/Cholesky>
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
 #include <algorithm>
 #include <cmath>
 #include <sstream>
@@ -17,6 +20,7 @@ namespace {
 
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr int kAutoTableSize = 2000;
+constexpr double kAutoWarmWindow = 0.05;  // s
 constexpr int kMaxTableSize = 10'000'000;
 // The bottleneck is O(M^2) over at most this many samples (construction only).
 constexpr int kMaxFarSamples = 512;
@@ -158,7 +162,41 @@ struct Projector::Detail {
     const double q0 = q.q[0], q1 = q.q[1], q2 = q.q[2], q3 = q.q[3], q4 = q.q[4], q5 = q.q[5];
     const double qa = q.qa, psi = q.psi;
     const double half = kPi * s.yaw_scale_, period = 2.0 * kPi * s.yaw_scale_;
-    for (int i = 0; i < n; ++i) {
+    int i = 0;
+#if defined(__SSE2__) && !defined(__AVX2__)
+    // By hand: GCC keeps the wrap's branches (no if-conversion under -ftrapping-math).
+    // Wider targets (MANREG_NATIVE) vectorize the plain loop below with masks.
+    {
+      const __m128d vq0 = _mm_set1_pd(q0), vq1 = _mm_set1_pd(q1), vq2 = _mm_set1_pd(q2);
+      const __m128d vq3 = _mm_set1_pd(q3), vq4 = _mm_set1_pd(q4), vq5 = _mm_set1_pd(q5);
+      const __m128d vqa = _mm_set1_pd(qa), vpsi = _mm_set1_pd(psi);
+      const __m128d vhalf = _mm_set1_pd(half), vmhalf = _mm_set1_pd(-half);
+      const __m128d vperiod = _mm_set1_pd(period);
+      for (; i + 2 <= n; i += 2) {
+        __m128d d = _mm_sub_pd(vq0, _mm_loadu_pd(r0 + i));
+        __m128d acc = _mm_mul_pd(d, d);
+        d = _mm_sub_pd(vq1, _mm_loadu_pd(r1 + i));
+        acc = _mm_add_pd(acc, _mm_mul_pd(d, d));
+        d = _mm_sub_pd(vq2, _mm_loadu_pd(r2 + i));
+        acc = _mm_add_pd(acc, _mm_mul_pd(d, d));
+        d = _mm_sub_pd(vq3, _mm_loadu_pd(r3 + i));
+        acc = _mm_add_pd(acc, _mm_mul_pd(d, d));
+        d = _mm_sub_pd(vq4, _mm_loadu_pd(r4 + i));
+        acc = _mm_add_pd(acc, _mm_mul_pd(d, d));
+        d = _mm_sub_pd(vq5, _mm_loadu_pd(r5 + i));
+        acc = _mm_add_pd(acc, _mm_mul_pd(d, d));
+        __m128d dy = _mm_sub_pd(vpsi, _mm_loadu_pd(r7 + i));
+        const __m128d over = _mm_and_pd(_mm_cmpgt_pd(dy, vhalf), vperiod);
+        const __m128d under = _mm_and_pd(_mm_cmple_pd(dy, vmhalf), vperiod);
+        dy = _mm_add_pd(_mm_sub_pd(dy, over), under);
+        if constexpr (kCoupled) dy = _mm_add_pd(dy, _mm_sub_pd(vqa, _mm_loadu_pd(r6 + i)));
+        acc = _mm_add_pd(acc, _mm_mul_pd(dy, dy));
+        _mm_storeu_pd(out + i, acc);
+      }
+      (void)vqa;
+    }
+#endif
+    for (; i < n; ++i) {
       const double d0 = q0 - r0[i], d1 = q1 - r1[i], d2 = q2 - r2[i];
       const double d3 = q3 - r3[i], d4 = q4 - r4[i], d5 = q5 - r5[i];
       double dy = psi - r7[i];
@@ -220,15 +258,20 @@ struct Projector::Detail {
   // an end of a finite maneuver, where the KKT conditions may clamp. Unevaluated edges are a
   // trust region: when Newton would leave it, step halfway toward the edge (or onto a curve
   // end); once g has changed sign, bisect the bracket.
+  // extrapolate: accept a last Newton step without evaluating there when its predicted
+  // error, |dH/dtau| / (2 H) * step^2 with dH/dtau from the last two points, is far below
+  // tau_tolerance; the cost and gradient then come from the Taylor model.
   static Solve newton(const Projector& s, const Vec7& z, double tau, double lo, double hi,
-                      bool lo_end, bool hi_end, int max_iterations) noexcept {
+                      bool lo_end, bool hi_end, int max_iterations,
+                      bool extrapolate = false) noexcept {
     const ProjectorOptions& o = s.options_;
     Solve out;
     evaluate(s, z, tau, out.p);
     out.evaluations = 1;
     bool have_lo = false, have_hi = false;
+    double last_tau = 0.0, last_H = 0.0;  // the point before out.p (evaluations >= 2)
     for (;;) {
-      const Point& p = out.p;
+      Point& p = out.p;
       // KKT at the ends: the cost increases into the interval.
       if (lo_end && p.tau <= lo && p.g >= 0.0) {
         out.status = ProjectionStatus::clamped_start;
@@ -276,6 +319,23 @@ struct Projector::Detail {
                                       : ProjectionStatus::converged;
         break;
       }
+      if (extrapolate && out.evaluations >= 2 && !toward_open_edge && !to_end && p.H > 0.0 &&
+          next > lo && next < hi && next == p.tau - p.g / p.H && last_tau != p.tau) {
+        const double step = next - p.tau;
+        const double dH = (p.H - last_H) / (p.tau - last_tau);
+        const double error = std::abs(dH) / (2.0 * p.H) * step * step;
+        if (std::abs(step) <= 1e-4 && error <= 1e-2 * o.tau_tolerance) {
+          ++out.iterations;
+          p.cost = std::max(p.cost + p.g * step, 0.0);  // cost + 2 g step + H step^2
+          p.g = 0.5 * dH * step * step;
+          p.H += dH * step;
+          p.tau = next;
+          out.status = ProjectionStatus::converged;
+          break;
+        }
+      }
+      last_tau = p.tau;
+      last_H = p.H;
       ++out.iterations;
       evaluate(s, z, next, out.p);
       ++out.evaluations;
@@ -312,7 +372,36 @@ struct Projector::Detail {
     worst = r.count < kMaxCandidates ? kInf : r.cand[kMaxCandidates - 1].cost;
   }
 
+  // Min and max of a block, in SIMD lanes (the compiler will not reorder a min reduction).
+  static void block_range(const double* __restrict c, int n, double& lo, double& hi) noexcept {
+    int k = 0;
+#if defined(__SSE2__)
+    __m128d l0 = _mm_set1_pd(kInf), l1 = l0, u0 = _mm_set1_pd(-kInf), u1 = u0;
+    for (; k + 4 <= n; k += 4) {
+      const __m128d a = _mm_loadu_pd(c + k), b = _mm_loadu_pd(c + k + 2);
+      l0 = _mm_min_pd(l0, a);
+      l1 = _mm_min_pd(l1, b);
+      u0 = _mm_max_pd(u0, a);
+      u1 = _mm_max_pd(u1, b);
+    }
+    alignas(16) double l[2], u[2];
+    _mm_store_pd(l, _mm_min_pd(l0, l1));
+    _mm_store_pd(u, _mm_max_pd(u0, u1));
+    lo = std::min(l[0], l[1]);
+    hi = std::max(u[0], u[1]);
+#else
+    lo = kInf;
+    hi = -kInf;
+#endif
+    for (; k < n; ++k) {
+      lo = std::min(lo, c[k]);
+      hi = std::max(hi, c[k]);
+    }
+  }
+
   // One pass over the table: the best few local minima of the sampled cost, its range.
+  // Per block a branch-free min/max first; the serial local-minimum pass runs only in blocks
+  // whose minimum could enter the candidate list (below its worst entry).
   template <bool kCoupled>
   static void scan(const Projector& s, const Query& q, Scan& r) noexcept {
     const int N = s.table_size_;
@@ -326,18 +415,46 @@ struct Projector::Detail {
       const int n = std::min(kBlock, N - begin);
       block_costs<kCoupled>(s, q, begin, n, buf);
       if (begin == 0) first = buf[0];
-      for (int k = 0; k < n; ++k) {
-        const double c = buf[k];
-        if (c < r.min_cost) {
-          r.min_cost = c;
-          r.argmin = begin + k;
+      double lo, hi;
+      block_range(buf, n, lo, hi);
+      r.max_cost = std::max(r.max_cost, hi);
+      if (lo < r.min_cost) {
+        r.min_cost = lo;
+        int k = 0;
+        while (!(buf[k] == lo)) ++k;  // the first sample at the minimum
+        r.argmin = begin + k;
+      }
+      // prev1 (sample begin + k - 1) is a local minimum of the sampled cost.
+      if (prev1 < worst && prev1 <= prev2 && prev1 < buf[0] && begin > 0)
+        insert(r, prev1, begin - 1, worst);
+      if (lo < worst && n >= 2) {
+        // Sample begin: its left neighbour is the previous block's last.
+        if (buf[0] < worst && buf[0] <= prev1 && buf[0] < buf[1]) insert(r, buf[0], begin, worst);
+        int k = 1;
+#if defined(__SSE2__)
+        // Samples 1 .. n - 2: a SIMD mask of local minima, then only its set bits.
+        for (; k + 2 <= n - 1; k += 2) {
+          const __m128d c = _mm_loadu_pd(buf + k);
+          const __m128d m = _mm_and_pd(_mm_cmple_pd(c, _mm_loadu_pd(buf + k - 1)),
+                                       _mm_cmplt_pd(c, _mm_loadu_pd(buf + k + 1)));
+          const int bits = _mm_movemask_pd(_mm_and_pd(m, _mm_cmplt_pd(c, _mm_set1_pd(worst))));
+          if (bits == 0) continue;
+          for (int j = 0; j < 2; ++j) {
+            const double cj = buf[k + j];
+            if ((bits >> j & 1) && cj < worst) insert(r, cj, begin + k + j, worst);
+          }
         }
-        r.max_cost = std::max(r.max_cost, c);
-        // prev1 (sample begin + k - 1) is a local minimum of the sampled cost.
-        if (prev1 < worst && prev1 <= prev2 && prev1 < c && begin + k > 0)
-          insert(r, prev1, begin + k - 1, worst);
-        prev2 = prev1;
-        prev1 = c;
+#endif
+        for (; k < n - 1; ++k) {
+          const double c = buf[k];
+          if (c < worst && c <= buf[k - 1] && c < buf[k + 1]) insert(r, c, begin + k, worst);
+        }
+        prev2 = buf[n - 2];
+        prev1 = buf[n - 1];
+      } else {
+        // No sample of this block can enter the list; keep the last two for the next block.
+        prev2 = n >= 2 ? buf[n - 2] : prev1;
+        prev1 = buf[n - 1];
       }
     }
     const double after = periodic ? first : kInf;
@@ -474,15 +591,20 @@ struct Projector::Detail {
     double best = kInf;
     const double first = std::ceil(lo / h), last = std::floor(hi / h);
     if (!(last - first < 2.0 * N)) return kInf;  // a window longer than the table: skip
-    for (long k = static_cast<long>(first); k <= static_cast<long>(last); ++k) {
-      long i = k;
-      if (s.trajectory_.periodic()) {
-        i %= N;
-        if (i < 0) i += N;
-      } else if (i < 0 || i >= N) {
-        continue;
+    long k = static_cast<long>(first);
+    const long end = static_cast<long>(last);
+    if (k > end) return kInf;
+    if (s.trajectory_.periodic()) {
+      // One modulo for the first sample, then step with a wrap.
+      long i = k % N;
+      if (i < 0) i += N;
+      for (; k <= end; ++k) {
+        best = std::min(best, sample_cost(s, q, static_cast<int>(i)));
+        if (++i == N) i = 0;
       }
-      best = std::min(best, sample_cost(s, q, static_cast<int>(i)));
+    } else {
+      for (k = std::max(k, 0L); k <= std::min(end, static_cast<long>(N) - 1); ++k)
+        best = std::min(best, sample_cost(s, q, static_cast<int>(k)));
     }
     return best;
   }
@@ -556,7 +678,9 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
   spacing_ = periodic ? T / N : T / (N - 1);
   table_stride_ = (N + 7) / 8 * 8;
   table_.assign(static_cast<std::size_t>(8) * table_stride_, 0.0);
-  warm_window_ = options_.warm_window > 0.0 ? options_.warm_window : 4.0 * spacing_;
+  // Auto: at least a few 100 Hz control periods, which is how far the answer moves.
+  warm_window_ = options_.warm_window > 0.0 ? options_.warm_window
+                                            : std::max(4.0 * spacing_, kAutoWarmWindow);
   if (periodic) warm_window_ = std::min(warm_window_, 0.5 * T);
 
   // A tangent in the table's (whitened) coordinates: an isometry of the P-metric.
@@ -905,8 +1029,11 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
     }
   }
   Detail::Solve s =
-      Detail::newton(*this, z, tau0, lo, hi, lo_end, hi_end, options_.max_iterations);
-  if (s.status != ProjectionStatus::not_converged) Detail::check_knots(*this, z, lo, hi, s);
+      Detail::newton(*this, z, tau0, lo, hi, lo_end, hi_end, options_.max_iterations, true);
+  // The knots near the answer (the span of the default window before it grew past 4 h).
+  if (s.status != ProjectionStatus::not_converged)
+    Detail::check_knots(*this, z, std::max(lo, s.p.tau - 4.0 * spacing_),
+                        std::min(hi, s.p.tau + 4.0 * spacing_), s);
   const Detail::Point& p = s.p;
   const bool slow = Detail::slow(*this, p);
 

@@ -561,7 +561,7 @@ class ProjectorOptions:
     @property
     def warm_window(self) -> float:
         """
-        s, half-width of the warm bracket; 0 = 4 table spacings
+        s, half-width of the warm bracket; 0 = max(4 table spacings, 0.05 s)
         """
     @warm_window.setter
     def warm_window(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:

@@ -38,7 +38,7 @@ struct ProjectorOptions {
   double tau_tolerance = 1e-10;  // s, stop when |delta tau| is below
   double gradient_tolerance = 1e-13;  // where the cost is flat in tau (the Newton step says
                                       // nothing), stop when |g| <= tol * (1 + ||z_d'||_P^2)
-  double warm_window = 0.0;     // s, half-width of the warm bracket; 0 = 4 table spacings
+  double warm_window = 0.0;     // s, half-width of the warm bracket; 0 = max(4 table spacings, 0.05 s)
   double hysteresis = 1e-9;     // relative cost; ties within it go to the candidate near tau_prev
   double degenerate_speed = 1e-9;  // ||z_d'||_P below this is degenerate
 
