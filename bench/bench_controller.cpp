@@ -43,12 +43,7 @@ void BM_ControllerStep(benchmark::State& state, Shape shape, manreg::TimeSource 
   manreg::ControllerConfig config;
   config.time_source = source;
   manreg::Controller controller(traj, config);
-#ifdef MANREG_BENCH_HAVE_SIMULATOR
-  const manreg_bench::QuerySet q = manreg_bench::closed_loop_queries(
-      traj, source, traj.periodic() ? 20.0 : traj.duration());
-#else
-  const manreg_bench::QuerySet q = manreg_bench::make_queries(traj);
-#endif
+  const manreg_bench::QuerySet q = manreg_bench::controller_queries(traj, source);
   manreg::ControlOutput out;
   std::size_t k = 0;
   long iterations = 0, evaluations = 0, fallbacks = 0;

@@ -141,6 +141,17 @@ inline QuerySet closed_loop_queries(const manreg::Trajectory& traj, manreg::Time
 }
 #endif
 
+// What Controller::step is timed on: closed-loop states when the simulator is built,
+// otherwise the synthetic set.
+inline QuerySet controller_queries(const manreg::Trajectory& traj, manreg::TimeSource source) {
+#ifdef MANREG_BENCH_HAVE_SIMULATOR
+  return closed_loop_queries(traj, source, traj.periodic() ? 20.0 : traj.duration());
+#else
+  (void)source;
+  return make_queries(traj);
+#endif
+}
+
 // Walks a query set as a control loop would: forward, and for a periodic maneuver on into
 // the next lap; a finite one is walked back and forth so the chain of warm starts never
 // jumps (each step moves the true tau by one dt either way).
