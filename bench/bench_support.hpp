@@ -141,8 +141,7 @@ inline QuerySet closed_loop_queries(const manreg::Trajectory& traj, manreg::Time
 }
 #endif
 
-// What Controller::step is timed on: closed-loop states when the simulator is built,
-// otherwise the synthetic set.
+// Closed-loop states when the simulator is built, otherwise the synthetic set.
 inline QuerySet controller_queries(const manreg::Trajectory& traj, manreg::TimeSource source) {
 #ifdef MANREG_BENCH_HAVE_SIMULATOR
   return closed_loop_queries(traj, source, traj.periodic() ? 20.0 : traj.duration());
@@ -150,6 +149,12 @@ inline QuerySet controller_queries(const manreg::Trajectory& traj, manreg::TimeS
   (void)source;
   return make_queries(traj);
 #endif
+}
+
+// The warm-projection query set: closed-loop (maneuver regulation) or synthetic.
+inline QuerySet projection_queries(const manreg::Trajectory& traj, bool closed_loop) {
+  return closed_loop ? controller_queries(traj, manreg::TimeSource::projection)
+                     : make_queries(traj);
 }
 
 // Walks a query set as a control loop would: forward, and for a periodic maneuver on into

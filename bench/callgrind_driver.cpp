@@ -60,15 +60,10 @@ __attribute__((noinline)) void timed_controller(manreg::Controller& c, const man
 int warm(Shape shape, bool closed_loop, long count) {
   const manreg::Trajectory traj = manreg_bench::make_trajectory(shape);
   const manreg::Projector projector(traj, manreg_bench::metric());
-#ifdef MANREG_BENCH_HAVE_SIMULATOR
-  const manreg_bench::QuerySet q =
-      closed_loop ? manreg_bench::closed_loop_queries(traj, manreg::TimeSource::projection,
-                                                      traj.periodic() ? 20.0 : traj.duration())
-                  : manreg_bench::make_queries(traj);
-#else
+#ifndef MANREG_BENCH_HAVE_SIMULATOR
   if (closed_loop) return 2;
-  const manreg_bench::QuerySet q = manreg_bench::make_queries(traj);
 #endif
+  const manreg_bench::QuerySet q = manreg_bench::projection_queries(traj, closed_loop);
   manreg_bench::QueryWalk walk(q.size(), traj.periodic() && !closed_loop);
   const double tau0 = projector.project_global(q.z[0], 0.0).tau;
   const long evals = timed_warm(projector, q, walk, tau0, count);

@@ -152,15 +152,10 @@ void warm_projection(const Options& o, Shape shape, bool closed_loop, double tar
   if (!selected(o, name)) return;
   const manreg::Trajectory traj = manreg_bench::make_trajectory(shape);
   const manreg::Projector projector(traj, manreg_bench::metric());
-#ifdef MANREG_BENCH_HAVE_SIMULATOR
-  const manreg_bench::QuerySet q =
-      closed_loop ? manreg_bench::closed_loop_queries(traj, manreg::TimeSource::projection,
-                                                      traj.periodic() ? 20.0 : traj.duration())
-                  : manreg_bench::make_queries(traj);
-#else
+#ifndef MANREG_BENCH_HAVE_SIMULATOR
   if (closed_loop) return;
-  const manreg_bench::QuerySet q = manreg_bench::make_queries(traj);
 #endif
+  const manreg_bench::QuerySet q = manreg_bench::projection_queries(traj, closed_loop);
   // A closed-loop record is walked back and forth too (it does not close on itself).
   manreg_bench::QueryWalk walk(q.size(), traj.periodic() && !closed_loop);
   double tau = projector.project_global(q.z[0], 0.0).tau;

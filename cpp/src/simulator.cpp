@@ -40,6 +40,16 @@ Mat3 rotation_of(const Vec4& q) noexcept {
   return Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
 }
 
+// (p, v, R, omega) of the quaternion state.
+RigidBodyState full_state(const RigidBody::State& x) noexcept {
+  RigidBodyState out;
+  out.p = x.p;
+  out.v = x.v;
+  out.R = rotation_of(x.q);
+  out.omega = x.omega;
+  return out;
+}
+
 void body_rate(const VehicleParams& vehicle, const BodyState& x, double thrust, const Vec3& torque,
                const Vec3& force, BodyState& out) noexcept {
   const Vec3& I = vehicle.inertia;
@@ -159,14 +169,7 @@ void RigidBody::set_state(const RigidBodyState& x) {
   x_.omega = x.omega;
 }
 
-RigidBodyState RigidBody::state() const noexcept {
-  RigidBodyState out;
-  out.p = x_.p;
-  out.v = x_.v;
-  out.R = rotation_of(x_.q);
-  out.omega = x_.omega;
-  return out;
-}
+RigidBodyState RigidBody::state() const noexcept { return full_state(x_); }
 
 void RigidBody::step(double dt, double thrust, const Vec3& torque, const Vec3& external_force) noexcept {
   BodyState k1, k2, k3, k4, tmp;
@@ -338,14 +341,7 @@ void Simulator::reset(const RigidBodyState& initial) {
   stopped_ = false;
 }
 
-RigidBodyState Simulator::state() const noexcept {
-  RigidBodyState out;
-  out.p = body_.p;
-  out.v = body_.v;
-  out.R = rotation_of(body_.q);
-  out.omega = body_.omega;
-  return out;
-}
+RigidBodyState Simulator::state() const noexcept { return full_state(body_); }
 
 void Simulator::hover_step(const Vec7& z, ControlOutput& out) noexcept {
   const Gains& k = controller_.config().gains;
