@@ -35,7 +35,8 @@ void bind_controller(py::module_& m) {
   py::class_<ControllerConfig>(m, "ControllerConfig", "Configuration of a Controller.")
       .def(py::init([](const VehicleParams& vehicle, const Gains& gains, TimeSource time_source,
                        const ProjectorOptions& projector, const Vec3& integral_limit,
-                       bool project_with_integral, double max_thrust, double rest_speed) {
+                       bool project_with_integral, double max_thrust, double rest_speed,
+                       double branch_hysteresis) {
              ControllerConfig c;
              c.vehicle = vehicle;
              c.gains = gains;
@@ -45,6 +46,7 @@ void bind_controller(py::module_& m) {
              c.project_with_integral = project_with_integral;
              c.max_thrust = max_thrust;
              c.rest_speed = rest_speed;
+             c.branch_hysteresis = branch_hysteresis;
              c.validate();
              return c;
            }),
@@ -54,7 +56,8 @@ void bind_controller(py::module_& m) {
            py::arg_v("projector", ProjectorOptions{}, "ProjectorOptions()"),
            py::arg("integral_limit") = ControllerConfig{}.integral_limit,
            py::arg("project_with_integral") = true, py::arg("max_thrust") = 0.0,
-           py::arg("rest_speed") = ControllerConfig{}.rest_speed)
+           py::arg("rest_speed") = ControllerConfig{}.rest_speed,
+           py::arg("branch_hysteresis") = ControllerConfig{}.branch_hysteresis)
       .def_readwrite("vehicle", &ControllerConfig::vehicle)
       .def_readwrite("gains", &ControllerConfig::gains)
       .def_readwrite("time_source", &ControllerConfig::time_source)
@@ -67,6 +70,9 @@ void bind_controller(py::module_& m) {
                      "N, limit on the commanded total thrust; 0 = the vehicle's")
       .def_readwrite("rest_speed", &ControllerConfig::rest_speed,
                      "m/s; where the maneuver is at rest tau advances with the clock")
+      .def_readwrite("branch_hysteresis", &ControllerConfig::branch_hysteresis,
+                     "m; keep the part of the curve until another is closer by the cost of "
+                     "this position error; 0 = exact argmin")
       .def("validate", &ControllerConfig::validate);
 
   py::class_<ControlOutput>(m, "ControlOutput", "What one control step writes.")

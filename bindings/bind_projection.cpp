@@ -72,7 +72,7 @@ std::string repr(const ProjectorOptions& o) {
   s << "ProjectorOptions(table_size=" << o.table_size << ", max_iterations=" << o.max_iterations
     << ", tau_tolerance=" << o.tau_tolerance << ", gradient_tolerance=" << o.gradient_tolerance
     << ", warm_window=" << o.warm_window << ", hysteresis=" << o.hysteresis
-    << ", degenerate_speed=" << o.degenerate_speed << ")";
+    << ", hysteresis_cost=" << o.hysteresis_cost << ", degenerate_speed=" << o.degenerate_speed << ")";
   return s.str();
 }
 
@@ -112,7 +112,7 @@ void bind_projection(py::module_& m) {
                                "Settings of a Projector, checked when it is built.")
       .def(py::init([](int table_size, int max_iterations, double tau_tolerance,
                        double gradient_tolerance, double warm_window, double hysteresis,
-                       double degenerate_speed) {
+                       double hysteresis_cost, double degenerate_speed) {
              ProjectorOptions o;
              o.table_size = table_size;
              o.max_iterations = max_iterations;
@@ -120,6 +120,7 @@ void bind_projection(py::module_& m) {
              o.gradient_tolerance = gradient_tolerance;
              o.warm_window = warm_window;
              o.hysteresis = hysteresis;
+             o.hysteresis_cost = hysteresis_cost;
              o.degenerate_speed = degenerate_speed;
              o.validate();
              return o;
@@ -129,6 +130,7 @@ void bind_projection(py::module_& m) {
            py::arg("tau_tolerance") = d.tau_tolerance,
            py::arg("gradient_tolerance") = d.gradient_tolerance,
            py::arg("warm_window") = d.warm_window, py::arg("hysteresis") = d.hysteresis,
+           py::arg("hysteresis_cost") = d.hysteresis_cost,
            py::arg("degenerate_speed") = d.degenerate_speed)
       .def_readwrite("table_size", &ProjectorOptions::table_size,
                      "samples over one duration; 0 = auto (2000)")
@@ -141,6 +143,9 @@ void bind_projection(py::module_& m) {
                      "s, half-width of the warm bracket; 0 = max(4 table spacings, 0.05 s)")
       .def_readwrite("hysteresis", &ProjectorOptions::hysteresis,
                      "relative cost; ties within it go to the candidate nearest the hint")
+      .def_readwrite("hysteresis_cost", &ProjectorOptions::hysteresis_cost,
+                     "absolute cost; with a hint, a minimum within it of the best is kept "
+                     "when it lies nearer the hint (branch hysteresis)")
       .def_readwrite("degenerate_speed", &ProjectorOptions::degenerate_speed,
                      "||z_d'||_P below this is degenerate")
       .def("validate", &ProjectorOptions::validate, "Raise ValueError naming a bad field.")

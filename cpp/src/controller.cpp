@@ -31,6 +31,16 @@ Status status_of(ProjectionStatus s) noexcept {
   return Status::ok;
 }
 
+// The projector options with hysteresis_cost raised to the cost of a branch_hysteresis
+// position error along the axis the metric weighs least.
+ProjectorOptions with_branch_hysteresis(const ControllerConfig& config, const LyapunovMetric& metric) {
+  ProjectorOptions options = config.projector;
+  const double weight = metric.P_z.diagonal().head<3>().minCoeff();
+  const double cost = config.branch_hysteresis * config.branch_hysteresis * weight;
+  options.hysteresis_cost = std::max(options.hysteresis_cost, cost);
+  return options;
+}
+
 }  // namespace
 
 void ControllerConfig::validate() const {
@@ -53,6 +63,12 @@ void ControllerConfig::validate() const {
         << " N";
     throw std::invalid_argument(msg.str());
   }
+  if (!std::isfinite(branch_hysteresis) || branch_hysteresis < 0.0) {
+    std::ostringstream msg;
+    msg << "ControllerConfig.branch_hysteresis = " << branch_hysteresis
+        << ": must be finite and >= 0";
+    throw std::invalid_argument(msg.str());
+  }
   if (!std::isfinite(rest_speed) || rest_speed < 0.0) {
     std::ostringstream msg;
     msg << "ControllerConfig.rest_speed = " << rest_speed << ": must be finite and >= 0";
@@ -64,7 +80,7 @@ Controller::Controller(Trajectory trajectory, const ControllerConfig& config)
     : config_(validated(config)),
       command_vehicle_(with_thrust_limit(config.vehicle, config.max_thrust)),
       metric_(lyapunov_metric(config.gains)),
-      projector_(std::move(trajectory), metric_.P_z, config.projector) {}
+      projector_(std::move(trajectory), metric_.P_z, with_branch_hysteresis(config, metric_)) {}
 
 void Controller::reset(double t_start) noexcept {
   t_start_ = std::isfinite(t_start) ? t_start : 0.0;

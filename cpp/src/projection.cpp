@@ -88,6 +88,8 @@ void ProjectorOptions::validate() const {
     fail_options("warm_window must be >= 0 (0 = auto) and finite, got " + num(warm_window));
   if (!(hysteresis >= 0.0 && hysteresis < 1.0))
     fail_options("hysteresis must be in [0, 1), got " + num(hysteresis));
+  if (!(hysteresis_cost >= 0.0) || !std::isfinite(hysteresis_cost))
+    fail_options("hysteresis_cost must be >= 0 and finite, got " + num(hysteresis_cost));
   if (!(degenerate_speed >= 0.0) || !std::isfinite(degenerate_speed))
     fail_options("degenerate_speed must be >= 0 and finite, got " + num(degenerate_speed));
 }
@@ -520,10 +522,22 @@ struct Projector::Detail {
     return out;
   }
 
+  // How far the cost can dip below min(ca, cb) inside table interval k: H h^2 / 4 with
+  // H = d^2 cost / dtau^2 / 2 <= ||z_d'||^2 + ||e|| ||z_d''|| (the interval's own maxima), and
+  // ||e|| <= sqrt(cost) + ||z_d'|| h.
+  static double interval_dip(const Projector& s, int k, double cost) noexcept {
+    const double h = s.spacing_;
+    const double v = s.interval_speed_[static_cast<std::size_t>(k)];
+    const double a = s.interval_accel_[static_cast<std::size_t>(k)];
+    return 0.25 * (v * v + (std::sqrt(std::max(cost, 0.0)) + v * h) * a) * h * h;
+  }
+
   // Where the cost is flat (near a rest-to-rest end, say) a minimum deeper than the samples
   // show can hide in the intervals beside a candidate: polish each interval next to sample i
-  // whose samples come within `threshold` (the best sample plus its sampling error).
-  static void walk(const Projector& s, const Vec7& z, const Query& q, int i, double threshold,
+  // whose own dip bound lets it hold a cost below `bound` (the best polished cost); stop at
+  // the first that cannot. Local bounds: where the curve is slow they are tiny, so the walk
+  // stops within a few intervals instead of polishing a whole flat rest stretch.
+  static void walk(const Projector& s, const Vec7& z, const Query& q, int i, double bound,
                    Solve& best, int& evaluations) noexcept {
     const int N = s.table_size_;
     const bool periodic = s.trajectory_.periodic();
@@ -538,7 +552,8 @@ struct Projector::Detail {
         const long b = a + dir;
         if (!periodic && (b < 0 || b >= N)) break;
         const double cb = sample_cost(s, q, index(b));
-        if (!(std::min(ca, cb) < threshold)) break;
+        const double low = std::min(ca, cb);
+        if (!(low - interval_dip(s, index(std::min(a, b)), low) < bound)) break;
         double lo, hi;
         if (periodic) {
           lo = sample_tau(s, i) + (std::min(a, b) - i) * h;
@@ -553,6 +568,7 @@ struct Projector::Detail {
         check_knots(s, z, lo, hi, r);
         evaluations += r.evaluations;
         if (r.p.cost < best.p.cost) best = r;
+        bound = std::min(bound, r.p.cost);
         a = b;
         ca = cb;
       }
@@ -723,6 +739,25 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
   }
   max_speed_ = std::sqrt(max_speed2);
   max_accel_ = std::sqrt(max_accel2);
+
+  // Per table interval: the largest ||z_d'||_P and ||z_d''||_P, from 5 points across it
+  // (25 % spare on the acceleration; the speed between points grows by at most a h / 8).
+  {
+    const int intervals = periodic ? N : N - 1;
+    interval_speed_.assign(static_cast<std::size_t>(N), 0.0);
+    interval_accel_.assign(static_cast<std::size_t>(N), 0.0);
+    for (int k = 0; k < intervals; ++k) {
+      double v = 0.0, a = 0.0;
+      for (int j = 0; j <= 4; ++j) {
+        trajectory_.evaluate_state(Detail::sample_tau(*this, k) + 0.25 * j * spacing_, jet);
+        v = std::max(v, to_table(jet.dz).norm());
+        a = std::max(a, to_table(jet.ddz).norm());
+      }
+      a *= 1.25;
+      interval_accel_[static_cast<std::size_t>(k)] = a;
+      interval_speed_[static_cast<std::size_t>(k)] = v + 0.125 * a * spacing_;
+    }
+  }
 
   // Cumulative turning of the whitened tangent (stationary samples carry no direction).
   std::vector<double> turning(static_cast<std::size_t>(N), 0.0);
@@ -947,7 +982,9 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
     return Detail::to_result(s);
   }
 
-  // Polish the best two basins, and any other that sampling error could make the best.
+  // Polish the best two basins, and any other that sampling error (or, with a hint, the
+  // branch hysteresis) could make the chosen one.
+  const double held = has_hint ? options_.hysteresis_cost : 0.0;
   Detail::Solve solved[kMaxCandidates];
   int count = 0, evaluations = 0;
   const double h = spacing_;
@@ -955,7 +992,7 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
     const double c = scan.cand[k].cost;
     const double margin =
         0.5 * (max_speed_ * max_speed_ + (std::sqrt(c) + max_speed_ * h) * max_accel_) * h * h;
-    if (k >= 2 && c - margin > scan.cand[0].cost) continue;
+    if (k >= 2 && c - margin > scan.cand[0].cost + held) continue;
     solved[count] = Detail::polish(*this, z, scan.cand[k].index);
     evaluations += solved[count].evaluations;
     ++count;
@@ -974,7 +1011,7 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
       if (!(scan.cand[k].cost < threshold)) continue;
       Detail::Solve found;
       found.p.cost = kInf;
-      Detail::walk(*this, z, q, scan.cand[k].index, threshold, found, evaluations);
+      Detail::walk(*this, z, q, scan.cand[k].index, c, found, evaluations);
       if (found.p.cost < solved[best].p.cost) solved[best] = found;
     }
   }
@@ -989,9 +1026,14 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   bool degenerate = false;
   int chosen = best;
   double chosen_distance = has_hint ? tau_distance(solved[best].p.tau, tau_hint, T, periodic) : 0.0;
+  // Branch hysteresis (hysteresis_cost): with a hint, a minimum within it of the best is
+  // held if it lies nearer the hint; not a degenerate answer, a choice of branch.
   for (int k = 0; k < count; ++k) {
-    if (k == best || solved[k].p.cost > best_cost + tie * best_cost + floor) continue;
-    if (tau_distance(solved[k].p.tau, solved[best].p.tau, T, periodic) > 2.0 * h) degenerate = true;
+    if (k == best) continue;
+    const bool tied = solved[k].p.cost <= best_cost + tie * best_cost + floor;
+    if (!tied && solved[k].p.cost > best_cost + held) continue;
+    if (tied && tau_distance(solved[k].p.tau, solved[best].p.tau, T, periodic) > 2.0 * h)
+      degenerate = true;
     if (has_hint) {
       const double d = tau_distance(solved[k].p.tau, tau_hint, T, periodic);
       if (d < chosen_distance) {

@@ -502,7 +502,7 @@ class ProjectorOptions:
     """
     Settings of a Projector, checked when it is built.
     """
-    def __init__(self, *, table_size: typing.SupportsInt | typing.SupportsIndex = 0, max_iterations: typing.SupportsInt | typing.SupportsIndex = 8, tau_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-10, gradient_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-13, warm_window: typing.SupportsFloat | typing.SupportsIndex = 0.0, hysteresis: typing.SupportsFloat | typing.SupportsIndex = 1e-09, degenerate_speed: typing.SupportsFloat | typing.SupportsIndex = 1e-09) -> None:
+    def __init__(self, *, table_size: typing.SupportsInt | typing.SupportsIndex = 0, max_iterations: typing.SupportsInt | typing.SupportsIndex = 8, tau_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-10, gradient_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-13, warm_window: typing.SupportsFloat | typing.SupportsIndex = 0.0, hysteresis: typing.SupportsFloat | typing.SupportsIndex = 1e-09, hysteresis_cost: typing.SupportsFloat | typing.SupportsIndex = 0.0, degenerate_speed: typing.SupportsFloat | typing.SupportsIndex = 1e-09) -> None:
         ...
     def __repr__(self) -> str:
         ...
@@ -533,6 +533,14 @@ class ProjectorOptions:
         """
     @hysteresis.setter
     def hysteresis(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def hysteresis_cost(self) -> float:
+        """
+        absolute cost; with a hint, a minimum within it of the best is kept when it lies nearer the hint (branch hysteresis)
+        """
+    @hysteresis_cost.setter
+    def hysteresis_cost(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def max_iterations(self) -> int:
@@ -655,9 +663,17 @@ class ControllerConfig:
     projector: ProjectorOptions
     time_source: TimeSource
     vehicle: VehicleParams
-    def __init__(self, *, vehicle: VehicleParams = ..., gains: Gains = ..., time_source: TimeSource = ..., projector: ProjectorOptions = ..., integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., project_with_integral: bool = True, max_thrust: typing.SupportsFloat | typing.SupportsIndex = 0.0, rest_speed: typing.SupportsFloat | typing.SupportsIndex = 0.02) -> None:
+    def __init__(self, *, vehicle: VehicleParams = ..., gains: Gains = ..., time_source: TimeSource = ..., projector: ProjectorOptions = ..., integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., project_with_integral: bool = True, max_thrust: typing.SupportsFloat | typing.SupportsIndex = 0.0, rest_speed: typing.SupportsFloat | typing.SupportsIndex = 0.02, branch_hysteresis: typing.SupportsFloat | typing.SupportsIndex = 0.05) -> None:
         ...
     def validate(self) -> None:
+        ...
+    @property
+    def branch_hysteresis(self) -> float:
+        """
+        m; keep the part of the curve until another is closer by the cost of this position error; 0 = exact argmin
+        """
+    @branch_hysteresis.setter
+    def branch_hysteresis(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def integral_limit(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:

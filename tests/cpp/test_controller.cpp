@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <random>
 #include <vector>
 
 #include "manreg/controller.hpp"
@@ -212,4 +213,44 @@ TEST_CASE("without the rest rule, pure projection never leaves a rest start") {
   }
   CHECK(out.tau < 0.05);  // stuck where z_d' = 0: the degenerate place the rule handles
   CHECK((x.head<3>() - Vec3(0.5, 0, -1)).norm() < 1e-3);
+}
+
+TEST_CASE("from a noisy rest start, maneuver regulation sets off on a maneuver that ends there") {
+  // The figure8 ends at rest where it starts: at the start, measurement noise alone makes
+  // the end as close as the start. branch_hysteresis keeps the start until the vehicle is
+  // on its way; with the exact argmin the reference sits at the end and nothing moves.
+  const Trajectory figure8 = Trajectory::from_crazyswarm_csv(
+      manreg_test::data_dir() + "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
+      Vec3(0, 0, -1));
+  const VehicleParams vehicle;
+  const double T = figure8.duration();
+  for (double hysteresis : {ControllerConfig{}.branch_hysteresis, 0.0}) {
+    ControllerConfig config = config_for(TimeSource::projection, Gains{});
+    config.branch_hysteresis = hysteresis;
+    Controller regulation(figure8, config);
+    std::mt19937_64 rng(7);
+    std::normal_distribution<double> noise(0.0, 1.0);
+    Vec7 x = figure8.state(0.0);
+    ControlOutput out;
+    double furthest = 0.0, worst = 0.0;
+    for (int k = 0; k * 0.01 < T + 1.0; ++k) {
+      Vec7 z = x;
+      for (int i = 0; i < 3; ++i) {
+        z[i] += 0.001 * noise(rng);
+        z[3 + i] += 0.01 * noise(rng);
+      }
+      regulation.step(k * 0.01, z, out);
+      for (int j = 0; j < 10; ++j) x = rk4(vehicle, x, out.command.as_vector(), 1e-3);
+      furthest = std::max(furthest, out.tau < T - 0.5 ? out.tau : 0.0);
+      worst = std::max(worst, (x.head<3>() - out.z_ref.head<3>()).norm());
+    }
+    CAPTURE(hysteresis);
+    INFO("furthest tau short of the end " << furthest << ", worst " << worst);
+    if (hysteresis > 0.0) {
+      CHECK(furthest > T - 1.0);  // flew (nearly) the whole maneuver
+      CHECK(worst < 0.2);
+    } else {
+      CHECK(furthest < 0.5);  // never set off
+    }
+  }
 }

@@ -719,3 +719,35 @@ TEST_CASE("uniqueness tube") {
 }
 
 }  // TEST_SUITE
+
+TEST_CASE("branch hysteresis keeps the hinted end of a maneuver that ends where it starts") {
+  // The Crazyswarm figure8 starts and ends at rest at one point: slowing into the end, the
+  // vehicle is also near the speed-up out of the start. The oracle finds both minima.
+  const Trajectory t = crazyswarm_figure8();
+  const Mat7 P = manreg::lyapunov_metric(Gains{}).P_z;
+  const double T = t.duration();
+  const Oracle oracle(t, P, 40000);
+  Vec7 z = t.state(T - 0.15);
+  z.head<3>() += Vec3(0.004, -0.003, 0.002);
+  const OracleAnswer a = oracle.solve(z);
+  REQUIRE(a.best.tau > T - 0.5);  // on the end, where it is
+  REQUIRE(a.second.tau < 0.5);    // and the start's speed-up, a little farther
+  const double gap = a.second.cost - a.best.cost;
+  REQUIRE(gap > 0.0);
+  for (double scale : {0.0, 0.5, 2.0}) {
+    ProjectorOptions o;
+    o.hysteresis_cost = scale * gap;
+    const Projector proj(t, P, o);
+    CAPTURE(scale);
+    // No hint, or a hint at the end: the argmin.
+    CHECK(std::abs(proj.project_global(z).tau - a.best.tau) < 1e-7);
+    CHECK(std::abs(proj.project_global(z, T - 0.1).tau - a.best.tau) < 1e-7);
+    // A hint at the start: held there only while the end is closer by less than the gap.
+    const ProjectionResult held = proj.project_global(z, 0.1);
+    const double expected = scale > 1.0 ? a.second.tau : a.best.tau;
+    CHECK(std::abs(held.tau - expected) < 1e-7);
+    CHECK(held.status != ProjectionStatus::degenerate);
+    const ProjectionResult warm = proj.project_warm(z, a.second.tau);
+    CHECK(std::abs(warm.tau - expected) < 1e-7);
+  }
+}

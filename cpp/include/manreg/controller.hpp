@@ -35,6 +35,11 @@ struct ControllerConfig {
   // end) pi is degenerate and cannot make progress; there tau = max(pi(z), tau_prev + dt),
   // so the maneuver starts and finishes. 0 disables.
   double rest_speed = 0.02;
+  // m. Maneuver regulation keeps the part of the curve it is on until another part is closer
+  // by the Lyapunov cost of this position error (sets projector.hysteresis_cost when larger).
+  // Without it a vehicle at the start of a maneuver that ends at rest where it started is as
+  // close to the end and never sets off. 0 = the exact argmin.
+  double branch_hysteresis = 0.05;
 
   void validate() const;  // throws std::invalid_argument naming the bad value
 };

@@ -40,6 +40,10 @@ struct ProjectorOptions {
                                       // nothing), stop when |g| <= tol * (1 + ||z_d'||_P^2)
   double warm_window = 0.0;     // s, half-width of the warm bracket; 0 = max(4 table spacings, 0.05 s)
   double hysteresis = 1e-9;     // relative cost; ties within it go to the candidate near tau_prev
+  // Absolute cost. With a hint (tau_prev), a minimum whose cost is within this of the best
+  // is chosen when it lies nearer the hint: a branch is kept until another part of the
+  // curve is closer by this much (a rest-to-rest maneuver that ends where it starts).
+  double hysteresis_cost = 0.0;
   double degenerate_speed = 1e-9;  // ||z_d'||_P below this is degenerate
 
   void validate() const;  // throws std::invalid_argument
@@ -106,6 +110,8 @@ class Projector {
   double warm_window_ = 0.0;  // s, resolved from options
   double max_speed_ = 0.0;    // max ||z_d'||_P over the table
   double max_accel_ = 0.0;    // max ||z_d''||_P over the table
+  // Per table interval [tau_k, tau_k+1]: bounds on ||z_d'||_P and ||z_d''||_P across it.
+  std::vector<double> interval_speed_, interval_accel_;
   // Local tube: at tau near k * far_spacing_, a warm answer with cost below far_cost_[k] is
   // the unique minimizer (no far part as close: local bottleneck / 2; no second critical
   // point on the near part: where normal hyperplanes meet).
