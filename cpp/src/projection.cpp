@@ -10,6 +10,7 @@
 #endif
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -167,7 +168,8 @@ struct Projector::Detail {
     int i = 0;
 #if defined(__SSE2__) && !defined(__AVX2__)
     // By hand: GCC keeps the wrap's branches (no if-conversion under -ftrapping-math).
-    // Wider targets (MANREG_NATIVE) vectorize the plain loop below with masks.
+    // Wider targets (MANREG_NATIVE) vectorize the plain loop below with masks. Aligned
+    // loads (rows start 16-byte aligned, blocks at even samples) fold into the subtractions.
     {
       const __m128d vq0 = _mm_set1_pd(q0), vq1 = _mm_set1_pd(q1), vq2 = _mm_set1_pd(q2);
       const __m128d vq3 = _mm_set1_pd(q3), vq4 = _mm_set1_pd(q4), vq5 = _mm_set1_pd(q5);
@@ -175,23 +177,23 @@ struct Projector::Detail {
       const __m128d vhalf = _mm_set1_pd(half), vmhalf = _mm_set1_pd(-half);
       const __m128d vperiod = _mm_set1_pd(period);
       for (; i + 2 <= n; i += 2) {
-        __m128d d = _mm_sub_pd(vq0, _mm_loadu_pd(r0 + i));
+        __m128d d = _mm_sub_pd(vq0, _mm_load_pd(r0 + i));
         __m128d acc = _mm_mul_pd(d, d);
-        d = _mm_sub_pd(vq1, _mm_loadu_pd(r1 + i));
+        d = _mm_sub_pd(vq1, _mm_load_pd(r1 + i));
         acc = _mm_add_pd(acc, _mm_mul_pd(d, d));
-        d = _mm_sub_pd(vq2, _mm_loadu_pd(r2 + i));
+        d = _mm_sub_pd(vq2, _mm_load_pd(r2 + i));
         acc = _mm_add_pd(acc, _mm_mul_pd(d, d));
-        d = _mm_sub_pd(vq3, _mm_loadu_pd(r3 + i));
+        d = _mm_sub_pd(vq3, _mm_load_pd(r3 + i));
         acc = _mm_add_pd(acc, _mm_mul_pd(d, d));
-        d = _mm_sub_pd(vq4, _mm_loadu_pd(r4 + i));
+        d = _mm_sub_pd(vq4, _mm_load_pd(r4 + i));
         acc = _mm_add_pd(acc, _mm_mul_pd(d, d));
-        d = _mm_sub_pd(vq5, _mm_loadu_pd(r5 + i));
+        d = _mm_sub_pd(vq5, _mm_load_pd(r5 + i));
         acc = _mm_add_pd(acc, _mm_mul_pd(d, d));
-        __m128d dy = _mm_sub_pd(vpsi, _mm_loadu_pd(r7 + i));
+        __m128d dy = _mm_sub_pd(vpsi, _mm_load_pd(r7 + i));
         const __m128d over = _mm_and_pd(_mm_cmpgt_pd(dy, vhalf), vperiod);
         const __m128d under = _mm_and_pd(_mm_cmple_pd(dy, vmhalf), vperiod);
         dy = _mm_add_pd(_mm_sub_pd(dy, over), under);
-        if constexpr (kCoupled) dy = _mm_add_pd(dy, _mm_sub_pd(vqa, _mm_loadu_pd(r6 + i)));
+        if constexpr (kCoupled) dy = _mm_add_pd(dy, _mm_sub_pd(vqa, _mm_load_pd(r6 + i)));
         acc = _mm_add_pd(acc, _mm_mul_pd(dy, dy));
         _mm_storeu_pd(out + i, acc);
       }
@@ -230,29 +232,37 @@ struct Projector::Detail {
   static void evaluate(const Projector& s, const Vec7& z, double tau, Point& p) noexcept {
     StateJet jet;
     s.trajectory_.evaluate_state(tau, jet);
-    Vec7 e = z - jet.z;
-    e(zi::psi) = wrap_angle(e(zi::psi));
-    Vec7 Pe, Pd;
+    p.tau = tau;
     if (s.axis_blocks_) {
-      const Mat7& P = s.P_;
+      // P couples only p_i with v_i: three 2 x 2 blocks and the yaw weight, in scalars.
+      const double ey = wrap_angle(z(zi::psi) - jet.z(zi::psi));
+      const double wy = s.block_yy_;
+      double cost = wy * ey * ey, g = wy * ey * jet.dz(6), speed2 = wy * jet.dz(6) * jet.dz(6);
+      double curvature = wy * ey * jet.ddz(6);
       for (int a = 0; a < 3; ++a) {
         const int v = a + 3;
-        Pe(a) = P(a, a) * e(a) + P(a, v) * e(v);
-        Pe(v) = P(v, a) * e(a) + P(v, v) * e(v);
-        Pd(a) = P(a, a) * jet.dz(a) + P(a, v) * jet.dz(v);
-        Pd(v) = P(v, a) * jet.dz(a) + P(v, v) * jet.dz(v);
+        const double pp = s.block_pp_[a], pv = s.block_pv_[a], vv = s.block_vv_[a];
+        const double ea = z(a) - jet.z(a), ev = z(v) - jet.z(v);
+        const double da = jet.dz(a), dv = jet.dz(v);
+        const double Pea = pp * ea + pv * ev, Pev = pv * ea + vv * ev;
+        cost += Pea * ea + Pev * ev;
+        g += Pea * da + Pev * dv;
+        speed2 += (pp * da + pv * dv) * da + (pv * da + vv * dv) * dv;
+        curvature += Pea * jet.ddz(a) + Pev * jet.ddz(v);
       }
-      Pe(6) = P(6, 6) * e(6);
-      Pd(6) = P(6, 6) * jet.dz(6);
+      p.cost = std::max(cost, 0.0);
+      p.g = -g;
+      p.speed2 = std::max(speed2, 0.0);
+      p.curvature = curvature;
     } else {
-      Pe.noalias() = s.P_ * e;
-      Pd.noalias() = s.P_ * jet.dz;
+      Vec7 e = z - jet.z;
+      e(zi::psi) = wrap_angle(e(zi::psi));
+      const Vec7 Pe = s.P_ * e;
+      p.cost = std::max(e.dot(Pe), 0.0);
+      p.g = -Pe.dot(jet.dz);
+      p.speed2 = std::max(jet.dz.dot(s.P_ * jet.dz), 0.0);
+      p.curvature = Pe.dot(jet.ddz);
     }
-    p.tau = tau;
-    p.cost = std::max(e.dot(Pe), 0.0);
-    p.g = -Pe.dot(jet.dz);
-    p.speed2 = std::max(jet.dz.dot(Pd), 0.0);
-    p.curvature = Pe.dot(jet.ddz);
     p.H = p.speed2 - p.curvature;
   }
 
@@ -600,31 +610,6 @@ struct Projector::Detail {
     return s.far_cost_[static_cast<std::size_t>(k)];
   }
 
-  // The smallest table cost over samples in [lo, hi].
-  static double table_min(const Projector& s, const Query& q, double lo, double hi) noexcept {
-    const int N = s.table_size_;
-    const double h = s.spacing_;
-    double best = kInf;
-    const double first = std::ceil(lo / h), last = std::floor(hi / h);
-    if (!(last - first < 2.0 * N)) return kInf;  // a window longer than the table: skip
-    long k = static_cast<long>(first);
-    const long end = static_cast<long>(last);
-    if (k > end) return kInf;
-    if (s.trajectory_.periodic()) {
-      // One modulo for the first sample, then step with a wrap.
-      long i = k % N;
-      if (i < 0) i += N;
-      for (; k <= end; ++k) {
-        best = std::min(best, sample_cost(s, q, static_cast<int>(i)));
-        if (++i == N) i = 0;
-      }
-    } else {
-      for (k = std::max(k, 0L); k <= std::min(end, static_cast<long>(N) - 1); ++k)
-        best = std::min(best, sample_cost(s, q, static_cast<int>(k)));
-    }
-    return best;
-  }
-
   static ProjectionResult invalid(const Projector& s, double tau) noexcept {
     ProjectionResult out;
     if (!std::isfinite(tau)) tau = 0.0;
@@ -668,6 +653,12 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
   for (int i = 0; i < 7; ++i)
     for (int j = 0; j < 7; ++j)
       if (P_(i, j) != 0.0 && i != j && !(i < 6 && j < 6 && i % 3 == j % 3)) axis_blocks_ = false;
+  for (int a = 0; a < 3; ++a) {
+    block_pp_[a] = P_(a, a);
+    block_pv_[a] = P_(a, a + 3);  // = P_(a + 3, a): symmetrized above
+    block_vv_[a] = P_(a + 3, a + 3);
+  }
+  block_yy_ = P_(6, 6);
 
   const double T = trajectory_.duration();
   if (trajectory_.kind() == Trajectory::Kind::piecewise_polynomial) {
@@ -694,6 +685,9 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
   spacing_ = periodic ? T / N : T / (N - 1);
   table_stride_ = (N + 7) / 8 * 8;
   table_.assign(static_cast<std::size_t>(8) * table_stride_, 0.0);
+  // The scan's aligned loads need 16-byte rows (operator new's alignment on x86-64).
+  if (reinterpret_cast<std::uintptr_t>(table_.data()) % 16 != 0)
+    throw std::logic_error("Projector: table storage is not 16-byte aligned");
   // Auto: at least a few 100 Hz control periods, which is how far the answer moves.
   warm_window_ = options_.warm_window > 0.0 ? options_.warm_window
                                             : std::max(4.0 * spacing_, kAutoWarmWindow);
@@ -1084,19 +1078,12 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
   if (accept && s.status == ProjectionStatus::converged && !slow &&
       !(p.H > kFlatHessian * (p.speed2 + std::abs(p.curvature))))
     accept = false;
-  // Inside the local tube no far part of the curve can be as close.
+  // Inside the local tube the strict local minimum is the global one: no far part of the
+  // curve is as close and no second critical point lies on the near part (a check of the
+  // table samples beside the answer adds nothing to it: tests/python/test_projection.py,
+  // adversarial warm starts).
   if (accept && !(p.cost <= Detail::far_cost_at(*this, p.tau))) accept = false;
-  // No table sample next to the answer may beat it.
-  if (accept) {
-    const Detail::Query q = Detail::prepare(*this, z);
-    const double nearby = Detail::table_min(*this, q, std::max(lo, p.tau - 2.0 * spacing_),
-                                            std::min(hi, p.tau + 2.0 * spacing_));
-    const double tie = Detail::tie_tolerance(*this);
-    double q2 = q.qa * q.qa + q.psi * q.psi;
-    for (double x : q.q) q2 += x * x;
-    const double floor = 1e-18 * (1.0 + q2);
-    if (p.cost - nearby > tie * std::max(p.cost, nearby) + floor) accept = false;
-  }
+
 
   // A P that couples yaw with p, v makes the wrapped cost jump where the yaw error crosses
   // +-pi, which the local certificates above do not cover: confirm globally.

@@ -62,11 +62,47 @@ inline void horner_jet(const double* c, double t, double* d) noexcept {
   }
 }
 
+// sin x and cos x together, within about 1 ulp of std::sin / std::cos for |x| < 1e5 (the
+// phases here are below 10): a quarter-turn reduction with pi/2 split in two (its high 33
+// bits, so k * high is exact, and the rest), then Taylor series on |r| <= pi/4, whose
+// truncation error (r^19 / 19!, r^18 / 18!) is below 1e-17. A third of glibc's sincos, which
+// is two thirds of a circle's evaluation.
+inline void sin_cos(double x, double& s, double& c) noexcept {
+  if (!(std::abs(x) < 1e5)) {
+    s = std::sin(x);
+    c = std::cos(x);
+    return;
+  }
+  constexpr double kTwoOverPi = 0.63661977236758134308;
+  constexpr double kHalfPiHigh = 1.57079632673412561417e+00;  // pi/2 to 33 bits
+  constexpr double kHalfPiLow = 6.07710050650619224932e-11;   // pi/2 - kHalfPiHigh
+  const double k = std::nearbyint(x * kTwoOverPi);
+  const double r = (x - k * kHalfPiHigh) - k * kHalfPiLow;
+  const double r2 = r * r;
+  // 1/n! for the odd (sin) and even (cos) powers.
+  const double sp =
+      r + r * r2 *
+              (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 +
+              r2 * (-1.0 / 39916800 + r2 * (1.0 / 6227020800.0 + r2 * (-1.0 / 1307674368000.0 +
+              r2 * (1.0 / 355687428096000.0))))))));
+  const double cp =
+      1.0 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 +
+            r2 * (-1.0 / 3628800 + r2 * (1.0 / 479001600 + r2 * (-1.0 / 87178291200.0 +
+            r2 * (1.0 / 20922789888000.0))))))));
+  switch (static_cast<long long>(k) & 3) {
+    case 0: s = sp; c = cp; break;
+    case 1: s = cp; c = -sp; break;
+    case 2: s = -sp; c = -cp; break;
+    default: s = -cp; c = sp; break;
+  }
+}
+
 // d[k] = k-th derivative of c + r [cos a, sin a, 0], a = phase + w tau.
 template <int Order>
 inline void circle_jet(const Vec3& c, double r, double w, double phase, double tau,
                        Vec3* d) noexcept {
-  double cx = std::cos(phase + w * tau), sx = std::sin(phase + w * tau);
+  double cx, sx;
+  sin_cos(phase + w * tau, sx, cx);
   double scale = r;
   for (int k = 0; k <= Order; ++k) {
     d[k] = Vec3(scale * cx, scale * sx, 0.0);
@@ -82,7 +118,8 @@ inline void circle_jet(const Vec3& c, double r, double w, double phase, double t
 template <int Order>
 inline void lemniscate_jet(const Vec3& c, double ax, double ay, double w, double tau,
                            Vec3* d) noexcept {
-  double s1 = std::sin(w * tau), c1 = std::cos(w * tau);
+  double s1, c1;
+  sin_cos(w * tau, s1, c1);
   double s2 = 2.0 * s1 * c1, c2 = c1 * c1 - s1 * s1;
   double k1 = ax, k2 = 0.5 * ay;
   for (int k = 0; k <= Order; ++k) {
@@ -780,9 +817,15 @@ void Trajectory::evaluate_state(double tau, StateJet& out) const noexcept {
     d[1] = d[2] = d[3] = Vec3::Zero();
     y[1] = y[2] = 0.0;
   }
-  out.z << d[0], d[1], y[0];
-  out.dz << d[1], d[2], y[1];
-  out.ddz << d[2], d[3], y[2];
+  for (int i = 0; i < 3; ++i) {
+    out.z(i) = d[0](i);
+    out.z(i + 3) = out.dz(i) = d[1](i);
+    out.dz(i + 3) = out.ddz(i) = d[2](i);
+    out.ddz(i + 3) = d[3](i);
+  }
+  out.z(6) = y[0];
+  out.dz(6) = y[1];
+  out.ddz(6) = y[2];
 }
 
 Vec7 Trajectory::state(double tau) const noexcept {

@@ -221,6 +221,22 @@ TEST_CASE("trajectory: circle geometry, direction and periodic wrap") {
   }
 }
 
+TEST_CASE("trajectory: the circle's own sine and cosine are libm's to a few ulp") {
+  // Unit circle at 1 m/s about the origin: p = [cos a, sin a, 0], v = [-sin a, cos a, 0]
+  // with a = phase + tau, over phases of several turns either way.
+  for (int i = 0; i < 20000; ++i) {
+    const double phase = manreg_test::uniform(-20.0, 20.0);
+    const Trajectory t = Trajectory::circle(Vec3::Zero(), 1.0, 1.0, 0.0, phase);
+    const double tau = manreg_test::uniform(0.0, t.duration());
+    const StateJet j = jet(t, tau);
+    const double a = phase + tau;
+    CHECK(std::abs(j.z(0) - std::cos(a)) <= 4e-16);
+    CHECK(std::abs(j.z(1) - std::sin(a)) <= 4e-16);
+    CHECK(std::abs(j.dz(0) + std::sin(a)) <= 4e-16);
+    CHECK(std::abs(j.dz(1) - std::cos(a)) <= 4e-16);
+  }
+}
+
 TEST_CASE("trajectory: lemniscate crosses itself at the centre") {
   const Vec3 c(1.0, 2.0, -1.5);
   const Trajectory t = Trajectory::lemniscate(c, 1.2, 0.8, 8.0);

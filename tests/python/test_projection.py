@@ -106,6 +106,33 @@ def test_global_matches_the_scipy_oracle(name, P, crazyswarm_dir):
             assert cyclic(r.tau, tau, T, traj.periodic) < 1e-6, (k, r, tau)
 
 
+@pytest.mark.parametrize("name", ["circle", "lemniscate", "line", "turn", "figure8"])
+def test_warm_never_keeps_a_wrong_basin(name, crazyswarm_dir):
+    """Warm starts up to 0.1 s off (twice the warm window), from the answer or from the
+    reference point a state was drawn near, at distances from 3 mm to 1 m: whatever basin
+    the local Newton lands in, the answer is never worse than the global one (checked
+    against the oracle above) nor than a dense grid of the curve. With its tube
+    certificate switched off the projector fails this on the turn and the figure8."""
+    traj = trajectories(crazyswarm_dir)[name]
+    P = np.array(m.lyapunov_metric(m.Gains()).P_z)
+    proj = m.Projector(traj, P)
+    rng = np.random.default_rng(11)
+    T = traj.duration
+    taus = np.linspace(0.0, T, 20000, endpoint=not traj.periodic)
+    states = traj.states(taus)
+    weights = np.array([1, 1, 1, 1, 1, 1, 0.5])
+    for k in range(2500):
+        tau = rng.uniform(0.0, T)
+        z = traj.state(tau) + (0.003, 0.03, 0.1, 0.3, 1.0)[k % 5] * rng.normal(size=7) * weights
+        g = proj.project_global(z)
+        prev = (g.tau if k % 2 else tau) + rng.uniform(-0.1, 0.1)
+        w = proj.project_warm(z, prev)
+        assert w.cost <= g.cost * (1.0 + 1e-9) + 1e-15, (k, w, g)
+        if k % 10 == 0:
+            grid = oracle_costs(P, z, states).min()
+            assert w.cost <= grid * (1.0 + 1e-9) + 1e-15, (k, w, grid)
+
+
 def test_batch_matches_single_calls(P):
     traj = m.Trajectory.lemniscate(np.array([0.0, 0.0, -1.0]), 1.5, 0.8, 8.0)
     proj = m.Projector(traj, P)

@@ -107,6 +107,7 @@ class Projector {
   double yaw_scale_ = 1.0;    // s
   bool yaw_coupled_ = false;  // b != 0: P couples yaw with p, v
   bool axis_blocks_ = false;  // P only couples p_i with v_i (the Lyapunov metrics): fast path
+  double block_pp_[3] = {}, block_pv_[3] = {}, block_vv_[3] = {}, block_yy_ = 0.0;  // its entries
   double warm_window_ = 0.0;  // s, resolved from options
   double max_speed_ = 0.0;    // max ||z_d'||_P over the table
   double max_accel_ = 0.0;    // max ||z_d''||_P over the table
