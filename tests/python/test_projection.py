@@ -107,6 +107,26 @@ def test_global_matches_the_scipy_oracle(name, P, crazyswarm_dir):
 
 
 @pytest.mark.parametrize("name", ["circle", "lemniscate", "line", "turn", "figure8"])
+@pytest.mark.parametrize("hysteresis_cost", [0.0, 0.01])
+def test_global_is_never_worse_than_a_dense_grid(name, hysteresis_cost, crazyswarm_dir):
+    """Queries from 3 mm to 3 m off the curve, with and without a hint: the global answer
+    costs no more than the best of 40,000 samples (plus the branch hysteresis, with a hint).
+    Guards the pruned scan: skipping blocks of the table on their distance bound."""
+    traj = trajectories(crazyswarm_dir)[name]
+    P = np.array(m.lyapunov_metric(m.Gains()).P_z)
+    proj = m.Projector(traj, P, m.ProjectorOptions(hysteresis_cost=hysteresis_cost))
+    rng = np.random.default_rng(5)
+    T = traj.duration
+    states = traj.states(np.linspace(0.0, T, 40000, endpoint=not traj.periodic))
+    for k in range(300):
+        z = traj.state(rng.uniform(0.0, T)) + (0.003, 0.03, 0.3, 1.0, 3.0)[k % 5] * rng.normal(size=7)
+        hinted = k % 2 == 1
+        r = proj.project_global(z, rng.uniform(0.0, T)) if hinted else proj.project_global(z)
+        grid = oracle_costs(P, z, states).min()
+        assert r.cost <= grid * (1.0 + 1e-9) + 1e-15 + (hysteresis_cost if hinted else 0.0), (k, r, grid)
+
+
+@pytest.mark.parametrize("name", ["circle", "lemniscate", "line", "turn", "figure8"])
 def test_warm_never_keeps_a_wrong_basin(name, crazyswarm_dir):
     """Warm starts up to 0.1 s off (twice the warm window), from the answer or from the
     reference point a state was drawn near, at distances from 3 mm to 1 m: whatever basin
