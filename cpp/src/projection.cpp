@@ -27,7 +27,8 @@ constexpr int kMaxTableSize = 10'000'000;
 constexpr int kMaxFarSamples = 512;
 constexpr int kBlock = 256;         // scan block, costs kept on the stack
 constexpr int kMaxCandidates = 4;   // local minima of the table kept by the scan
-constexpr int kPruneBlock = 64;     // samples per block of the pruned scan
+constexpr int kPruneBlock = 16;     // samples per block of the pruned scan
+constexpr int kPruneGroup = 16;     // blocks per group of the pruned scan
 constexpr int kPolishIterations = 40;  // global mode is robustness first
 constexpr int kMaxWalk = 64;           // intervals polished beside a candidate, each way
 // Relative cost differences below this are rounding, whatever the hysteresis option says.
@@ -475,62 +476,89 @@ struct Projector::Detail {
     if (r.count == 0) insert(r, r.min_cost, r.argmin, worst);  // a plateau
   }
 
-  // The scan with blocks pruned (P without yaw coupling: the whitened cost is then the
-  // squared distance of a product metric, R^6 x a circle, so the triangle inequality holds).
-  // Block b of kPruneBlock samples lies within prune_radius_[b] of its first sample, so each
-  // of its costs is at least (sqrt(c_first) - radius)^2. A block is skipped when that bound
-  // exceeds `cutoff` (the best first-sample cost plus every margin the caller will apply):
-  // none of its samples could be polished, tie, be held by the hysteresis or be the minimum.
-  // Skipped blocks contribute their bound to max_cost, which keeps the flatness test right.
+  // The scan with pruning (P without yaw coupling: the whitened cost is then the squared
+  // distance of a product metric, R^6 x a circle, so the triangle inequality holds). The
+  // samples of block b (kPruneBlock of them) lie within prune_block_radius_[b] of its first
+  // sample, those of group g (kPruneGroup blocks) within prune_group_radius_[g] of its
+  // first, so each cost there is at least (sqrt(c_first) - radius)^2. A group or block is
+  // skipped when that bound exceeds the cutoff: the best first-sample cost seen plus every
+  // margin project_global applies (`extra`: its branch hysteresis), so none of its samples
+  // could be polished, tie, be held or be the minimum. Skipped parts add their bound to
+  // max_cost, which keeps the flatness test right.
+  static double prune_cutoff(const Projector& s, double best, double extra) noexcept {
+    // project_global polishes a candidate of cost c when c - margin(c) <= best + extra,
+    // margin(c) = A + B sqrt(c): the largest such c, with a little spare for rounding.
+    const double h = s.spacing_, v = s.max_speed_;
+    const double A = 0.5 * (v * v + v * h * s.max_accel_) * h * h;
+    const double B = 0.5 * s.max_accel_ * h * h;
+    const double root = 0.5 * (B + std::sqrt(B * B + 4.0 * (best + extra + A)));
+    return std::max(root * root, best * (1.0 + 8.0 * tie_tolerance(s))) * (1.0 + 1e-9);
+  }
+
   static void scan_pruned(const Projector& s, const Query& q, double extra, Scan& r) noexcept {
     const int N = s.table_size_;
     const bool periodic = s.trajectory_.periodic();
-    const int blocks = static_cast<int>(s.prune_radius_.size());
-    double best_first = kInf;
-    for (int b = 0; b < blocks; ++b)
-      best_first = std::min(best_first, sample_cost(s, q, b * kPruneBlock));
-    const double h = s.spacing_;
-    const double v = s.max_speed_;
-    // project_global polishes a candidate of cost c when c - margin(c) <= best + extra,
-    // margin(c) = A + B sqrt(c): the largest such c, with a little spare for rounding.
-    const double A = 0.5 * (v * v + v * h * s.max_accel_) * h * h;
-    const double B = 0.5 * s.max_accel_ * h * h;
-    const double root = 0.5 * (B + std::sqrt(B * B + 4.0 * (best_first + extra + A)));
-    const double cutoff = std::max(root * root, best_first * (1.0 + 8.0 * tie_tolerance(s))) *
-                          (1.0 + 1e-9);
-    const double cutoff_distance = std::sqrt(cutoff);
+    const int groups = static_cast<int>(s.prune_group_radius_.size());
+    const int blocks = static_cast<int>(s.prune_block_radius_.size());
+    constexpr int kGroupSamples = kPruneBlock * kPruneGroup;
+    auto group_below = [&](int g) {
+      return std::sqrt(sample_cost(s, q, g * kGroupSamples)) -
+             s.prune_group_radius_[static_cast<std::size_t>(g)];
+    };
+    auto block_below = [&](int b) {
+      return std::sqrt(sample_cost(s, q, b * kPruneBlock)) -
+             s.prune_block_radius_[static_cast<std::size_t>(b)];
+    };
+    // An upper bound on the minimum: first samples of the groups, then of the blocks in
+    // the groups that the first cutoff keeps.
+    double best = kInf;
+    for (int g = 0; g < groups; ++g) best = std::min(best, sample_cost(s, q, g * kGroupSamples));
+    double cutoff = std::sqrt(prune_cutoff(s, best, extra));
+    for (int g = 0; g < groups; ++g) {
+      if (group_below(g) > cutoff) continue;
+      for (int b = g * kPruneGroup; b < std::min((g + 1) * kPruneGroup, blocks); ++b)
+        best = std::min(best, sample_cost(s, q, b * kPruneBlock));
+    }
+    cutoff = std::sqrt(prune_cutoff(s, best, extra));
+
     auto cost_at = [&](long i) {
       if (periodic) return sample_cost(s, q, static_cast<int>(((i % N) + N) % N));
       return i < 0 || i >= N ? kInf : sample_cost(s, q, static_cast<int>(i));
     };
     double buf[kPruneBlock];
     double worst = kInf;
-    for (int b = 0; b < blocks; ++b) {
-      const int begin = b * kPruneBlock;
-      const int n = std::min(kPruneBlock, N - begin);
-      const double below =
-          std::sqrt(sample_cost(s, q, begin)) - s.prune_radius_[static_cast<std::size_t>(b)];
-      if (below > cutoff_distance) {
-        r.max_cost = std::max(r.max_cost, below * below);
+    for (int g = 0; g < groups; ++g) {
+      const double gb = group_below(g);
+      if (gb > cutoff) {
+        r.max_cost = std::max(r.max_cost, gb * gb);
         continue;
       }
-      block_costs<false>(s, q, begin, n, buf);
-      double lo, hi;
-      block_range(buf, n, lo, hi);
-      r.max_cost = std::max(r.max_cost, hi);
-      if (lo < r.min_cost) {
-        r.min_cost = lo;
-        int k = 0;
-        while (!(buf[k] == lo)) ++k;
-        r.argmin = begin + k;
-      }
-      if (!(lo < worst)) continue;
-      for (int k = 0; k < n; ++k) {
-        const double c = buf[k];
-        if (!(c < worst)) continue;
-        const double left = k > 0 ? buf[k - 1] : cost_at(static_cast<long>(begin) - 1);
-        const double right = k + 1 < n ? buf[k + 1] : cost_at(static_cast<long>(begin) + n);
-        if (c <= left && c < right) insert(r, c, begin + k, worst);
+      for (int b = g * kPruneGroup; b < std::min((g + 1) * kPruneGroup, blocks); ++b) {
+        const double bb = block_below(b);
+        if (bb > cutoff) {
+          r.max_cost = std::max(r.max_cost, bb * bb);
+          continue;
+        }
+        const int begin = b * kPruneBlock;
+        const int n = std::min(kPruneBlock, N - begin);
+        block_costs<false>(s, q, begin, n, buf);
+        double lo, hi;
+        block_range(buf, n, lo, hi);
+        r.max_cost = std::max(r.max_cost, hi);
+        if (lo < r.min_cost) {
+          r.min_cost = lo;
+          int k = 0;
+          while (!(buf[k] == lo)) ++k;
+          r.argmin = begin + k;
+        }
+        if (!(lo < worst)) continue;
+        for (int k = 0; k < n; ++k) {
+          const double c = buf[k];
+          if (!(c < worst)) continue;
+          const double left = k > 0 ? buf[k - 1] : cost_at(static_cast<long>(begin) - 1);
+          const double right = k + 1 < n ? buf[k + 1] : cost_at(static_cast<long>(begin) + n);
+          if (c <= left && c < right) insert(r, c, begin + k, worst);
+        }
       }
     }
     if (r.count == 0) insert(r, r.min_cost, r.argmin, worst);  // a plateau
@@ -796,27 +824,33 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
   max_speed_ = std::sqrt(max_speed2);
   max_accel_ = std::sqrt(max_accel2);
 
-  // Pruned scan: each block's samples lie within this whitened distance of its first one.
+  // Pruned scan: the samples of each block and each group lie within these whitened
+  // distances of its first sample.
   if (!yaw_coupled_) {
-    const int blocks = (N + kPruneBlock - 1) / kPruneBlock;
-    prune_radius_.assign(static_cast<std::size_t>(blocks), 0.0);
     const double half = kPi * yaw_scale_, period = 2.0 * kPi * yaw_scale_;
-    for (int b = 0; b < blocks; ++b) {
-      const int first = b * kPruneBlock;
+    auto radius = [&](int first, int count) {
       double r2 = 0.0;
-      for (int i = first + 1; i < std::min(first + kPruneBlock, N); ++i) {
+      for (int i = first + 1; i < std::min(first + count, N); ++i) {
         double d2 = 0.0;
         for (int row = 0; row < 6; ++row) {
           const double d = Detail::row(*this, row)[i] - Detail::row(*this, row)[first];
           d2 += d * d;
         }
-        const double dy =
-            Detail::wrap_scaled(Detail::row(*this, 7)[i] - Detail::row(*this, 7)[first], half, period);
+        const double dy = Detail::wrap_scaled(
+            Detail::row(*this, 7)[i] - Detail::row(*this, 7)[first], half, period);
         r2 = std::max(r2, d2 + dy * dy);
       }
-      // One part in 1e12 for the rounding of the distances.
-      prune_radius_[static_cast<std::size_t>(b)] = std::sqrt(r2) * (1.0 + 1e-12) + 1e-300;
-    }
+      return std::sqrt(r2) * (1.0 + 1e-12) + 1e-300;  // spare for the rounding of distances
+    };
+    const int blocks = (N + kPruneBlock - 1) / kPruneBlock;
+    const int group_samples = kPruneBlock * kPruneGroup;
+    const int groups = (N + group_samples - 1) / group_samples;
+    prune_block_radius_.resize(static_cast<std::size_t>(blocks));
+    prune_group_radius_.resize(static_cast<std::size_t>(groups));
+    for (int b = 0; b < blocks; ++b)
+      prune_block_radius_[static_cast<std::size_t>(b)] = radius(b * kPruneBlock, kPruneBlock);
+    for (int g = 0; g < groups; ++g)
+      prune_group_radius_[static_cast<std::size_t>(g)] = radius(g * group_samples, group_samples);
   }
 
   // Per table interval: the largest ||z_d'||_P and ||z_d''||_P, from 5 points across it

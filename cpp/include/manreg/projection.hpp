@@ -113,9 +113,9 @@ class Projector {
   double max_accel_ = 0.0;    // max ||z_d''||_P over the table
   // Per table interval [tau_k, tau_k+1]: bounds on ||z_d'||_P and ||z_d''||_P across it.
   std::vector<double> interval_speed_, interval_accel_;
-  // Pruned global scan (P without yaw coupling): whitened radius of each block of samples
-  // about its first sample.
-  std::vector<double> prune_radius_;
+  // Pruned global scan (P without yaw coupling): whitened radius of each block of samples,
+  // and of each group of blocks, about its first sample.
+  std::vector<double> prune_block_radius_, prune_group_radius_;
   // Local tube: at tau near k * far_spacing_, a warm answer with cost below far_cost_[k] is
   // the unique minimizer (no far part as close: local bottleneck / 2; no second critical
   // point on the near part: where normal hyperplanes meet).
