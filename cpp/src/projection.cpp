@@ -933,7 +933,26 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
       yaw.back() + wrap_angle(yaw.front() - yaw.back()) - yaw.front();  // periodic only
   // Squared distances until the end.
   std::vector<double> bottleneck2(static_cast<std::size_t>(M), kInf);
-  std::vector<double> local2(static_cast<std::size_t>(M), kInf);
+  std::vector<double> local(static_cast<std::size_t>(M), kInf);  // local tube radius
+  // Curve points lie within half a grid step of a grid sample (up to a whole step beyond
+  // the last one of a finite maneuver when the grid is coarser than the table), so within
+  // cell_slack = (the speed bound there) x that step: local speeds, so that the tube is not
+  // shrunk to nothing near where the maneuver is at rest.
+  std::vector<double> cell_slack(static_cast<std::size_t>(M));
+  {
+    const int reach = (stride + 1) / 2;
+    const int intervals = periodic ? N : N - 1;
+    for (int m = 0; m < M; ++m) {
+      const int i = m * stride;
+      const bool last = !periodic && m == M - 1 && stride > 1;
+      double v = 0.0;
+      for (int k = i - (last ? stride : reach); k < i + (last ? stride : reach); ++k) {
+        const int kk = periodic ? ((k % N) + N) % N : std::min(std::max(k, 0), intervals - 1);
+        v = std::max(v, interval_speed_[static_cast<std::size_t>(kk)]);
+      }
+      cell_slack[static_cast<std::size_t>(m)] = v * far_spacing_ * (last ? 1.0 : 0.5);
+    }
+  }
   const double quarter = 0.5 * kPi;
   const double lap = 2.0 * kPi * yaw_scale_;
   const long period_turns = periodic ? std::lround(period_yaw / (2.0 * kPi)) : 0;
@@ -992,10 +1011,11 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
       c[r] = coarse.data() + static_cast<std::size_t>(r) * M;
       a[r] = c[r][m];
     }
-    double best = kInf;
+    double best = kInf;  // a distance: min over competitors j of sqrt(bound) - slack
     long prev_k[2] = {0, 0};
     double prev_f[2] = {0.0, 0.0}, prev_q[2] = {0.0, 0.0};
     bool have_prev = false;
+    int prev_j = m;
     for (int step = 1; step < M; ++step) {
       int j = m + step;
       double dyaw;
@@ -1028,10 +1048,14 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
         q[n] = 0.25 * (d2 + yk * yk);
         f[n] = cj + yk * uj(6);
         double bound = j_free ? q[n] : std::max(q[n], f[n] * f[n] / denom);
+        double slack_j = cell_slack[static_cast<std::size_t>(j)];
         if (have_prev && !j_free)
           for (int o = 0; o < 2; ++o)
-            if (prev_k[o] == ks[n] && prev_f[o] * f[n] <= 0.0) bound = std::min(q[n], prev_q[o]);
-        best = std::min(best, bound);
+            if (prev_k[o] == ks[n] && prev_f[o] * f[n] <= 0.0) {
+              bound = std::min(q[n], prev_q[o]);
+              slack_j = std::max(slack_j, cell_slack[static_cast<std::size_t>(prev_j)]);
+            }
+        best = std::min(best, std::sqrt(bound) - slack_j);
       }
       for (int n = 0; n < 2; ++n) {
         prev_k[n] = ks[n];
@@ -1039,8 +1063,9 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
         prev_q[n] = q[n];
       }
       have_prev = !j_free;
+      prev_j = j;
     }
-    local2[static_cast<std::size_t>(m)] = best;
+    local[static_cast<std::size_t>(m)] = best - cell_slack[static_cast<std::size_t>(m)];
   }
   // Curve points lie within max_speed * grid / 2 of a grid sample (up to a whole grid step
   // before the end of a finite maneuver when the grid is coarser than the table).
@@ -1050,7 +1075,7 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
   for (int m = 0; m < M; ++m) {
     const double b = std::sqrt(bottleneck2[static_cast<std::size_t>(m)]);
     if (std::isfinite(b)) min_bottleneck = std::min(min_bottleneck, std::max(b - slack, 0.0));
-    const double r = std::max(std::sqrt(local2[static_cast<std::size_t>(m)]) - slack, 0.0);
+    const double r = std::max(local[static_cast<std::size_t>(m)], 0.0);
     far_cost_[static_cast<std::size_t>(m)] = std::isfinite(r) ? r * r : kInf;
   }
   tube_.rho_local = rho;
