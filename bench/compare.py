@@ -351,10 +351,10 @@ def projector_metric(projector):
 # ----------------------------------------------------------------------------- closed loop
 
 
-def run_manreg_sim(repeats: int):
+def run_manreg_sim(repeats: int, log_decimation: int = 1):
     traj = make_trajectory("circle")
     cfg = mc.ControllerConfig(time_source=mc.TimeSource.projection)
-    sim = mc.Simulator(traj, cfg, mc.SimulatorConfig())
+    sim = mc.Simulator(traj, cfg, mc.SimulatorConfig(log_decimation=log_decimation))
     times = []
     log = None
     for _ in range(repeats):
@@ -367,7 +367,7 @@ def run_manreg_sim(repeats: int):
     ps = np.asarray(d["projection_status"])
     fallback = fallback_code()
     # Status is held between controller updates: count the controller's samples only.
-    every = int(round(1000.0 / 100.0))
+    every = max(1, int(round(1000.0 / 100.0)) // log_decimation)
     return {
         "ms": times,
         "steps": len(d["t"]),
@@ -555,7 +555,13 @@ def main(argv=None) -> int:
             print("  rotorpy: not installed (pip install rotorpy, or the package's `bench` extra)")
         else:
             med_rp = float(np.median(rp["ms"]))
-            ratio = med_rp / med_sim
+            # The same output: rotorpy records its state at its 100 Hz sim rate, so manreg logs
+            # at 100 Hz too (its physics still runs at 1 kHz, the attitude loop at 500 Hz).
+            same = run_manreg_sim(max(3, repeats), log_decimation=10)
+            med_same = float(np.median(same["ms"]))
+            ratio = med_rp / med_same
+            print(f"  manreg Simulator.run(20 s), logged at 100 Hz like rotorpy: median {med_same:.2f} ms, "
+                  f"p99 {np.percentile(same['ms'], 99):.2f} ms over {len(same['ms'])} runs, {same['steps']} rows")
             print(f"  rotorpy Environment.run(20 s, sim_rate=100, SE3Control): median {med_rp:.0f} ms over "
                   f"{len(rp['ms'])} runs, {rp['steps']} steps, rms position error (last 10 s) "
                   f"{rp['rms_err_last10'] * 100:.2f} cm")

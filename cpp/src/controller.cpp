@@ -79,6 +79,7 @@ void ControllerConfig::validate() const {
 Controller::Controller(Trajectory trajectory, const ControllerConfig& config)
     : config_(validated(config)),
       command_vehicle_(with_thrust_limit(config.vehicle, config.max_thrust)),
+      command_limits_(command_vehicle_),
       metric_(lyapunov_metric(config.gains)),
       projector_(std::move(trajectory), metric_.P_z, with_branch_hysteresis(config, metric_)) {}
 
@@ -162,7 +163,7 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   out.mu.head<3>() = ref.a - k.kp.cwiseProduct(e_p) - k.kd.cwiseProduct(e_v);
   if (integral) out.mu.head<3>() -= k.ki.cwiseProduct(eta_);
   out.mu[3] = ref.yaw_rate - k.kpsi * e_psi;
-  status |= feedback_linearize(vehicle, z[zi::psi], out.mu, out.command, &out.mu_applied);
+  status |= feedback_linearize(command_limits_, z[zi::psi], out.mu, out.command, &out.mu_applied);
 
   // Lyapunov function of the error dynamics, with the integrator state when present.
   Vec7 e;

@@ -14,41 +14,51 @@ void angles_from_specific_force(double yaw, double fx, double fy, double fz,
   const double u1 = (s * fx - c * fy) / fz;
   const double u2 = (c * fx + s * fy) / fz;
   out.pitch = std::atan(u2);
-  out.roll = std::atan(std::cos(out.pitch) * u1);
-}
-
-void write_hover(const VehicleParams& vehicle, AttitudeCommand& out, Vec4* mu_applied) noexcept {
-  out = AttitudeCommand{vehicle.hover_thrust(), 0.0, 0.0, 0.0};
-  if (mu_applied) mu_applied->setZero();
+  out.roll = std::atan(u1 / std::sqrt(1.0 + u2 * u2));  // cos(atan(u2)) u1
 }
 
 }  // namespace
 
+CommandLimits::CommandLimits(const VehicleParams& vehicle) noexcept
+    : mass(vehicle.mass),
+      gravity(vehicle.gravity),
+      specific_force_min(vehicle.thrust_min() / vehicle.mass),
+      specific_force_max(vehicle.thrust_max() / vehicle.mass),
+      tan_max_tilt(std::tan(vehicle.max_tilt)) {}
+
 Status feedback_linearize(const VehicleParams& vehicle, double yaw, const Vec4& mu,
                           AttitudeCommand& out, Vec4* mu_applied) noexcept {
+  return feedback_linearize(CommandLimits(vehicle), yaw, mu, out, mu_applied);
+}
+
+Status feedback_linearize(const CommandLimits& limits, double yaw, const Vec4& mu,
+                          AttitudeCommand& out, Vec4* mu_applied) noexcept {
   if (!std::isfinite(yaw) || !mu.allFinite()) {
-    write_hover(vehicle, out, mu_applied);
+    out = AttitudeCommand{limits.mass * limits.gravity, 0.0, 0.0, 0.0};
+    if (mu_applied) mu_applied->setZero();
     return Status::invalid_input;
   }
   Status status = Status::ok;
-  const double g = vehicle.gravity;
+  const double g = limits.gravity;
   // Specific thrust force F = g e3 - mu_p = (f / m) R e3; F_z = c(phi) c(theta) f / m.
   double fx = -mu[0], fy = -mu[1], fz = g - mu[2];
-  const double fz_min = vehicle.thrust_min() / vehicle.mass;
-  if (fz < fz_min) {  // includes free fall and upward acceleration beyond g
-    fz = fz_min;
+  if (fz < limits.specific_force_min) {  // includes free fall and upward acceleration beyond g
+    fz = limits.specific_force_min;
     status |= Status::thrust_saturated_low;
   }
-  const double horizontal = std::hypot(fx, fy);
-  const double horizontal_max = fz * std::tan(vehicle.max_tilt);
+  // An overflow to inf (|mu| beyond 1e154) scales the horizontal part to zero, never NaN.
+  const double horizontal = std::sqrt(fx * fx + fy * fy);
+  const double horizontal_max = fz * limits.tan_max_tilt;
+  double ratio = horizontal / fz;  // tan of the tilt, <= tan_max_tilt after the clip
   if (horizontal > horizontal_max) {
     const double k = horizontal_max / horizontal;
     fx *= k;
     fy *= k;
+    ratio = limits.tan_max_tilt;
     status |= Status::tilt_saturated;
   }
-  double norm = std::sqrt(fx * fx + fy * fy + fz * fz);
-  const double norm_max = vehicle.thrust_max() / vehicle.mass;
+  double norm = fz * std::sqrt(1.0 + ratio * ratio);  // no overflow for a huge fz
+  const double norm_max = limits.specific_force_max;
   if (norm > norm_max) {  // keep the direction, give up magnitude
     const double k = norm_max / norm;
     fx *= k;
@@ -57,7 +67,7 @@ Status feedback_linearize(const VehicleParams& vehicle, double yaw, const Vec4& 
     norm = norm_max;
     status |= Status::thrust_saturated_high;
   }
-  out.thrust = vehicle.mass * norm;
+  out.thrust = limits.mass * norm;
   angles_from_specific_force(yaw, fx, fy, fz, out);
   out.yaw_rate = mu[3];
   if (mu_applied) *mu_applied << -fx, -fy, g - fz, mu[3];
@@ -67,7 +77,7 @@ Status feedback_linearize(const VehicleParams& vehicle, double yaw, const Vec4& 
 Status feedback_linearize_exact(const VehicleParams& vehicle, double yaw, const Vec4& mu,
                                 AttitudeCommand& out) noexcept {
   if (!std::isfinite(yaw) || !mu.allFinite()) {
-    write_hover(vehicle, out, nullptr);
+    out = AttitudeCommand{vehicle.hover_thrust(), 0.0, 0.0, 0.0};
     return Status::invalid_input;
   }
   const double fx = -mu[0], fy = -mu[1], fz = vehicle.gravity - mu[2];

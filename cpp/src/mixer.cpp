@@ -19,7 +19,11 @@ Mixer::Mixer(const VehicleParams& vehicle) : vehicle_(vehicle) {
 }
 
 Vec4 Mixer::wrench_from_forces(const Vec4& f) const noexcept {
-  return {f.sum(), d_ * kRollSign.dot(f), d_ * kPitchSign.dot(f), c_ * kYawSign.dot(f)};
+  // The sign rows as sums and differences of the diagonal pairs (M1, M3) and (M2, M4): the
+  // same additions, in the same order, as the vectorized dot products, at a third of the cost.
+  const double a = f[0] + f[2], b = f[1] + f[3];
+  const double c = f[2] - f[0], e = f[3] - f[1];
+  return {a + b, d_ * (c + e), d_ * (e - c), c_ * (a - b)};
 }
 
 Vec4 Mixer::forces_from_wrench(const Vec4& w) const noexcept {
@@ -55,11 +59,14 @@ MixerStatus Mixer::mix(double thrust, const Vec3& torque, MixerOutput& out) cons
     // 2. yaw: the largest k in [0, 1] with spread(roll_pitch + k yaw) <= range, i.e. every
     // pair (i, j) keeps roll_pitch_i - roll_pitch_j + k (yaw_i - yaw_j) <= range.
     double k = 1.0;
-    for (int i = 0; i < 4; ++i) {
-      for (int j = 0; j < 4; ++j) {
-        const double dy = yaw[i] - yaw[j];
-        if (dy > 0.0) k = std::min(k, (range - (roll_pitch[i] - roll_pitch[j])) / dy);
-      }
+    // yaw is +-y (M1, M3: +y): every pair with dy > 0 has the same dy, and rounding is
+    // monotone, so the tightest pair is the largest roll_pitch_i - roll_pitch_j among them,
+    // exactly as the loop over all pairs finds it.
+    const double dy = yaw[0] - yaw[1];
+    if (dy > 0.0) {
+      k = std::min(k, (range - (std::max(roll_pitch[0], roll_pitch[2]) - std::min(roll_pitch[1], roll_pitch[3]))) / dy);
+    } else if (dy < 0.0) {
+      k = std::min(k, (range - (std::max(roll_pitch[1], roll_pitch[3]) - std::min(roll_pitch[0], roll_pitch[2]))) / -dy);
     }
     k = std::max(k, 0.0);
     if (k < 1.0) {

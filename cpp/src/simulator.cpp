@@ -22,21 +22,7 @@ bool near_integer(double x, double tol) { return std::abs(x - std::round(x)) <= 
 
 using BodyState = RigidBody::State;
 
-// q (0, w) / 2 with q = [w, x, y, z].
-Vec4 quaternion_rate(const Vec4& q, const Vec3& w) noexcept {
-  return 0.5 * Vec4(-q[1] * w[0] - q[2] * w[1] - q[3] * w[2],  //
-                    q[0] * w[0] + q[2] * w[2] - q[3] * w[1],   //
-                    q[0] * w[1] + q[3] * w[0] - q[1] * w[2],   //
-                    q[0] * w[2] + q[1] * w[1] - q[2] * w[0]);
-}
-
-// R e3 of q / |q| (the stages of RK4 carry slightly non-unit quaternions).
-Vec3 body_z_of(const Vec4& q) noexcept {
-  const double w = q[0], x = q[1], y = q[2], z = q[3];
-  return Vec3(2.0 * (x * z + w * y), 2.0 * (y * z - w * x), w * w - x * x - y * y + z * z) / q.squaredNorm();
-}
-
-Mat3 rotation_of(const Vec4& q) noexcept {
+inline Mat3 rotation_of(const Vec4& q) noexcept {
   return Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
 }
 
@@ -50,33 +36,109 @@ RigidBodyState full_state(const RigidBody::State& x) noexcept {
   return out;
 }
 
-void body_rate(const VehicleParams& vehicle, const BodyState& x, double thrust, const Vec3& torque,
-               const Vec3& force, BodyState& out) noexcept {
+// rpy_from_rotation(rotation_of(q)), only the angles asked for: atan2/asin are most of its
+// cost, and the attitude loop needs no yaw, the mocap no roll and pitch. Unused: 0.
+Vec3 rpy_of(const Vec4& q, bool roll_pitch, bool yaw) noexcept {
+  const Mat3 R = rotation_of(q);  // inlined: the unused entries are never computed
+  Vec3 out = Vec3::Zero();
+  if (roll_pitch) {
+    out[0] = std::atan2(R(2, 1), R(2, 2));
+    out[1] = std::asin(std::clamp(-R(2, 0), -1.0, 1.0));
+  }
+  if (yaw) out[2] = std::atan2(R(1, 0), R(0, 0));
+  return out;
+}
+
+// The RK4 state of the rigid body in one vector, so that the stage arithmetic is whole-vector
+// (packed) operations: p, v, q = [w, x, y, z], omega, then a zero pad to an even size.
+using Packed = Eigen::Matrix<double, 14, 1>;
+namespace pk {
+constexpr int p = 0, v = 3, q = 6, w = 10, pad = 13;
+}
+
+inline Packed pack(const BodyState& x) noexcept {
+  Packed s;
+  s.segment<3>(pk::p) = x.p;
+  s.segment<3>(pk::v) = x.v;
+  s.segment<4>(pk::q) = x.q;
+  s.segment<3>(pk::w) = x.omega;
+  s[pk::pad] = 0.0;
+  return s;
+}
+
+// Per-coordinate RK4 weights of a step h: the stage offsets h/2 and h and the final h/6. The
+// quaternion derivative is stored without its factor 1/2 (packed_rate), so its weights carry
+// it; halving is exact, so every product rounds as in the textbook form.
+void rk_weights(double h, Packed& half, Packed& full, Packed& sixth) noexcept {
+  auto fill = [](Packed& c, double s) {
+    c.setConstant(s);
+    c.segment<4>(pk::q).setConstant(0.5 * s);
+    c[pk::pad] = 0.0;
+  };
+  fill(half, 0.5 * h);
+  fill(full, h);
+  fill(sixth, h / 6.0);
+}
+
+// Derivative of the packed state: p' = v, v' = g e3 + (F - f R e3) / m (R e3 of q / |q|: the
+// stages carry slightly non-unit quaternions), 2 q' = q (0, omega), omega' = I^-1 (tau - omega x
+// I omega). kForce = false is the same with F = 0, without its arithmetic: 0 - y is never -0,
+// so g 0 + (0 - y) / m is exactly (0 - y) / m.
+template <bool kForce>
+inline void packed_rate(const VehicleParams& vehicle, const Packed& x, double thrust, const Vec3& torque,
+                        const Vec3& force, Packed& k) noexcept {
+  const Vec4 q = x.segment<4>(pk::q);
+  const double qw = q[0], qx = q[1], qy = q[2], qz = q[3];
+  const double n2 = q.squaredNorm();
+  const Vec3 z(2.0 * (qx * qz + qw * qy) / n2, 2.0 * (qy * qz - qw * qx) / n2,
+               (qw * qw - qx * qx - qy * qy + qz * qz) / n2);
+  const double m = vehicle.mass;
+  k.segment<3>(pk::p) = x.segment<3>(pk::v);
+  if constexpr (kForce) {
+    k.segment<3>(pk::v) = vehicle.gravity * Vec3::UnitZ() + (force - thrust * z) / m;
+  } else {
+    k[pk::v] = (0.0 - thrust * z[0]) / m;
+    k[pk::v + 1] = (0.0 - thrust * z[1]) / m;
+    k[pk::v + 2] = vehicle.gravity + (0.0 - thrust * z[2]) / m;
+  }
+  const Vec3 w = x.segment<3>(pk::w);
+  k[pk::q] = -qx * w[0] - qy * w[1] - qz * w[2];
+  k[pk::q + 1] = qw * w[0] + qy * w[2] - qz * w[1];
+  k[pk::q + 2] = qw * w[1] + qz * w[0] - qx * w[2];
+  k[pk::q + 3] = qw * w[2] + qx * w[1] - qy * w[0];
   const Vec3& I = vehicle.inertia;
-  out.p = x.v;
-  out.v = vehicle.gravity * Vec3::UnitZ() + (force - thrust * body_z_of(x.q)) / vehicle.mass;
-  out.q = quaternion_rate(x.q, x.omega);
-  out.omega = (torque - x.omega.cross(I.cwiseProduct(x.omega))).cwiseQuotient(I);
+  k.segment<3>(pk::w) = (torque - w.cross(I.cwiseProduct(w))).cwiseQuotient(I);
+  k[pk::pad] = 0.0;
 }
 
-// out = x + h k
-void add_scaled(const BodyState& x, double h, const BodyState& k, BodyState& out) noexcept {
-  out.p = x.p + h * k.p;
-  out.v = x.v + h * k.v;
-  out.q = x.q + h * k.q;
-  out.omega = x.omega + h * k.omega;
+// One RK4 step of x; rate(x, stage, k) writes the derivative at stage 0..3 (t, t + h/2 twice,
+// t + h). The sum k1 + 2 k2 + 2 k3 + k4 accumulates in that order. Then q is renormalized.
+template <class Rate>
+inline void rk4_step(Packed& x, const Packed& half, const Packed& full, const Packed& sixth,
+                     Rate&& rate) noexcept {
+  Packed k, sum, y;
+  rate(x, 0, k);
+  sum = k;
+  y = x + half.cwiseProduct(k);
+  rate(y, 1, k);
+  sum += 2.0 * k;
+  y = x + half.cwiseProduct(k);
+  rate(y, 2, k);
+  sum += 2.0 * k;
+  y = x + full.cwiseProduct(k);
+  rate(y, 3, k);
+  sum += k;
+  x += sixth.cwiseProduct(sum);
 }
 
-// x += h (k1 + 2 k2 + 2 k3 + k4) / 6
-void rk4_combine(BodyState& x, double h, const BodyState& k1, const BodyState& k2, const BodyState& k3,
-                 const BodyState& k4) noexcept {
-  const double s = h / 6.0;
-  x.p += s * (k1.p + 2.0 * k2.p + 2.0 * k3.p + k4.p);
-  x.v += s * (k1.v + 2.0 * k2.v + 2.0 * k3.v + k4.v);
-  x.q += s * (k1.q + 2.0 * k2.q + 2.0 * k3.q + k4.q);
-  x.omega += s * (k1.omega + 2.0 * k2.omega + 2.0 * k3.omega + k4.omega);
+inline void unpack(const Packed& s, BodyState& x) noexcept {
+  x.p = s.segment<3>(pk::p);
+  x.v = s.segment<3>(pk::v);
+  x.q = s.segment<4>(pk::q);
   x.q.normalize();
+  x.omega = s.segment<3>(pk::w);
 }
+
 
 Vec4 quaternion_from_rotation(const Mat3& R) {
   const Eigen::Quaterniond q(R);
@@ -172,15 +234,12 @@ void RigidBody::set_state(const RigidBodyState& x) {
 RigidBodyState RigidBody::state() const noexcept { return full_state(x_); }
 
 void RigidBody::step(double dt, double thrust, const Vec3& torque, const Vec3& external_force) noexcept {
-  BodyState k1, k2, k3, k4, tmp;
-  body_rate(vehicle_, x_, thrust, torque, external_force, k1);
-  add_scaled(x_, 0.5 * dt, k1, tmp);
-  body_rate(vehicle_, tmp, thrust, torque, external_force, k2);
-  add_scaled(x_, 0.5 * dt, k2, tmp);
-  body_rate(vehicle_, tmp, thrust, torque, external_force, k3);
-  add_scaled(x_, dt, k3, tmp);
-  body_rate(vehicle_, tmp, thrust, torque, external_force, k4);
-  rk4_combine(x_, dt, k1, k2, k3, k4);
+  Packed x = pack(x_), half, full, sixth;
+  rk_weights(dt, half, full, sixth);
+  rk4_step(x, half, full, sixth, [&](const Packed& y, int, Packed& k) {
+    packed_rate<true>(vehicle_, y, thrust, torque, external_force, k);
+  });
+  unpack(x, x_);
 }
 
 Vec3 RigidBody::angular_momentum() const noexcept {
@@ -293,6 +352,9 @@ Simulator::Simulator(Trajectory trajectory, const ControllerConfig& controller_c
     motor_decay_half_ = std::exp(-0.5 * dt_ / config_.motor_time_constant);
     motor_decay_full_ = std::exp(-dt_ / config_.motor_time_constant);
   }
+  cos_max_tilt_ = std::cos(config_.max_tilt_crash);
+  has_disturbance_state_ = disturbances_.hold_count() + disturbances_.payload_count() + disturbances_.wind_count() > 0;
+  rk_weights(dt_, rk_half_, rk_full_, rk_sixth_);
   true_vehicle_.mass *= disturbances_.mass_scale();
   delay_line_.assign(static_cast<std::size_t>(config_.latency_steps() + 1), Vec7::Zero());
   const Vec7 z0 = controller_.trajectory().state(0.0);
@@ -318,6 +380,7 @@ void Simulator::reset(const RigidBodyState& initial) {
   const double trim = true_vehicle_.hover_thrust() / (4.0 * disturbances_.thrust_scale());
   motor_state_.setConstant(std::clamp(trim, true_vehicle_.motor_thrust_min, true_vehicle_.motor_thrust_max));
   motor_target_ = motor_state_;
+  target_wrench_ = true_mixer_.wrench_from_forces(disturbances_.thrust_scale() * motor_target_);
   motor_force_ = disturbances_.thrust_scale() * motor_state_;
   motor_saturated_ = false;
 
@@ -336,6 +399,8 @@ void Simulator::reset(const RigidBodyState& initial) {
   std::fill(delay_line_.begin(), delay_line_.end(), z);
   noise_.reseed(config_.seed);
   step_count_ = 0;
+  attitude_phase_ = controller_phase_ = log_phase_ = 0;
+  delay_slot_ = 0;
   crash_reason_ = CrashReason::none;
   crash_time_ = std::numeric_limits<double>::quiet_NaN();
   stopped_ = false;
@@ -374,24 +439,24 @@ void Simulator::hover_step(const Vec7& z, ControlOutput& out) noexcept {
   out.status = status;
 }
 
-void Simulator::measure_and_control() noexcept {
+void Simulator::measure_and_control(bool log_now) noexcept {
   const double t = time();
-  const bool control_now = step_count_ % controller_every_ == 0;
-  const bool attitude_now = step_count_ % attitude_every_ == 0;
+  const bool control_now = controller_phase_ == 0;
+  const bool attitude_now = attitude_phase_ == 0;
   const Vec3& bias = disturbances_.attitude_bias();
   const std::size_t n = delay_line_.size();
 
-  // Mocap: z enters the delay line every step (only needed then without latency); the
-  // outer loop reads the one latency_steps old.
-  Vec3 rpy_true = Vec3::Zero();
-  if (attitude_now || control_now || n > 1) {
-    rpy_true = rpy_from_rotation(rotation_of(body_.q));
-    Vec7& slot = delay_line_[static_cast<std::size_t>(step_count_) % n];
-    slot << body_.p, body_.v, wrap_angle(rpy_true[2] + bias[2]);
+  // Mocap: with latency z enters the delay line every step and the outer loop reads the one
+  // latency_steps old; without, only the outer loop's steps need it. The yaw is only for z and
+  // the log, roll and pitch only for the attitude loop and the log.
+  const bool need_z = control_now || n > 1;
+  if (attitude_now || need_z || log_now) {
+    rpy_ = rpy_of(body_.q, attitude_now || log_now, need_z || log_now);
+    if (need_z) delay_line_[delay_slot_] << body_.p, body_.v, wrap_angle(rpy_[2] + bias[2]);
   }
 
   if (control_now) {
-    Vec7 z = delay_line_[static_cast<std::size_t>(step_count_ + 1) % n];
+    Vec7 z = delay_line_[delay_slot_ + 1 == n ? 0 : delay_slot_ + 1];
     if (config_.position_noise > 0.0)
       for (int i = 0; i < 3; ++i) z[zi::p + i] += config_.position_noise * noise_.normal();
     if (config_.velocity_noise > 0.0)
@@ -411,70 +476,100 @@ void Simulator::measure_and_control() noexcept {
   }
 
   if (attitude_now) {
-    attitude_.step(rpy_true + bias, body_.omega, control_.command, attitude_out_);
+    // rpy_[2] may be the unused 0: the loop reads roll and pitch (and checks all finite).
+    attitude_.step(rpy_ + bias, body_.omega, control_.command, attitude_out_);
     onboard_mixer_.mix(attitude_out_.thrust, attitude_out_.torque, mixer_out_);
     motor_target_ = mixer_out_.forces.cwiseMax(true_vehicle_.motor_thrust_min)
                         .cwiseMin(true_vehicle_.motor_thrust_max);
     motor_saturated_ = mixer_out_.saturated() || motor_target_ != mixer_out_.forces;
+    if (motor_decay_full_ == 0.0) {  // no lag: the motors are at the target (it changes only here)
+      motor_state_ = motor_target_;
+      target_wrench_ = true_mixer_.wrench_from_forces(disturbances_.thrust_scale() * motor_target_);
+    }
   }
-  if (motor_decay_full_ == 0.0) motor_state_ = motor_target_;
-  motor_force_ = disturbances_.thrust_scale() * motor_state_;
 }
 
-void Simulator::integrate() noexcept {
+bool Simulator::disturbed() const noexcept {
+  if (!has_disturbance_state_) return false;
+  if (disturbances_.payload_count() > 0 || disturbances_.wind_count() > 0) return true;
+  for (int i = 0; i < disturbances_.hold_count(); ++i)
+    if (disturbances_.hold_active(i)) return true;
+  return false;
+}
+
+void Simulator::integrate(bool with_disturbances) noexcept {
   const double h = dt_;
   const double scale = disturbances_.thrust_scale();
-  Vec4 motors_mid = motor_target_, motors_end = motor_target_;
+  // One wrench per distinct motor vector: without lag the four stages share the target's.
+  const Vec4* start = &target_wrench_;
+  const Vec4* mid = start;
+  const Vec4* end = start;
+  Vec4 lag_wrench[3];  // at t, t + h/2, t + h
+  Vec4 motors_end = motor_target_;
   if (motor_decay_full_ != 0.0) {  // f(s) = target + (f0 - target) exp(-s / T)
-    motors_mid = motor_target_ + motor_decay_half_ * (motor_state_ - motor_target_);
+    const Vec4 motors_mid = motor_target_ + motor_decay_half_ * (motor_state_ - motor_target_);
     motors_end = motor_target_ + motor_decay_full_ * (motor_state_ - motor_target_);
-  }
-  const int boxes = disturbances_.payload_count();
-
-  auto rate = [&](const Stage& x, const Vec4& motors, Stage& k) {
-    const Vec4 wrench = true_mixer_.wrench_from_forces(scale * motors);
-    DisturbanceWrench d;
-    disturbances_.evaluate(x.body.p, x.body.v, x.body.omega, x.boxes, d, k.boxes);
-    body_rate(true_vehicle_, x.body, wrench[0], wrench.tail<3>() + d.torque, d.force, k.body);
-  };
-  auto add = [&](const Stage& x, double s, const Stage& k, Stage& out) {
-    add_scaled(x.body, s, k.body, out.body);
-    for (int i = 0; i < boxes; ++i) {
-      out.boxes[i].p = x.boxes[i].p + s * k.boxes[i].p;
-      out.boxes[i].v = x.boxes[i].v + s * k.boxes[i].v;
-    }
-  };
-
-  Stage& x0 = stages_[0];
-  Stage& k1 = stages_[1];
-  Stage& k2 = stages_[2];
-  Stage& k3 = stages_[3];
-  Stage& k4 = stages_[4];
-  Stage& tmp = stages_[5];
-  x0.body = body_;
-  for (int i = 0; i < boxes; ++i) x0.boxes[i] = boxes_[i];
-  rate(x0, motor_state_, k1);
-  add(x0, 0.5 * h, k1, tmp);
-  rate(tmp, motors_mid, k2);
-  add(x0, 0.5 * h, k2, tmp);
-  rate(tmp, motors_mid, k3);
-  add(x0, h, k3, tmp);
-  rate(tmp, motors_end, k4);
-
-  rk4_combine(body_, h, k1.body, k2.body, k3.body, k4.body);
-  const double s = h / 6.0;
-  for (int i = 0; i < boxes; ++i) {
-    boxes_[i].p += s * (k1.boxes[i].p + 2.0 * k2.boxes[i].p + 2.0 * k3.boxes[i].p + k4.boxes[i].p);
-    boxes_[i].v += s * (k1.boxes[i].v + 2.0 * k2.boxes[i].v + 2.0 * k3.boxes[i].v + k4.boxes[i].v);
+    lag_wrench[0] = true_mixer_.wrench_from_forces(scale * motor_state_);
+    lag_wrench[1] = true_mixer_.wrench_from_forces(scale * motors_mid);
+    lag_wrench[2] = true_mixer_.wrench_from_forces(scale * motors_end);
+    start = &lag_wrench[0];
+    mid = &lag_wrench[1];
+    end = &lag_wrench[2];
   }
   motor_state_ = motors_end;
+
+  const Vec4* wrench[4] = {start, mid, mid, end};
+  Packed x = pack(body_);
+  if (!with_disturbances) {
+    rk4_step(x, rk_half_, rk_full_, rk_sixth_, [&](const Packed& y, int stage, Packed& k) {
+      const Vec4& w = *wrench[stage];
+      packed_rate<false>(true_vehicle_, y, w[0], w.tail<3>(), Vec3::Zero(), k);
+    });
+  } else {
+    // The boxes ride along: stage point boxes_ + c k_{stage-1}, rates into box_stages_[stage].
+    const int boxes = disturbances_.payload_count();
+    DisturbanceSet::Boxes& point = box_stages_[4];
+    rk4_step(x, rk_half_, rk_full_, rk_sixth_, [&](const Packed& y, int stage, Packed& k) {
+      const DisturbanceSet::Boxes* at = &boxes_;
+      if (stage > 0) {
+        const double c = stage == 3 ? h : 0.5 * h;
+        const DisturbanceSet::Boxes& prev = box_stages_[stage - 1];
+        for (int i = 0; i < boxes; ++i) {
+          point[i].p = boxes_[i].p + c * prev[i].p;
+          point[i].v = boxes_[i].v + c * prev[i].v;
+        }
+        at = &point;
+      }
+      const Vec3 p = y.segment<3>(pk::p), v = y.segment<3>(pk::v), omega = y.segment<3>(pk::w);
+      DisturbanceWrench d;
+      disturbances_.evaluate(p, v, omega, *at, d, box_stages_[stage]);
+      const Vec4& w = *wrench[stage];
+      packed_rate<true>(true_vehicle_, y, w[0], w.tail<3>() + d.torque, d.force, k);
+    });
+    const double s = h / 6.0;
+    const auto& k1 = box_stages_[0];
+    const auto& k2 = box_stages_[1];
+    const auto& k3 = box_stages_[2];
+    const auto& k4 = box_stages_[3];
+    for (int i = 0; i < boxes; ++i) {
+      boxes_[i].p += s * (k1[i].p + 2.0 * k2[i].p + 2.0 * k3[i].p + k4[i].p);
+      boxes_[i].v += s * (k1[i].v + 2.0 * k2[i].v + 2.0 * k3[i].v + k4[i].v);
+    }
+  }
+  unpack(x, body_);
 }
 
-void Simulator::write_sample(SimLog& log, const Vec3& disturbance_force) noexcept {
+void Simulator::write_sample(SimLog& log, const Vec3& rpy) noexcept {
   const std::size_t k = log_cursor_;
   if (k >= log.t.size()) return;
   ++log_cursor_;
-  const Vec3 rpy = rpy_from_rotation(rotation_of(body_.q));
+  Vec3 disturbance_force = Vec3::Zero();
+  if (disturbed()) {
+    DisturbanceWrench d;
+    DisturbanceSet::Boxes unused;
+    disturbances_.evaluate(body_.p, body_.v, body_.omega, boxes_, d, unused);
+    disturbance_force = d.force;
+  }
   auto put3 = [k](std::vector<double>& c, const Vec3& x) {
     for (int i = 0; i < 3; ++i) c[3 * k + i] = x[i];
   };
@@ -509,31 +604,33 @@ void Simulator::write_sample(SimLog& log, const Vec3& disturbance_force) noexcep
 
 bool Simulator::advance(SimLog* log) noexcept {
   if (stopped_) return false;
-  measure_and_control();
-  disturbances_.begin_step(time(), body_.p, body_.v, boxes_);
-  auto disturbance_force = [this]() {
-    DisturbanceWrench d;
-    DisturbanceSet::Boxes unused;
-    disturbances_.evaluate(body_.p, body_.v, body_.omega, boxes_, d, unused);
-    return d.force;
-  };
-  if (log && step_count_ % log_every_ == 0) write_sample(*log, disturbance_force());
+  const bool log_now = log && log_phase_ == 0;
+  // Between the loops' updates (every other step at the default rates) nothing is measured.
+  if (attitude_phase_ == 0 || controller_phase_ == 0 || log_now || delay_line_.size() > 1)
+    measure_and_control(log_now);
+  motor_force_ = disturbances_.thrust_scale() * motor_state_;
+  if (has_disturbance_state_) disturbances_.begin_step(time(), body_.p, body_.v, boxes_);
+  if (log_now) write_sample(*log, rpy_);
 
-  integrate();
-  disturbances_.end_step(boxes_);
+  integrate(has_disturbance_state_ && disturbed());
+  if (has_disturbance_state_) disturbances_.end_step(boxes_);
   ++step_count_;
+  if (++attitude_phase_ == attitude_every_) attitude_phase_ = 0;
+  if (++controller_phase_ == controller_every_) controller_phase_ = 0;
+  if (++log_phase_ == log_every_) log_phase_ = 0;
+  if (++delay_slot_ == delay_line_.size()) delay_slot_ = 0;
 
   if (crash_reason_ == CrashReason::none) {
     const double tilt_cos = 1.0 - 2.0 * (body_.q[1] * body_.q[1] + body_.q[2] * body_.q[2]);  // R33
     if (-body_.p.z() < config_.floor_altitude) {
       crash_reason_ = CrashReason::floor;
-    } else if (tilt_cos < std::cos(config_.max_tilt_crash)) {
+    } else if (tilt_cos < cos_max_tilt_) {
       crash_reason_ = CrashReason::tilt;
     }
     if (crash_reason_ != CrashReason::none) {
       crash_time_ = time();
       motor_force_ = disturbances_.thrust_scale() * motor_state_;
-      if (log) write_sample(*log, disturbance_force());
+      if (log) write_sample(*log, rpy_from_rotation(rotation_of(body_.q)));
       if (config_.stop_on_crash) stopped_ = true;
     }
   }

@@ -98,6 +98,30 @@ TEST_CASE("limits are reported, finite, and what mu_applied says is what the com
       CHECK((achieved_virtual_input(vehicle, yaw, u) - applied).norm() <= 1e-9);
     }
   }
+  SUBCASE("huge finite input gives a finite command at the limits") {
+    // Squares of these overflow to inf; the command must stay finite and inside the limits.
+    for (const Vec4& mu : {Vec4(1e200, 0, -1e200, 0), Vec4(-1e300, 1e300, 0, 0),
+                           Vec4(0, 0, -1e250, 0), Vec4(1e160, -1e160, 1e170, 1e3)}) {
+      AttitudeCommand u;
+      Vec4 applied;
+      feedback_linearize(vehicle, 0.7, mu, u, &applied);
+      CAPTURE(mu.transpose());
+      CHECK(u.as_vector().allFinite());
+      CHECK(applied.allFinite());
+      CHECK(u.thrust <= vehicle.thrust_max() * (1 + 1e-12));
+      CHECK(u.thrust >= vehicle.thrust_min() * (1 - 1e-12));
+      CHECK(std::acos(std::cos(u.roll) * std::cos(u.pitch)) <= vehicle.max_tilt + 1e-9);
+    }
+  }
+  SUBCASE("the precomputed limits give the same command") {
+    const CommandLimits limits(vehicle);
+    for (int n = 0; n < 200; ++n) {
+      const Vec4 mu(uniform(-30, 30), uniform(-30, 30), uniform(-30, 30), uniform(-2, 2));
+      AttitudeCommand a, b;
+      CHECK(feedback_linearize(vehicle, 0.4, mu, a) == feedback_linearize(limits, 0.4, mu, b));
+      CHECK(a.as_vector() == b.as_vector());
+    }
+  }
   SUBCASE("non-finite input gives a level hover and invalid_input") {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     const double inf = std::numeric_limits<double>::infinity();

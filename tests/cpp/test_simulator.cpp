@@ -591,6 +591,29 @@ TEST_CASE("wind: linear drag force, the same seed gives the same log, another se
     CHECK((row3(s.disturbance_force, k) - steady.drag_coefficient * (steady.mean - row3(s.v, k))).norm() < 1e-17);
 }
 
+TEST_CASE("the undisturbed step and the disturbed one agree where the disturbance is nothing") {
+  // Without disturbances the RK4 skips their evaluation (a separate, cheaper path); a wind
+  // that exerts nothing (no air, no drag) takes the general path. Same log, bit for bit,
+  // also with motor lag and mocap noise.
+  Wind nothing;
+  nothing.drag_coefficient = 0.0;
+  for (double lag : {0.0, 0.02}) {
+    SimulatorConfig config;
+    config.motor_time_constant = lag;
+    config.position_noise = 1e-3;
+    auto run = [&](std::vector<Disturbance> d) {
+      Simulator sim(paper_circle(), controller_config(TimeSource::projection), config, d);
+      return sim.run(2.0);
+    };
+    const SimLog plain = run({}), general = run({nothing});
+    CAPTURE(lag);
+    CHECK(same_bits(plain.p, general.p));
+    CHECK(same_bits(plain.v, general.v));
+    CHECK(same_bits(plain.rpy, general.rpy));
+    CHECK(same_bits(plain.motor_forces, general.motor_forces));
+  }
+}
+
 TEST_CASE("wind gusts: stationary standard deviation and correlation time") {
   Wind wind;
   wind.gust_intensity = 0.8;

@@ -79,6 +79,7 @@ class Controller {
  private:
   ControllerConfig config_;
   VehicleParams command_vehicle_;  // config_.vehicle with max_thrust applied
+  CommandLimits command_limits_;   // of command_vehicle_
   LyapunovMetric metric_;
   Projector projector_;
   // Workspace, reused every step.

@@ -17,6 +17,18 @@ struct AttitudeCommand {
   Vec4 as_vector() const noexcept { return {thrust, roll, pitch, yaw_rate}; }
 };
 
+// A vehicle's command limits in the form feedback_linearize uses, computed once: a
+// control loop keeps one beside its vehicle (no tangent of the tilt limit per step).
+struct CommandLimits {
+  CommandLimits() = default;
+  explicit CommandLimits(const VehicleParams& vehicle) noexcept;
+  double mass = 0.0;                // kg
+  double gravity = 0.0;             // m/s^2
+  double specific_force_min = 0.0;  // thrust_min / mass, m/s^2
+  double specific_force_max = 0.0;  // thrust_max / mass, m/s^2
+  double tan_max_tilt = 0.0;        // tan(max_tilt)
+};
+
 // Writes the command that gives p'' = mu_p and psi' = mu_psi on the reduced model.
 // Limits, in this order: vertical (thrust >= thrust_min even at zero tilt, so a free
 // fall mu3 >= g is clipped), tilt (horizontal mu scaled to vehicle.max_tilt),
@@ -24,6 +36,8 @@ struct AttitudeCommand {
 // `mu_applied` (optional) receives the mu the command actually achieves.
 // Non-finite input writes a level hover command and returns Status::invalid_input.
 Status feedback_linearize(const VehicleParams& vehicle, double yaw, const Vec4& mu,
+                          AttitudeCommand& out, Vec4* mu_applied = nullptr) noexcept;
+Status feedback_linearize(const CommandLimits& limits, double yaw, const Vec4& mu,
                           AttitudeCommand& out, Vec4* mu_applied = nullptr) noexcept;
 
 // The exact map without limits (differential flatness of a reference): needs mu3 < g;

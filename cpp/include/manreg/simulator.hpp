@@ -170,17 +170,13 @@ class Simulator {
   const DisturbanceSet& disturbances() const noexcept { return disturbances_; }
 
  private:
-  // The full RK4 state (or its derivative): vehicle and payload boxes.
-  struct Stage {
-    RigidBody::State body;
-    DisturbanceSet::Boxes boxes{};
-  };
-
   bool advance(SimLog* log) noexcept;
-  void measure_and_control() noexcept;
+  void measure_and_control(bool log_now) noexcept;
   void hover_step(const Vec7& z, ControlOutput& out) noexcept;
-  void write_sample(SimLog& log, const Vec3& disturbance_force) noexcept;
-  void integrate() noexcept;
+  void write_sample(SimLog& log, const Vec3& rpy) noexcept;
+  // Whether any disturbance acts this step (after begin_step); when none does, RK4 skips them.
+  bool disturbed() const noexcept;
+  void integrate(bool with_disturbances) noexcept;
 
   SimulatorConfig config_;
   Controller controller_;
@@ -197,7 +193,13 @@ class Simulator {
   int log_every_ = 1;
   double motor_decay_half_ = 0.0;  // exp(-dt / (2 T)), 0 without lag
   double motor_decay_full_ = 0.0;
+  double cos_max_tilt_ = 0.0;  // cos(config_.max_tilt_crash)
+  bool has_disturbance_state_ = false;  // any hold, payload or wind (begin_step / end_step)
   Vec7 hover_reference_ = Vec7::Zero();
+  // RK4 weights of dt_: h/2, h, h/6 per packed coordinate (see simulator.cpp).
+  Eigen::Matrix<double, 14, 1> rk_half_ = Eigen::Matrix<double, 14, 1>::Zero();
+  Eigen::Matrix<double, 14, 1> rk_full_ = Eigen::Matrix<double, 14, 1>::Zero();
+  Eigen::Matrix<double, 14, 1> rk_sixth_ = Eigen::Matrix<double, 14, 1>::Zero();
 
   // Run-time state.
   RigidBody::State body_;
@@ -205,6 +207,7 @@ class Simulator {
   Vec4 motor_state_ = Vec4::Zero();   // N per motor, before thrust_scale
   Vec4 motor_target_ = Vec4::Zero();  // N per motor, clipped to the true limits
   Vec4 motor_force_ = Vec4::Zero();   // N per motor, applied now (after thrust_scale)
+  Vec4 target_wrench_ = Vec4::Zero();  // true wrench of thrust_scale motor_target_
   bool motor_saturated_ = false;
   ControlOutput control_{};
   AttitudeOutput attitude_out_{};
@@ -213,8 +216,14 @@ class Simulator {
   bool maneuver_started_ = false;
   std::vector<Vec7> delay_line_;  // mocap z of the last latency_steps + 1 steps
   NormalRng noise_;
-  std::array<Stage, 6> stages_{};  // RK4 workspace: x0, k1..k4, the stage point
+  std::array<DisturbanceSet::Boxes, 5> box_stages_{};  // RK4 workspace: k1..k4, the stage point
+  Vec3 rpy_ = Vec3::Zero();  // true attitude at this step, the angles measure_and_control needed
   long step_count_ = 0;
+  // step_count_ modulo attitude_every_, controller_every_, log_every_, the delay line's size.
+  int attitude_phase_ = 0;
+  int controller_phase_ = 0;
+  int log_phase_ = 0;
+  std::size_t delay_slot_ = 0;
   std::size_t log_cursor_ = 0;  // next row of the log being written
   CrashReason crash_reason_ = CrashReason::none;
   double crash_time_ = std::numeric_limits<double>::quiet_NaN();
