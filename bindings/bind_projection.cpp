@@ -1,4 +1,5 @@
 // The projection operator pi(z) = argmin_tau ||z - z_d(tau)||_P^2.
+#include <algorithm>
 #include <pybind11/eigen.h>
 #include <pybind11/native_enum.h>
 #include <pybind11/numpy.h>
@@ -204,11 +205,6 @@ void bind_projection(py::module_& m) {
             if (a.shape(0) > std::numeric_limits<int>::max())
               throw py::value_error("Z has too many rows");
             const int n = static_cast<int>(a.shape(0));
-            std::vector<ProjectionResult> out(static_cast<std::size_t>(n));
-            {
-              py::gil_scoped_release release;
-              p.project_sequence(a.data(), n, warm, as_time(tau0), out.data());
-            }
             py::array_t<double> tau(n), cost(n), gradient(n);
             py::array_t<std::uint8_t> status(n);
             py::array_t<std::int32_t> iterations(n), evaluations(n);
@@ -218,14 +214,33 @@ void bind_projection(py::module_& m) {
             auto s = status.mutable_unchecked<1>();
             auto it = iterations.mutable_unchecked<1>();
             auto ev = evaluations.mutable_unchecked<1>();
-            for (int i = 0; i < n; ++i) {
-              const ProjectionResult& r = out[static_cast<std::size_t>(i)];
-              t(i) = r.tau;
-              c(i) = r.cost;
-              g(i) = r.gradient;
-              s(i) = static_cast<std::uint8_t>(r.status);
-              it(i) = r.iterations;
-              ev(i) = r.evaluations;
+            {
+              // In chunks through a stack buffer, the warm chain carried across them: no
+              // N-sized temporary (for large N a fresh mapping, page faults on every call).
+              py::gil_scoped_release release;
+              constexpr int kChunk = 256;
+              ProjectionResult out[kChunk];
+              double chain = as_time(tau0);
+              bool chained = false;
+              for (int begin = 0; begin < n; begin += kChunk) {
+                const int m = std::min(kChunk, n - begin);
+                p.project_sequence(a.data() + static_cast<std::size_t>(begin) * 7, m, warm,
+                                   chained ? chain : as_time(tau0), out, chained);
+                for (int k = 0; k < m; ++k) {
+                  const ProjectionResult& r = out[k];
+                  const int i = begin + k;
+                  t(i) = r.tau;
+                  c(i) = r.cost;
+                  g(i) = r.gradient;
+                  s(i) = static_cast<std::uint8_t>(r.status);
+                  it(i) = r.iterations;
+                  ev(i) = r.evaluations;
+                  if (warm && r.status != ProjectionStatus::invalid_input) {
+                    chain = r.tau;
+                    chained = true;
+                  }
+                }
+              }
             }
             py::dict result;
             result["tau"] = tau;

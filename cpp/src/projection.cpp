@@ -336,9 +336,12 @@ struct Projector::Detail {
       if (extrapolate && out.evaluations >= 2 && !toward_open_edge && !to_end && p.H > 0.0 &&
           next > lo && next < hi && next == p.tau - p.g / p.H && last_tau != p.tau) {
         const double step = next - p.tau;
-        const double dH = (p.H - last_H) / (p.tau - last_tau);
-        const double error = std::abs(dH) / (2.0 * p.H) * step * step;
-        if (std::abs(step) <= 1e-4 && error <= 1e-2 * o.tau_tolerance) {
+        // error = |dH| / (2 H) step^2 with dH = (H - last_H) / (tau - last_tau), compared
+        // without dividing (two divisions off the dependent chain).
+        const double span = std::abs(p.tau - last_tau);
+        if (std::abs(step) <= 1e-4 &&
+            std::abs(p.H - last_H) * step * step <= 2e-2 * o.tau_tolerance * p.H * span) {
+          const double dH = (p.H - last_H) / (p.tau - last_tau);
           ++out.iterations;
           p.cost = std::max(p.cost + p.g * step, 0.0);  // cost + 2 g step + H step^2
           p.g = 0.5 * dH * step * step;
@@ -369,7 +372,8 @@ struct Projector::Detail {
   }
 
   static bool slow(const Projector& s, const Point& p) noexcept {
-    return std::sqrt(p.speed2) < s.options_.degenerate_speed;
+    const double d = s.options_.degenerate_speed;
+    return p.speed2 < d * d;
   }
 
   static double tie_tolerance(const Projector& s) noexcept {
@@ -689,8 +693,8 @@ struct Projector::Detail {
     const int M = static_cast<int>(s.far_cost_.size());
     if (M == 0) return kInf;
     const double T = s.trajectory_.duration();
-    if (s.trajectory_.periodic()) tau -= T * std::floor(tau / T);
-    long k = static_cast<long>(tau / s.far_spacing_ + 0.5);  // tau >= 0 here
+    if (s.trajectory_.periodic()) tau -= T * std::floor(tau * s.inverse_duration_);
+    long k = static_cast<long>(tau * s.inverse_far_spacing_ + 0.5);  // tau >= 0 here
     if (s.trajectory_.periodic()) {
       k %= M;
       if (k < 0) k += M;
@@ -914,6 +918,8 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
   const int stride = (N + kMaxFarSamples - 1) / kMaxFarSamples;
   const int M = periodic ? N / stride : (N - 1) / stride + 1;
   far_spacing_ = stride * spacing_;
+  inverse_far_spacing_ = 1.0 / far_spacing_;
+  inverse_duration_ = 1.0 / T;
   std::vector<double> coarse(static_cast<std::size_t>(8) * M);
   std::vector<double> cum(static_cast<std::size_t>(M)), cum_yaw(static_cast<std::size_t>(M));
   std::vector<Vec7> unit(static_cast<std::size_t>(M));  // zero where at rest
@@ -1248,10 +1254,10 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
 }
 
 void Projector::project_sequence(const double* Z, int n, bool warm, double tau0,
-                                 ProjectionResult* out) const noexcept {
+                                 ProjectionResult* out, bool first_warm) const noexcept {
   if (Z == nullptr || out == nullptr || n <= 0) return;
   double tau = tau0;
-  bool have_tau = false;  // a valid answer to warm-start from
+  bool have_tau = first_warm && std::isfinite(tau0);  // a valid answer to warm-start from
   for (int i = 0; i < n; ++i) {
     const Vec7 z = Eigen::Map<const Vec7>(Z + static_cast<std::size_t>(i) * 7);
     if (!warm) {

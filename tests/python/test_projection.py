@@ -183,6 +183,18 @@ def test_batch_matches_single_calls(P):
     assert np.all((cold["tau"] >= 0.0) & (cold["tau"] < traj.duration))
     empty = proj.project_batch(np.zeros((0, 7)))
     assert empty["tau"].shape == (0,)
+    # Invalid rows past the batch's internal chunks (256 rows): the chain starts at the
+    # first valid row, as with single calls.
+    Z2 = Z.copy()
+    Z2[:300, 0] = np.nan
+    w2 = proj.project_batch(Z2, warm=True, tau0=0.0)
+    tau = None
+    for i, z in enumerate(Z2):
+        r = proj.project_global(z, 0.0) if tau is None else proj.project_warm(z, tau)
+        if r.status != m.ProjectionStatus.invalid_input:
+            tau = r.tau
+        assert w2["tau"][i] == r.tau
+        assert w2["status"][i] == int(r.status.value)
 
 
 @settings(max_examples=60, deadline=None)

@@ -75,8 +75,10 @@ class Projector {
   double cost(const Vec7& z, double tau) const noexcept;
 
   // A sequence of queries (rows of Z, N x 7 row-major). warm: each from the previous
-  // answer, the first global from tau0 (NaN: no hint). Writes n entries.
-  void project_sequence(const double* Z, int n, bool warm, double tau0, ProjectionResult* out) const noexcept;
+  // answer, the first global from tau0 (NaN: no hint), or warm from tau0 when first_warm
+  // (a chain continued in chunks). Writes n entries.
+  void project_sequence(const double* Z, int n, bool warm, double tau0, ProjectionResult* out,
+                        bool first_warm = false) const noexcept;
 
   UniquenessTube uniqueness_tube() const;
 
@@ -121,6 +123,7 @@ class Projector {
   // point on the near part: where normal hyperplanes meet).
   std::vector<double> far_cost_;
   double far_spacing_ = 0.0;
+  double inverse_far_spacing_ = 0.0, inverse_duration_ = 0.0;  // multiplications in far_cost_at
   // Piece boundaries where the state jumps (periodic: with 0 and T). Real data jumps there by
   // its rounding and a minimum can sit at a one-sided limit: both sides are checked.
   std::vector<double> knots_;
