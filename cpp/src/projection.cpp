@@ -668,7 +668,12 @@ struct Projector::Detail {
         }
         const bool lo_end = !periodic && std::min(a, b) == 0;
         const bool hi_end = !periodic && std::max(a, b) == N - 1;
-        Solve r = newton(s, z, 0.5 * (lo + hi), lo, hi, lo_end, hi_end, iterations);
+        // Both edges as clamps: where the interval's lowest point is an edge (the cost rises
+        // away from the candidate), Newton stops there at once instead of halving toward it.
+        Solve r = newton(s, z, 0.5 * (lo + hi), lo, hi, true, true, iterations);
+        if ((r.status == ProjectionStatus::clamped_start && !lo_end) ||
+            (r.status == ProjectionStatus::clamped_end && !hi_end))
+          r.status = ProjectionStatus::converged;  // an edge inside the curve, not its end
         check_knots(s, z, lo, hi, r);
         evaluations += r.evaluations;
         if (r.p.cost < best.p.cost) best = r;
