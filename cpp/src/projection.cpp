@@ -518,10 +518,18 @@ struct Projector::Detail {
     double best = kInf;
     for (int g = 0; g < groups; ++g) best = std::min(best, sample_cost(s, q, g * kGroupSamples));
     double cutoff = std::sqrt(prune_cutoff(s, best, extra));
+    int kept = 0;
     for (int g = 0; g < groups; ++g) {
       if (group_below(g) > cutoff) continue;
+      ++kept;
       for (int b = g * kPruneGroup; b < std::min((g + 1) * kPruneGroup, blocks); ++b)
         best = std::min(best, sample_cost(s, q, b * kPruneBlock));
+    }
+    // Little to prune (a query about equally far from most of the curve, a circle's centre):
+    // the plain vectorized scan is faster than the bounds.
+    if (2 * kept > groups) {
+      scan<false>(s, q, r);
+      return;
     }
     cutoff = std::sqrt(prune_cutoff(s, best, extra));
 
