@@ -417,6 +417,24 @@ struct Projector::Detail {
     }
   }
 
+  // The costs of samples [begin, begin + n) into buf, and their range into r (max_cost,
+  // min_cost, argmin: the first sample at the minimum). Returns the block's minimum.
+  template <bool kCoupled>
+  static double block_into_scan(const Projector& s, const Query& q, int begin, int n,
+                                double* buf, Scan& r) noexcept {
+    block_costs<kCoupled>(s, q, begin, n, buf);
+    double lo, hi;
+    block_range(buf, n, lo, hi);
+    r.max_cost = std::max(r.max_cost, hi);
+    if (lo < r.min_cost) {
+      r.min_cost = lo;
+      int k = 0;
+      while (!(buf[k] == lo)) ++k;
+      r.argmin = begin + k;
+    }
+    return lo;
+  }
+
   // One pass over the table: the best few local minima of the sampled cost, its range.
   // Per block a branch-free min/max first; the serial local-minimum pass runs only in blocks
   // whose minimum could enter the candidate list (below its worst entry).
@@ -431,17 +449,8 @@ struct Projector::Detail {
     double worst = kInf;
     for (int begin = 0; begin < N; begin += kBlock) {
       const int n = std::min(kBlock, N - begin);
-      block_costs<kCoupled>(s, q, begin, n, buf);
+      const double lo = block_into_scan<kCoupled>(s, q, begin, n, buf, r);
       if (begin == 0) first = buf[0];
-      double lo, hi;
-      block_range(buf, n, lo, hi);
-      r.max_cost = std::max(r.max_cost, hi);
-      if (lo < r.min_cost) {
-        r.min_cost = lo;
-        int k = 0;
-        while (!(buf[k] == lo)) ++k;  // the first sample at the minimum
-        r.argmin = begin + k;
-      }
       // prev1 (sample begin + k - 1) is a local minimum of the sampled cost.
       if (prev1 < worst && prev1 <= prev2 && prev1 < buf[0] && begin > 0)
         insert(r, prev1, begin - 1, worst);
@@ -518,18 +527,10 @@ struct Projector::Detail {
     double best = kInf;
     for (int g = 0; g < groups; ++g) best = std::min(best, sample_cost(s, q, g * kGroupSamples));
     double cutoff = std::sqrt(prune_cutoff(s, best, extra));
-    int kept = 0;
     for (int g = 0; g < groups; ++g) {
       if (group_below(g) > cutoff) continue;
-      ++kept;
       for (int b = g * kPruneGroup; b < std::min((g + 1) * kPruneGroup, blocks); ++b)
         best = std::min(best, sample_cost(s, q, b * kPruneBlock));
-    }
-    // Little to prune (a query about equally far from most of the curve, a circle's centre):
-    // the plain vectorized scan is faster than the bounds.
-    if (2 * kept > groups) {
-      scan<false>(s, q, r);
-      return;
     }
     cutoff = std::sqrt(prune_cutoff(s, best, extra));
 
@@ -553,16 +554,7 @@ struct Projector::Detail {
         }
         const int begin = b * kPruneBlock;
         const int n = std::min(kPruneBlock, N - begin);
-        block_costs<false>(s, q, begin, n, buf);
-        double lo, hi;
-        block_range(buf, n, lo, hi);
-        r.max_cost = std::max(r.max_cost, hi);
-        if (lo < r.min_cost) {
-          r.min_cost = lo;
-          int k = 0;
-          while (!(buf[k] == lo)) ++k;
-          r.argmin = begin + k;
-        }
+        const double lo = block_into_scan<false>(s, q, begin, n, buf, r);
         if (!(lo < worst)) continue;
         for (int k = 0; k < n; ++k) {
           const double c = buf[k];

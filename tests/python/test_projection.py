@@ -153,6 +153,17 @@ def test_warm_never_keeps_a_wrong_basin(name, crazyswarm_dir):
             assert w.cost <= grid * (1.0 + 1e-9) + 1e-15, (k, w, grid)
 
 
+def single_call_chain(proj, Z, tau0=0.0):
+    """What project_batch(Z, warm=True, tau0) does, one call at a time."""
+    tau, out = None, []
+    for z in Z:
+        r = proj.project_global(z, tau0) if tau is None else proj.project_warm(z, tau)
+        if r.status != m.ProjectionStatus.invalid_input:
+            tau = r.tau
+        out.append(r)
+    return out
+
+
 def test_batch_matches_single_calls(P):
     traj = m.Trajectory.lemniscate(np.array([0.0, 0.0, -1.0]), 1.5, 0.8, 8.0)
     proj = m.Projector(traj, P)
@@ -165,11 +176,7 @@ def test_batch_matches_single_calls(P):
     assert set(warm) >= {"tau", "cost", "status", "iterations"}
     assert warm["tau"].shape == (taus.size,)
     assert warm["status"].dtype == np.uint8
-    tau = None
-    for i, z in enumerate(Z):
-        r = proj.project_global(z, 0.0) if tau is None else proj.project_warm(z, tau)
-        if r.status != m.ProjectionStatus.invalid_input:
-            tau = r.tau
+    for i, (z, r) in enumerate(zip(Z, single_call_chain(proj, Z))):
         assert warm["tau"][i] == r.tau
         assert warm["cost"][i] == r.cost
         assert warm["status"][i] == int(r.status.value)
@@ -188,11 +195,7 @@ def test_batch_matches_single_calls(P):
     Z2 = Z.copy()
     Z2[:300, 0] = np.nan
     w2 = proj.project_batch(Z2, warm=True, tau0=0.0)
-    tau = None
-    for i, z in enumerate(Z2):
-        r = proj.project_global(z, 0.0) if tau is None else proj.project_warm(z, tau)
-        if r.status != m.ProjectionStatus.invalid_input:
-            tau = r.tau
+    for i, r in enumerate(single_call_chain(proj, Z2)):
         assert w2["tau"][i] == r.tau
         assert w2["status"][i] == int(r.status.value)
 
