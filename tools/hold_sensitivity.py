@@ -41,6 +41,7 @@ CASES = [
     ("tilt 89 deg + latency 20 ms", {"vehicle": vehicle(max_tilt=math.radians(89)),
                                      "sim": {"latency": 0.02}}),
     ("motor lag 30 ms", {"sim": {"motor_time_constant": 0.03}}),
+    ("attitude loop 100 Hz + 20 ms", {"sim": {"attitude_rate": 100.0, "latency": 0.02}}),
     ("mass 31 g (hover 0.304 N)", {"vehicle": vehicle(mass=0.031)}),
     ("0.31 N as the motors' ceiling", {"vehicle": vehicle(motor_thrust_max=0.0775)}),
     ("hand 50x stiffer in rotation", {"disturbances": stiff_hand(1e-2)}),
