@@ -698,35 +698,44 @@ int Trajectory::find_piece(double tau) const noexcept {
   return static_cast<int>(std::upper_bound(first, last, tau) - first);
 }
 
-void Trajectory::evaluate_inside(double tau, FlatOutput& out) const noexcept {
-  Vec3 d[5];
-  double y[3] = {yaw_, 0.0, 0.0};
+// d[k] = k-th derivative of the position, k <= Order; y = yaw and its first two
+// derivatives; tau already mapped into [0, T]. One body for every jet order.
+template <int Order>
+inline void Trajectory::position_jet(double tau, Vec3* d, double* y) const noexcept {
+  y[0] = yaw_;
+  y[1] = y[2] = 0.0;
   switch (kind_) {
     case Kind::circle:
-      circle_jet<4>(origin_, radius_, rate_, phase_, tau, d);
+      circle_jet<Order>(origin_, radius_, rate_, phase_, tau, d);
       break;
     case Kind::lemniscate:
-      lemniscate_jet<4>(origin_, ax_, ay_, rate_, tau, d);
+      lemniscate_jet<Order>(origin_, ax_, ay_, rate_, tau, d);
       break;
     case Kind::line:
       d[0] = origin_ + (rate_ * tau) * direction_;
       d[1] = rate_ * direction_;
-      d[2] = d[3] = d[4] = Vec3::Zero();
+      for (int k = 2; k <= Order; ++k) d[k] = Vec3::Zero();
       break;
     case Kind::piecewise_polynomial:
     default: {
       const int i = find_piece(tau);
       const double local = tau - breaks_[i];
       const double* c = coefficients_.data() + static_cast<std::size_t>(i) * kCh * kC;
-      double ch[5];
+      double ch[Order + 1];
       for (int axis = 0; axis < 3; ++axis) {
-        horner_jet<4>(c + axis * kC, local, ch);
-        for (int k = 0; k < 5; ++k) d[k](axis) = ch[k];
+        horner_jet<Order>(c + axis * kC, local, ch);
+        for (int k = 0; k <= Order; ++k) d[k](axis) = ch[k];
       }
       horner_jet<2>(c + 3 * kC, local, y);
       break;
     }
   }
+}
+
+void Trajectory::evaluate_inside(double tau, FlatOutput& out) const noexcept {
+  Vec3 d[5];
+  double y[3];
+  position_jet<4>(tau, d, y);
   out.p = d[0];
   out.v = d[1];
   out.a = d[2];
@@ -786,33 +795,8 @@ void Trajectory::evaluate(double tau, FlatOutput& out) const noexcept {
 void Trajectory::evaluate_state(double tau, StateJet& out) const noexcept {
   const bool inside = map_tau(tau, duration_, periodic_);
   Vec3 d[4];
-  double y[3] = {yaw_, 0.0, 0.0};
-  switch (kind_) {
-    case Kind::circle:
-      circle_jet<3>(origin_, radius_, rate_, phase_, tau, d);
-      break;
-    case Kind::lemniscate:
-      lemniscate_jet<3>(origin_, ax_, ay_, rate_, tau, d);
-      break;
-    case Kind::line:
-      d[0] = origin_ + (rate_ * tau) * direction_;
-      d[1] = rate_ * direction_;
-      d[2] = d[3] = Vec3::Zero();
-      break;
-    case Kind::piecewise_polynomial:
-    default: {
-      const int i = find_piece(tau);
-      const double local = tau - breaks_[i];
-      const double* c = coefficients_.data() + static_cast<std::size_t>(i) * kCh * kC;
-      double ch[4];
-      for (int axis = 0; axis < 3; ++axis) {
-        horner_jet<3>(c + axis * kC, local, ch);
-        for (int k = 0; k < 4; ++k) d[k](axis) = ch[k];
-      }
-      horner_jet<2>(c + 3 * kC, local, y);
-      break;
-    }
-  }
+  double y[3];
+  position_jet<3>(tau, d, y);
   if (!inside) {
     d[1] = d[2] = d[3] = Vec3::Zero();
     y[1] = y[2] = 0.0;

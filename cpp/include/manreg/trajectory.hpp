@@ -96,6 +96,8 @@ class Trajectory {
   Trajectory() = default;
   // Position and yaw jets at tau already mapped into [0, T].
   void evaluate_inside(double tau, FlatOutput& out) const noexcept;
+  template <int Order>
+  void position_jet(double tau, Vec3* d, double* y) const noexcept;  // trajectory.cpp
   int find_piece(double tau) const noexcept;
 
   Kind kind_ = Kind::line;
