@@ -265,8 +265,8 @@ def chord_sagitta(radius, arc):
 # issue's; it is kept, strict, so that it shows the gap and flags the day the simulation
 # meets it.
 GAP = ("with the Crazyflie firmware gains on a Crazyflie 2.x the catch-up after a 5 s hold "
-       "is a controlled dash of about 1.3 m/s, 9x maneuver regulation's peak; 7.2-9.5x over "
-       "the modelling choices of tools/hold_sensitivity.py, never a fall")
+       "is a controlled dash of about 1.3 m/s, 9x maneuver regulation's peak; 6.8-9.5x over "
+       "the modelling choices and gain sets of tools/hold_sensitivity.py, never a fall")
 
 
 @pytest.mark.xfail(strict=True, reason=GAP)
