@@ -52,6 +52,7 @@ void bind_basics(py::module_& m) {
       .value("projection_not_converged", Status::projection_not_converged)
       .value("integrator_saturated", Status::integrator_saturated)
       .value("reference_at_rest", Status::reference_at_rest)
+      .value("rewind_held", Status::rewind_held)
       .finalize();
 
   m.def("wrap_angle", &wrap_angle, py::arg("angle"), "Wrap an angle to (-pi, pi].");

@@ -36,7 +36,7 @@ void bind_controller(py::module_& m) {
       .def(py::init([](const VehicleParams& vehicle, const Gains& gains, TimeSource time_source,
                        const ProjectorOptions& projector, const Vec3& integral_limit,
                        bool project_with_integral, double max_thrust, double rest_speed,
-                       double branch_hysteresis) {
+                       double branch_hysteresis, double max_rewind) {
              ControllerConfig c;
              c.vehicle = vehicle;
              c.gains = gains;
@@ -47,6 +47,7 @@ void bind_controller(py::module_& m) {
              c.max_thrust = max_thrust;
              c.rest_speed = rest_speed;
              c.branch_hysteresis = branch_hysteresis;
+             c.max_rewind = max_rewind;
              c.validate();
              return c;
            }),
@@ -57,7 +58,8 @@ void bind_controller(py::module_& m) {
            py::arg("integral_limit") = ControllerConfig{}.integral_limit,
            py::arg("project_with_integral") = true, py::arg("max_thrust") = 0.0,
            py::arg("rest_speed") = ControllerConfig{}.rest_speed,
-           py::arg("branch_hysteresis") = ControllerConfig{}.branch_hysteresis)
+           py::arg("branch_hysteresis") = ControllerConfig{}.branch_hysteresis,
+           py::arg("max_rewind") = ControllerConfig{}.max_rewind)
       .def_readwrite("vehicle", &ControllerConfig::vehicle)
       .def_readwrite("gains", &ControllerConfig::gains)
       .def_readwrite("time_source", &ControllerConfig::time_source)
@@ -73,6 +75,9 @@ void bind_controller(py::module_& m) {
       .def_readwrite("branch_hysteresis", &ControllerConfig::branch_hysteresis,
                      "m; keep the part of the curve until another is closer by the cost of "
                      "this position error; 0 = exact argmin")
+      .def_readwrite("max_rewind", &ControllerConfig::max_rewind,
+                     "s; on a finite maneuver tau never falls more than this behind the "
+                     "furthest tau reached; inf = pi over the whole curve")
       .def("validate", &ControllerConfig::validate);
 
   py::class_<ControlOutput>(m, "ControlOutput", "What one control step writes.")

@@ -184,6 +184,15 @@ void bind_projection(py::module_& m) {
           "Global search over the whole table, then Newton polish. Ties go to tau_hint; "
           "periodic answers are unwrapped near it.")
       .def(
+          "project_after",
+          [](const Projector& p, const py::handle& z, double tau_min,
+             std::optional<double> tau_hint) {
+            return p.project_after(as_state(z, "z"), tau_min, as_time(tau_hint));
+          },
+          py::arg("z"), py::arg("tau_min"), py::arg("tau_hint") = py::none(),
+          "The global search restricted to tau >= tau_min on a finite maneuver (the plain "
+          "global search on a periodic one).")
+      .def(
           "project_warm",
           [](const Projector& p, const py::handle& z, double tau_prev) {
             return p.project_warm(as_state(z, "z"), tau_prev);

@@ -1,5 +1,6 @@
 #include "manreg/controller.hpp"
 
+#include <algorithm>
 #include <sstream>
 #include <stdexcept>
 
@@ -69,6 +70,11 @@ void ControllerConfig::validate() const {
         << ": must be finite and >= 0";
     throw std::invalid_argument(msg.str());
   }
+  if (std::isnan(max_rewind) || max_rewind < 0.0) {
+    std::ostringstream msg;
+    msg << "ControllerConfig.max_rewind = " << max_rewind << ": must be >= 0 (inf: no limit)";
+    throw std::invalid_argument(msg.str());
+  }
   if (!std::isfinite(rest_speed) || rest_speed < 0.0) {
     std::ostringstream msg;
     msg << "ControllerConfig.rest_speed = " << rest_speed << ": must be finite and >= 0";
@@ -87,6 +93,7 @@ void Controller::reset(double t_start) noexcept {
   t_start_ = std::isfinite(t_start) ? t_start : 0.0;
   t_prev_ = t_start_;
   tau_prev_ = 0.0;
+  tau_reached_ = 0.0;
   started_ = false;
   warm_valid_ = false;
   eta_.setZero();
@@ -133,6 +140,15 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
     // Start-up and recovery search globally, ties broken toward the clock.
     out.projection = warm_valid_ ? projector_.project_warm(query, tau_prev_)
                                  : projector_.project_global(query, t - t_start_);
+    // No rewind past max_rewind behind the furthest point reached (finite maneuvers).
+    // (Past the end tau runs on with the clock; the floor stays below the end.)
+    const double floor = std::min(tau_reached_, trajectory.duration()) - config_.max_rewind;
+    if (warm_valid_ && !trajectory.periodic() && out.projection.tau < floor) {
+      const int evaluations = out.projection.evaluations;
+      out.projection = projector_.project_after(query, floor, tau_prev_);
+      out.projection.evaluations += evaluations;
+      status |= Status::rewind_held;
+    }
     tau = out.projection.tau;
     status |= status_of(out.projection.status);
   }
@@ -194,6 +210,7 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   out.status = status;
   t_prev_ = t;
   tau_prev_ = tau;
+  if (!warm_valid_ || tau > tau_reached_) tau_reached_ = tau;
   started_ = true;
   warm_valid_ = true;
   return status;

@@ -641,8 +641,9 @@ struct Projector::Detail {
   // whose own dip bound lets it hold a cost below `bound` (the best polished cost); stop at
   // the first that cannot. Local bounds: where the curve is slow they are tiny, so the walk
   // stops within a few intervals instead of polishing a whole flat rest stretch.
+  // floor (finite maneuvers): intervals are cut at it and none before it is searched.
   static void walk(const Projector& s, const Vec7& z, const Query& q, int i, double bound,
-                   Solve& best, int& evaluations) noexcept {
+                   Solve& best, int& evaluations, double floor = -kInf) noexcept {
     const int N = s.table_size_;
     const bool periodic = s.trajectory_.periodic();
     const double h = s.spacing_;
@@ -665,6 +666,8 @@ struct Projector::Detail {
         } else {
           lo = sample_tau(s, static_cast<int>(std::min(a, b)));
           hi = sample_tau(s, static_cast<int>(std::max(a, b)));
+          if (hi <= floor) break;
+          lo = std::max(lo, floor);
         }
         const bool lo_end = !periodic && std::min(a, b) == 0;
         const bool hi_end = !periodic && std::max(a, b) == N - 1;
@@ -1196,6 +1199,81 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   out.evaluations = evaluations;
   out.tau = Detail::place(*this, out.tau, tau_hint, has_hint);
   if (degenerate || Detail::slow(*this, solved[chosen].p)) out.status = ProjectionStatus::degenerate;
+  return out;
+}
+
+ProjectionResult Projector::project_after(const Vec7& z, double tau_min,
+                                          double tau_hint) const noexcept {
+  const bool has_hint = std::isfinite(tau_hint);
+  if (!z.allFinite() || std::isnan(tau_min)) return Detail::invalid(*this, has_hint ? tau_hint : 0.0);
+  ProjectionResult whole = project_global(z, tau_hint);
+  const double T = trajectory_.duration();
+  if (trajectory_.periodic() || !(tau_min > 0.0) || whole.tau >= tau_min) return whole;
+  tau_min = std::min(tau_min, T);
+
+  // The local minima of the sampled cost after tau_min, its edge included, each polished
+  // inside its two intervals cut at tau_min; then the dip walk beside every one that a
+  // minimum between samples could still beat (as in project_global).
+  const Detail::Query q = Detail::prepare(*this, z);
+  const int N = table_size_;
+  const double h = spacing_;
+  const int iterations = std::max(options_.max_iterations, kPolishIterations);
+  int first = static_cast<int>(std::ceil(tau_min / h));
+  first = std::min(std::max(first, 0), N - 1);
+  Detail::Scan scan;
+  double worst = kInf, prev2 = kInf, prev1 = kInf;  // costs of samples i - 2, i - 1
+  double buf[kBlock];
+  for (int begin = first & ~1; begin < N; begin += kBlock) {  // even: aligned loads
+    const int n = std::min(kBlock, N - begin);
+    Detail::block_costs<true>(*this, q, begin, n, buf);
+    for (int k = 0; k < n; ++k) {
+      // Sample i - 1 is a local minimum (the first sample's left neighbour is the edge).
+      const int i = begin + k;
+      if (i < first) continue;
+      if (i - 1 >= first && prev1 < worst && prev1 <= prev2 && prev1 < buf[k])
+        Detail::insert(scan, prev1, i - 1, worst);
+      prev2 = prev1;
+      prev1 = buf[k];
+    }
+  }
+  if (prev1 < worst && prev1 <= prev2) Detail::insert(scan, prev1, N - 1, worst);
+
+  int evaluations = whole.evaluations;
+  const auto polish_in = [&](double tau, double lo, double hi) {
+    const bool hi_end = hi >= T;
+    Detail::Solve r = Detail::newton(*this, z, tau, lo, hi, true, hi_end, iterations);
+    if (r.status == ProjectionStatus::clamped_start) r.status = ProjectionStatus::converged;
+    Detail::check_knots(*this, z, lo, hi, r);
+    evaluations += r.evaluations;
+    return r;
+  };
+  // The edge's interval, searched from the edge and from inside (flat at a rest point).
+  Detail::Solve best = polish_in(tau_min, tau_min, std::min(tau_min + h, T));
+  {
+    const Detail::Solve inside = polish_in(std::min(tau_min + 0.5 * h, T), tau_min,
+                                           std::min(tau_min + h, T));
+    if (inside.p.cost < best.p.cost) best = inside;
+  }
+  for (int k = 0; k < scan.count; ++k) {
+    const double tau = Detail::sample_tau(*this, scan.cand[k].index);
+    const Detail::Solve r = polish_in(tau, std::max(tau - h, tau_min), std::min(tau + h, T));
+    if (r.p.cost < best.p.cost) best = r;
+  }
+  const double c = best.p.cost;
+  const double threshold =
+      c + 0.3125 * (max_speed_ * max_speed_ + (std::sqrt(c) + max_speed_ * h) * max_accel_) * h * h;
+  for (int k = 0; k < scan.count; ++k) {
+    if (!(scan.cand[k].cost < threshold)) continue;
+    Detail::Solve found;
+    found.p.cost = kInf;
+    Detail::walk(*this, z, q, scan.cand[k].index, c, found, evaluations, tau_min);
+    if (found.p.cost < best.p.cost) best = found;
+  }
+
+  ProjectionResult out = Detail::to_result(best);
+  out.evaluations = evaluations;
+  out.tau = std::min(std::max(out.tau, tau_min), T);
+  if (Detail::slow(*this, best.p)) out.status = ProjectionStatus::degenerate;
   return out;
 }
 

@@ -20,6 +20,7 @@ class Status(enum.IntFlag):
     projection_fallback: typing.ClassVar[Status]
     projection_not_converged: typing.ClassVar[Status]
     reference_at_rest: typing.ClassVar[Status]
+    rewind_held: typing.ClassVar[Status]
     thrust_saturated_high: typing.ClassVar[Status]
     thrust_saturated_low: typing.ClassVar[Status]
     tilt_saturated: typing.ClassVar[Status]
@@ -609,6 +610,10 @@ class Projector:
         """
         ||z - z_d(tau)||_P^2 with the yaw error wrapped.
         """
+    def project_after(self, z: typing.Any, tau_min: typing.SupportsFloat | typing.SupportsIndex, tau_hint: typing.SupportsFloat | typing.SupportsIndex | None = None) -> ProjectionResult:
+        """
+        The global search restricted to tau >= tau_min on a finite maneuver (the plain global search on a periodic one).
+        """
     def project_batch(self, Z: typing.Any, warm: bool = True, tau0: typing.SupportsFloat | typing.SupportsIndex | None = None) -> dict:
         """
         Project the rows of Z (N, 7). warm: each from the previous answer, the first globally near tau0; otherwise every row globally with hint tau0. Returns a dict of arrays: tau, cost, gradient (float64), status (uint8, ProjectionStatus values), iterations, evaluations (int32). Runs without the GIL.
@@ -663,7 +668,7 @@ class ControllerConfig:
     projector: ProjectorOptions
     time_source: TimeSource
     vehicle: VehicleParams
-    def __init__(self, *, vehicle: VehicleParams = ..., gains: Gains = ..., time_source: TimeSource = ..., projector: ProjectorOptions = ..., integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., project_with_integral: bool = True, max_thrust: typing.SupportsFloat | typing.SupportsIndex = 0.0, rest_speed: typing.SupportsFloat | typing.SupportsIndex = 0.02, branch_hysteresis: typing.SupportsFloat | typing.SupportsIndex = 0.05) -> None:
+    def __init__(self, *, vehicle: VehicleParams = ..., gains: Gains = ..., time_source: TimeSource = ..., projector: ProjectorOptions = ..., integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., project_with_integral: bool = True, max_thrust: typing.SupportsFloat | typing.SupportsIndex = 0.0, rest_speed: typing.SupportsFloat | typing.SupportsIndex = 0.02, branch_hysteresis: typing.SupportsFloat | typing.SupportsIndex = 0.05, max_rewind: typing.SupportsFloat | typing.SupportsIndex = 1.0) -> None:
         ...
     def validate(self) -> None:
         ...
@@ -682,6 +687,14 @@ class ControllerConfig:
         """
     @integral_limit.setter
     def integral_limit(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+        ...
+    @property
+    def max_rewind(self) -> float:
+        """
+        s; on a finite maneuver tau never falls more than this behind the furthest tau reached; inf = pi over the whole curve
+        """
+    @max_rewind.setter
+    def max_rewind(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def max_thrust(self) -> float:

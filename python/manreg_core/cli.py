@@ -280,8 +280,7 @@ def build_parser() -> argparse.ArgumentParser:
                      help="NED shift of --trajectory (default: 0,0,-1 = 1 m altitude)")
     sim.add_argument("--start-time", metavar="S", type=_nonnegative, default=0.0,
                      help="enter --trajectory S seconds into it, in flight, on the reference "
-                     "(maneuver regulation cannot leave a start at rest; default: 0, hover "
-                     "at its start)")
+                     "(default: 0, hover at its start)")
     sim.add_argument("--controller", type=_controller, default="both",
                      help="tracking, maneuver-regulation or both (default: both)")
     sim.add_argument("--duration", metavar="S", type=_positive, default=None,

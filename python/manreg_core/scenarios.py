@@ -12,9 +12,9 @@ runs is the controller's time source: the clock (tracking) or the projection pi(
     >>> res.metrics["peak_speed"]  # doctest: +SKIP
 
 Time line: the vehicle hovers at rest at p_d(0) from t = 0 and the task switches to the
-maneuver at ``controller_start`` (= ``hover_time``), except in ``figure8``, which it
-enters in flight, on the reference; metrics that say "after release" start at ``t_eval``
-(the release of a hold, else the switch).
+maneuver at ``controller_start`` (= ``hover_time``), except in ``figure8``, which starts
+on its reference (at rest at its start, or in flight with ``start_time``); metrics that say
+"after release" start at ``t_eval`` (the release of a hold, else the switch).
 
 The paper's maneuvers start in motion (its circle at 0.1 m/s, its turn at 0.2 m/s), and
 so do these: with the paper's law a maneuver that starts at rest cannot be started by
@@ -358,12 +358,11 @@ _PAYLOAD_PARAMS.update({
 def _figure8_trajectory(p: Mapping[str, Any]):
     path = p["file"] or os.path.join(DATA_DIR, "figure8.csv")
     full = _core.Trajectory.from_crazyswarm_csv(path, np.array(p["offset"], dtype=float))
-    # The file starts at rest and ends at rest where it started. Arriving there, a vehicle
-    # is as close to the curve's start (speeding up along the same line) as to its end
-    # (slowing down), and maneuver regulation, free of the clock, takes the start and
-    # flies a second lap. So the vehicle enters the figure8 in flight, on the reference
-    # at start_time (by default the end of the file's first piece, its speed-up from
-    # rest: 0.6 m from the origin at 1.14 m/s), and flies it to its end at rest.
+    # The file starts at rest and ends at rest where it started. Arriving there with a lag,
+    # a vehicle is as close to the curve's start (speeding up along the same line) as to
+    # its end (slowing down); pi alone would take the start and fly a second lap, and the
+    # controller's max_rewind keeps it on the end. start_time > 0 enters the figure in
+    # flight, on the reference at that time.
     return start_at(full, p["start_time"]) if p["start_time"] > 0.0 else full
 
 
@@ -382,8 +381,8 @@ _FIGURE8_PARAMS = {
     "file": Param("", "Crazyswarm CSV (empty: the bundled Crazyswarm2 figure8.csv)", kind="str"),
     "offset": Param((0.0, 0.0, -1.0), "m NED added to the file's curve (1 m altitude)",
                     kind="vec3"),
-    "start_time": Param(1.05, "s into the file where the vehicle enters the figure8, on the "
-                        "reference (1.05: after the speed-up from rest)", minimum=0.0),
+    "start_time": Param(0.0, "s into the file where the vehicle enters the figure8, on the "
+                        "reference (0: hovering at its start)", minimum=0.0),
     # An indoor breeze: a room fan a few metres away gives 1-2 m/s; turbulence of a few
     # tenths of a m/s.
     "wind_mean": Param((1.0, 0.0, 0.0), "m/s NED, mean air velocity", kind="vec3"),

@@ -254,3 +254,42 @@ TEST_CASE("from a noisy rest start, maneuver regulation sets off on a maneuver t
     }
   }
 }
+
+TEST_CASE("max_rewind: tau never falls more than it behind the furthest point reached") {
+  const Trajectory figure8 = Trajectory::from_crazyswarm_csv(
+      manreg_test::data_dir() + "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
+      Vec3(0, 0, -1));
+  const double T = figure8.duration();
+  for (double rewind : {ControllerConfig{}.max_rewind, std::numeric_limits<double>::infinity()}) {
+    ControllerConfig config = config_for(TimeSource::projection, Gains{});
+    config.max_rewind = rewind;
+    Controller regulation(figure8, config);
+    ControlOutput out;
+    // On the reference up to 0.7 T, then the state of 0.3 T (a return far along the curve).
+    int k = 0;
+    for (; k * 0.01 <= 0.7 * T; ++k) {
+      const Status s = regulation.step(k * 0.01, figure8.state(k * 0.01), out);
+      CHECK(!has(s, Status::rewind_held));
+    }
+    const double reached = out.tau;
+    const Status s = regulation.step(k * 0.01, figure8.state(0.3 * T), out);
+    CAPTURE(rewind);
+    if (std::isfinite(rewind)) {
+      CHECK(has(s, Status::rewind_held));
+      CHECK(out.tau >= reached - rewind - 1e-12);
+      // the best point after the floor: no sample there is closer
+      const double floor = reached - rewind;
+      const Vec7 z = figure8.state(0.3 * T);
+      double best = std::numeric_limits<double>::infinity();
+      for (int i = 0; i <= 20000; ++i)
+        best = std::min(best, regulation.projector().cost(z, floor + (T - floor) * i / 20000.0));
+      CHECK(out.projection.cost <= best * (1.0 + 1e-9) + 1e-15);
+    } else {
+      CHECK(!has(s, Status::rewind_held));
+      CHECK(out.tau == doctest::Approx(0.3 * T).epsilon(1e-6));
+    }
+  }
+  ControllerConfig bad;
+  bad.max_rewind = -1.0;
+  CHECK_THROWS_WITH_AS(bad.validate(), doctest::Contains("max_rewind = -1"), std::invalid_argument);
+}

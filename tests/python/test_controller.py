@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -51,6 +53,10 @@ def test_regulation_converges_from_an_offset_with_v_non_increasing():
 def test_config_errors_name_the_value():
     with pytest.raises(ValueError, match="integral_limit"):
         mc.ControllerConfig(integral_limit=np.array([1.0, -1.0, 1.0]))
+    for bad in (-0.5, math.nan):
+        with pytest.raises(ValueError, match=r"max_rewind = (-0.5|nan)"):
+            mc.ControllerConfig(max_rewind=bad)
+    assert mc.ControllerConfig(max_rewind=math.inf).max_rewind == math.inf
     with pytest.raises(TypeError):
         mc.Controller(paper_circle()).step(0.0, np.zeros(6))
 

@@ -126,6 +126,57 @@ def test_global_is_never_worse_than_a_dense_grid(name, hysteresis_cost, crazyswa
         assert r.cost <= grid * (1.0 + 1e-9) + 1e-15 + (hysteresis_cost if hinted else 0.0), (k, r, grid)
 
 
+@pytest.mark.parametrize("name", ["line", "turn", "figure8"])
+def test_project_after_is_the_best_point_after_tau_min(name, crazyswarm_dir):
+    """The restricted search against a dense grid of [tau_min, T] (and tau_min itself): its
+    answer lies in the range and costs no more than the grid's best there; where the whole
+    curve's answer is in the range it is returned unchanged. Queries are drawn near the
+    curve and near the figure8's rest end, where the restriction binds."""
+    traj = trajectories(crazyswarm_dir)[name]
+    P = np.array(m.lyapunov_metric(m.Gains()).P_z)
+    proj = m.Projector(traj, P)
+    rng = np.random.default_rng(13)
+    T = traj.duration
+    taus = np.linspace(0.0, T, 40000)
+    states = traj.states(taus)
+    restricted = 0
+    for k in range(400):
+        near = rng.uniform(0.0, T) if k % 2 else rng.choice([0.02, T - 0.02]) * np.ones(1)[0]
+        z = traj.state(near) + (0.003, 0.03, 0.3)[k % 3] * rng.normal(size=7)
+        tau_min = rng.uniform(0.0, T)
+        whole = proj.project_global(z)
+        r = proj.project_after(z, tau_min)
+        assert tau_min <= r.tau <= T, (k, r, tau_min)
+        costs = oracle_costs(P, z, states[taus >= tau_min])
+        edge = oracle_costs(P, z, traj.state(tau_min)[None, :])[0]
+        best = min(costs.min(), edge) if costs.size else edge
+        assert r.cost <= best * (1.0 + 1e-9) + 1e-15, (k, r, tau_min, best)
+        assert r.cost == pytest.approx(proj.cost(z, r.tau), rel=1e-12, abs=1e-15)
+        if whole.tau >= tau_min:
+            assert (r.tau, r.cost) == (whole.tau, whole.cost)
+        else:
+            restricted += 1
+    assert restricted > 100  # the restriction was exercised
+
+
+def test_project_after_without_a_binding_floor_is_the_global_search(crazyswarm_dir):
+    circle = trajectories(crazyswarm_dir)["circle"]
+    proj = m.Projector(circle, np.array(m.lyapunov_metric(m.Gains()).P_z))
+    z = circle.state(0.4) + 0.05
+    g = proj.project_global(z)
+    for tau_min in (-1.0, 0.0, 2.0):  # periodic: never restricted
+        r = proj.project_after(z, tau_min)
+        assert (r.tau, r.cost) == (g.tau, g.cost)
+    line = trajectories(crazyswarm_dir)["line"]
+    proj = m.Projector(line, np.array(m.lyapunov_metric(m.Gains()).P_z))
+    bad = proj.project_after(np.full(7, np.nan), 0.5)
+    assert bad.status == m.ProjectionStatus.invalid_input
+    assert proj.project_after(line.state(0.5), math.nan).status == m.ProjectionStatus.invalid_input
+    # A floor past the end: the end.
+    r = proj.project_after(line.state(0.1), 2.0 * line.duration)
+    assert r.tau == line.duration
+
+
 @pytest.mark.parametrize("name", ["circle", "lemniscate", "line", "turn", "figure8"])
 def test_warm_never_keeps_a_wrong_basin(name, crazyswarm_dir):
     """Warm starts up to 0.1 s off (twice the warm window), from the answer or from the

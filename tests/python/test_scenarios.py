@@ -402,3 +402,37 @@ def test_figure8_started_on_the_reference_same_path_not_same_clock():
     # maneuver regulation finishes the figure, it does not start a second lap
     assert b["tau"][-1] >= scenarios.trajectory_duration(runs["tracking"].setup.trajectory)
     assert np.linalg.norm(b["p"][-1] - runs["tracking"].path[-1]) < 0.03
+
+
+@pytest.mark.parametrize("max_rewind", [1.0, math.inf])
+def test_raw_figure8_from_a_hover_is_flown_once(max_rewind, crazyswarm_dir):
+    """The Crazyswarm figure8 from rest at its start, where it also ends. The attitude loop
+    makes the vehicle lag; near the end its state is as close to the start's speed-up as to
+    the slow-down it is on, and pi alone sends it round again. max_rewind (the default, 1 s)
+    flies the figure once and stops at its end; the whole-curve pi (inf) flies it again."""
+    traj = mc.Trajectory.from_crazyswarm_csv(
+        str(crazyswarm_dir / "crazyswarm__scripts__figure8.csv"), np.array([0.0, 0.0, -1.0]))
+    T = traj.duration
+    scen = scenarios.trajectory_scenario(traj, "figure8-raw", settle=6.0)
+    r = scenarios.run_scenario(scen, "maneuver-regulation",
+                               controller_options={"max_rewind": max_rewind})
+    log = r.log
+    tau, t = log["tau"], log["t"]
+    reached = np.maximum.accumulate(np.minimum(tau, T))
+    started_over = np.any(tau < reached - 0.5 * T)
+    held = (log["status"].astype(np.int64) & int(mc.Status.rewind_held)) != 0
+    if math.isfinite(max_rewind):
+        assert not started_over
+        assert np.all(tau >= np.minimum(reached, T) - max_rewind - 1e-9)
+        assert held.any() and held.mean() < 0.05  # the search after the floor is rare
+        end = traj.state(T)
+        assert np.linalg.norm(log["p"][-1] - end[:3]) < 0.03  # at rest at the end
+        assert np.linalg.norm(log["v"][-1]) < 0.05
+        # as close to the path as tracking, which keeps the clock (12 cm here, the attitude
+        # loop's lag on a 1.3 m/s figure)
+        track = scenarios.run_scenario(scen, "tracking").metrics
+        assert r.metrics["max_path_distance"] <= track["max_path_distance"]
+        assert r.metrics["mean_path_distance"] <= 1.1 * track["mean_path_distance"]
+    else:
+        assert started_over and not held.any()
+        assert np.linalg.norm(log["v"][-1]) > 0.3  # still flying the figure

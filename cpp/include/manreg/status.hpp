@@ -17,6 +17,7 @@ enum class Status : std::uint32_t {
   projection_not_converged = 1u << 7,
   integrator_saturated = 1u << 8,
   reference_at_rest = 1u << 9,  // maneuver at rest at pi(z): tau advanced with the clock
+  rewind_held = 1u << 10,  // pi(z) lay further back than max_rewind: tau kept after it
 };
 
 constexpr Status operator|(Status a, Status b) noexcept {
