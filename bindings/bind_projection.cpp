@@ -185,13 +185,12 @@ void bind_projection(py::module_& m) {
           "periodic answers are unwrapped near it.")
       .def(
           "project_after",
-          [](const Projector& p, const py::handle& z, double tau_min,
-             std::optional<double> tau_hint) {
-            return p.project_after(as_state(z, "z"), tau_min, as_time(tau_hint));
+          [](const Projector& p, const py::handle& z, double tau_min) {
+            return p.project_after(as_state(z, "z"), tau_min);
           },
-          py::arg("z"), py::arg("tau_min"), py::arg("tau_hint") = py::none(),
+          py::arg("z"), py::arg("tau_min"),
           "The global search restricted to tau >= tau_min on a finite maneuver (the plain "
-          "global search on a periodic one).")
+          "global search on a periodic one, or when tau_min <= 0).")
       .def(
           "project_warm",
           [](const Projector& p, const py::handle& z, double tau_prev) {

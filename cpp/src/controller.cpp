@@ -145,7 +145,7 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
     const double floor = std::min(tau_reached_, trajectory.duration()) - config_.max_rewind;
     if (warm_valid_ && !trajectory.periodic() && out.projection.tau < floor) {
       const int evaluations = out.projection.evaluations;
-      out.projection = projector_.project_after(query, floor, tau_prev_);
+      out.projection = projector_.project_after(query, floor);
       out.projection.evaluations += evaluations;
       status |= Status::rewind_held;
     }

@@ -1202,13 +1202,10 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   return out;
 }
 
-ProjectionResult Projector::project_after(const Vec7& z, double tau_min,
-                                          double tau_hint) const noexcept {
-  const bool has_hint = std::isfinite(tau_hint);
-  if (!z.allFinite() || std::isnan(tau_min)) return Detail::invalid(*this, has_hint ? tau_hint : 0.0);
-  ProjectionResult whole = project_global(z, tau_hint);
+ProjectionResult Projector::project_after(const Vec7& z, double tau_min) const noexcept {
+  if (!z.allFinite() || std::isnan(tau_min)) return Detail::invalid(*this, tau_min);
   const double T = trajectory_.duration();
-  if (trajectory_.periodic() || !(tau_min > 0.0) || whole.tau >= tau_min) return whole;
+  if (trajectory_.periodic() || !(tau_min > 0.0)) return project_global(z);
   tau_min = std::min(tau_min, T);
 
   // The local minima of the sampled cost after tau_min, its edge included, each polished
@@ -1238,7 +1235,7 @@ ProjectionResult Projector::project_after(const Vec7& z, double tau_min,
   }
   if (prev1 < worst && prev1 <= prev2) Detail::insert(scan, prev1, N - 1, worst);
 
-  int evaluations = whole.evaluations;
+  int evaluations = 0;
   const auto polish_in = [&](double tau, double lo, double hi) {
     const bool hi_end = hi >= T;
     Detail::Solve r = Detail::newton(*this, z, tau, lo, hi, true, hi_end, iterations);

@@ -610,9 +610,9 @@ class Projector:
         """
         ||z - z_d(tau)||_P^2 with the yaw error wrapped.
         """
-    def project_after(self, z: typing.Any, tau_min: typing.SupportsFloat | typing.SupportsIndex, tau_hint: typing.SupportsFloat | typing.SupportsIndex | None = None) -> ProjectionResult:
+    def project_after(self, z: typing.Any, tau_min: typing.SupportsFloat | typing.SupportsIndex) -> ProjectionResult:
         """
-        The global search restricted to tau >= tau_min on a finite maneuver (the plain global search on a periodic one).
+        The global search restricted to tau >= tau_min on a finite maneuver (the plain global search on a periodic one, or when tau_min <= 0).
         """
     def project_batch(self, Z: typing.Any, warm: bool = True, tau0: typing.SupportsFloat | typing.SupportsIndex | None = None) -> dict:
         """

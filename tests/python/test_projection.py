@@ -129,9 +129,9 @@ def test_global_is_never_worse_than_a_dense_grid(name, hysteresis_cost, crazyswa
 @pytest.mark.parametrize("name", ["line", "turn", "figure8"])
 def test_project_after_is_the_best_point_after_tau_min(name, crazyswarm_dir):
     """The restricted search against a dense grid of [tau_min, T] (and tau_min itself): its
-    answer lies in the range and costs no more than the grid's best there; where the whole
-    curve's answer is in the range it is returned unchanged. Queries are drawn near the
-    curve and near the figure8's rest end, where the restriction binds."""
+    answer lies in the range and costs no more than the grid's best there; where the range
+    holds the whole curve's minimum, it finds that one. Queries are drawn near the curve
+    and near the figure8's rest end, where the restriction binds."""
     traj = trajectories(crazyswarm_dir)[name]
     P = np.array(m.lyapunov_metric(m.Gains()).P_z)
     proj = m.Projector(traj, P)
@@ -152,8 +152,8 @@ def test_project_after_is_the_best_point_after_tau_min(name, crazyswarm_dir):
         best = min(costs.min(), edge) if costs.size else edge
         assert r.cost <= best * (1.0 + 1e-9) + 1e-15, (k, r, tau_min, best)
         assert r.cost == pytest.approx(proj.cost(z, r.tau), rel=1e-12, abs=1e-15)
-        if whole.tau >= tau_min:
-            assert (r.tau, r.cost) == (whole.tau, whole.cost)
+        if whole.tau >= tau_min:  # the same minimum as the whole curve's
+            assert r.cost == pytest.approx(whole.cost, rel=1e-9, abs=1e-15), (k, r, whole)
         else:
             restricted += 1
     assert restricted > 100  # the restriction was exercised

@@ -67,13 +67,11 @@ class Projector {
   // unwrapped tau nearest to it is returned.
   ProjectionResult project_global(
       const Vec7& z, double tau_hint = std::numeric_limits<double>::quiet_NaN()) const noexcept;
-  // The global search restricted to tau >= tau_min on a finite maneuver (its best point
-  // there, possibly tau_min itself); the plain global search on a periodic one or when
-  // tau_min <= 0. The whole-curve answer is returned when it already lies at or after
-  // tau_min. Used to keep a maneuver from rewinding (ControllerConfig::max_rewind).
-  ProjectionResult project_after(
-      const Vec7& z, double tau_min,
-      double tau_hint = std::numeric_limits<double>::quiet_NaN()) const noexcept;
+  // The global search restricted to tau >= tau_min on a finite maneuver: the best point
+  // of [tau_min, T], possibly tau_min itself (a plain scan of the samples there, Newton
+  // polish, the dip walk). The plain global search on a periodic maneuver or when
+  // tau_min <= 0. Keeps a maneuver from rewinding (ControllerConfig::max_rewind).
+  ProjectionResult project_after(const Vec7& z, double tau_min) const noexcept;
   // Control-loop mode: safeguarded Newton in a bracket around tau_prev; falls back to
   // the global search when it fails or leaves the tube.
   ProjectionResult project_warm(const Vec7& z, double tau_prev) const noexcept;
