@@ -168,15 +168,16 @@ void bind_trajectory(py::module_& m) {
                   "A periodic curve must close with continuous p, v, a.")
       .def_static(
           "from_crazyswarm_csv",
-          [](const py::object& path, const Vec3& offset_ned) {
+          [](const py::object& path, const Vec3& offset_ned, double max_gap) {
             const std::string p = py::str(py::module_::import("os").attr("fspath")(path));
-            return Trajectory::from_crazyswarm_csv(p, offset_ned);
+            return Trajectory::from_crazyswarm_csv(p, offset_ned, max_gap);
           },
-          py::arg("path"), py::arg("offset_ned") = Vec3::Zero(),
+          py::arg("path"), py::arg("offset_ned") = Vec3::Zero(), py::arg("max_gap") = 1e-3,
           "Load a Crazyswarm / Crazyswarm2 uav_trajectory CSV (z-up), converted to NED "
-          "(x, -y, -z, -yaw) and shifted by offset_ned.")
+          "(x, -y, -z, -yaw) and shifted by offset_ned. A piece starting more than max_gap "
+          "(m) from the previous one's end raises ValueError (inf: no check).")
       .def_static("from_crazyswarm_text", &Trajectory::from_crazyswarm_text, py::arg("text"),
-                  py::arg("offset_ned") = Vec3::Zero(),
+                  py::arg("offset_ned") = Vec3::Zero(), py::arg("max_gap") = 1e-3,
                   "Like from_crazyswarm_csv, from the file's text.")
       .def_static("from_samples", &samples_from_numpy, py::arg("times"), py::arg("positions"),
                   py::arg("yaw") = py::none(),

@@ -1137,7 +1137,7 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   // Polish the best two basins, and any other that sampling error (or, with a hint, the
   // branch hysteresis) could make the chosen one.
   const double held = has_hint ? options_.hysteresis_cost : 0.0;
-  Detail::Solve solved[kMaxCandidates];
+  Detail::Solve solved[kMaxCandidates + 1];
   int count = 0, evaluations = 0;
   const double h = spacing_;
   for (int k = 0; k < scan.count; ++k) {
@@ -1148,6 +1148,40 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
     solved[count] = Detail::polish(*this, z, scan.cand[k].index);
     evaluations += solved[count].evaluations;
     ++count;
+  }
+  // The branch hysteresis compares the best with the hint's own branch, which the scan's
+  // few candidates can miss where the cost is flat (a maneuver at rest at one point twice,
+  // before and after a figure: every sample of both rests costs the same up to rounding).
+  if (held > 0.0) {
+    const int N = table_size_;
+    auto at = [&](int j) { return periodic ? ((j % N) + N) % N : j; };
+    // Near a scan candidate: polished already, or too costly to be held.
+    auto covered = [&](int j) {
+      for (int k = 0; k < scan.count; ++k) {
+        const int d = std::abs(scan.cand[k].index - j);
+        if (d <= 1 || (periodic && d >= N - 1)) return true;
+      }
+      return false;
+    };
+    const double local = Detail::place(*this, tau_hint, tau_hint, true);
+    const double wrapped = periodic ? local - T * std::floor(local / T) : local;
+    int i = at(std::min(std::max(static_cast<int>(std::lround(wrapped / h)), 0), N - (periodic ? 0 : 1)));
+    // Down the sampled cost from the hint to its basin's sampled minimum, then polish.
+    bool skip = covered(i);
+    double c = Detail::sample_cost(*this, q, i);
+    for (int step = 0; !skip && step < N; ++step) {
+      const double cl = (periodic || i >= 1) ? Detail::sample_cost(*this, q, at(i - 1)) : kInf;
+      const double cr = (periodic || i + 1 < N) ? Detail::sample_cost(*this, q, at(i + 1)) : kInf;
+      if (!(cl < c) && !(cr < c)) break;
+      i = cl < cr ? at(i - 1) : at(i + 1);
+      c = std::min(cl, cr);
+      skip = covered(i);
+    }
+    if (!skip) {
+      const Detail::Solve r = Detail::polish(*this, z, i);
+      evaluations += r.evaluations;
+      if (r.status != ProjectionStatus::not_converged) solved[count++] = r;
+    }
   }
   int best = 0;
   for (int k = 1; k < count; ++k)

@@ -437,8 +437,13 @@ Trajectory Trajectory::turn(const Vec3& start, double heading, double turn_angle
 
 namespace {
 
+void require_gap(const std::string& w, double max_gap) {
+  if (std::isnan(max_gap) || max_gap < 0.0)
+    fail(w, "max_gap = " + num(max_gap) + ": must be >= 0 (inf: no check)");
+}
+
 Trajectory parse_crazyswarm(const std::string& text, const std::string& source,
-                            const Vec3& offset, const std::string& w) {
+                            const Vec3& offset, double max_gap, const std::string& w) {
   auto where = [&](int line) { return source + ":" + std::to_string(line); };
   std::vector<double> durations;
   std::vector<double> coefficients;
@@ -448,6 +453,7 @@ Trajectory parse_crazyswarm(const std::string& text, const std::string& source,
   bool header_seen = false;
   std::vector<double> row;
   row.reserve(40);
+  std::vector<int> piece_lines;
   while (std::getline(in, line)) {
     ++line_number;
     if (!line.empty() && line.back() == '\r') line.pop_back();
@@ -504,6 +510,7 @@ Trajectory parse_crazyswarm(const std::string& text, const std::string& source,
     if (!(row[0] > 0.0))
       fail(w, where(line_number) + ": duration must be positive, got " + num(row[0]));
     durations.push_back(row[0]);
+    piece_lines.push_back(line_number);
     const std::size_t base = coefficients.size();
     coefficients.resize(base + kCh * kC, 0.0);
     // z-up (x forward, y left, z up) to NED: x, -y, -z, -yaw.
@@ -513,23 +520,49 @@ Trajectory parse_crazyswarm(const std::string& text, const std::string& source,
     for (int ch = 0; ch < 3; ++ch) coefficients[base + ch * kC] += offset(ch);
   }
   if (durations.empty()) fail(w, source + ": no trajectory pieces found");
+  // Each piece must start where the previous one ended (files round to 1e-5 m or so):
+  // across a jump no controller can follow, and the projection stays before it.
+  for (std::size_t i = 0; i + 1 < durations.size(); ++i) {
+    Vec3 end, start;
+    for (int ch = 0; ch < 3; ++ch) {
+      const double* c = coefficients.data() + i * kCh * kC + ch * kC;
+      double x = 0.0;
+      for (int k = kC - 1; k >= 0; --k) x = x * durations[i] + c[k];
+      end(ch) = x;
+      start(ch) = coefficients[(i + 1) * kCh * kC + ch * kC];
+    }
+    const double gap = (start - end).norm();
+    if (gap > max_gap) {
+      std::ostringstream g;
+      g.precision(3);
+      g << gap;
+      fail(w, where(piece_lines[i + 1]) + ": piece " + std::to_string(i + 2) + " starts " +
+                  g.str() + " m from where piece " + std::to_string(i + 1) +
+                  " ends (a jump in position; max_gap = " + num(max_gap) +
+                  " m, raise it to load the file anyway)");
+    }
+  }
   return Trajectory::piecewise_polynomial(durations, coefficients, false);
 }
 
 }  // namespace
 
-Trajectory Trajectory::from_crazyswarm_csv(const std::string& path, const Vec3& offset_ned) {
+Trajectory Trajectory::from_crazyswarm_csv(const std::string& path, const Vec3& offset_ned,
+                                           double max_gap) {
   require_finite("from_crazyswarm_csv", "offset_ned", offset_ned);
+  require_gap("from_crazyswarm_csv", max_gap);
   std::ifstream file(path, std::ios::binary);
   if (!file) fail("from_crazyswarm_csv", "cannot open file '" + path + "'");
   std::ostringstream buffer;
   buffer << file.rdbuf();
-  return parse_crazyswarm(buffer.str(), path, offset_ned, "from_crazyswarm_csv");
+  return parse_crazyswarm(buffer.str(), path, offset_ned, max_gap, "from_crazyswarm_csv");
 }
 
-Trajectory Trajectory::from_crazyswarm_text(const std::string& text, const Vec3& offset_ned) {
+Trajectory Trajectory::from_crazyswarm_text(const std::string& text, const Vec3& offset_ned,
+                                            double max_gap) {
   require_finite("from_crazyswarm_text", "offset_ned", offset_ned);
-  return parse_crazyswarm(text, "<text>", offset_ned, "from_crazyswarm_text");
+  require_gap("from_crazyswarm_text", max_gap);
+  return parse_crazyswarm(text, "<text>", offset_ned, max_gap, "from_crazyswarm_text");
 }
 
 // ---------------------------------------------------------------- sampled spline

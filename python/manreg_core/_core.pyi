@@ -359,12 +359,12 @@ class Trajectory:
         Horizontal circle at constant speed, periodic: p = center + radius [cos a, sin a, 0], a = phase + direction (speed / radius) tau. direction +1 turns from north to east (clockwise seen from above), -1 the other way.
         """
     @staticmethod
-    def from_crazyswarm_csv(path: typing.Any, offset_ned: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ...) -> Trajectory:
+    def from_crazyswarm_csv(path: typing.Any, offset_ned: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., max_gap: typing.SupportsFloat | typing.SupportsIndex = 0.001) -> Trajectory:
         """
-        Load a Crazyswarm / Crazyswarm2 uav_trajectory CSV (z-up), converted to NED (x, -y, -z, -yaw) and shifted by offset_ned.
+        Load a Crazyswarm / Crazyswarm2 uav_trajectory CSV (z-up), converted to NED (x, -y, -z, -yaw) and shifted by offset_ned. A piece starting more than max_gap (m) from the previous one's end raises ValueError (inf: no check).
         """
     @staticmethod
-    def from_crazyswarm_text(text: str, offset_ned: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ...) -> Trajectory:
+    def from_crazyswarm_text(text: str, offset_ned: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., max_gap: typing.SupportsFloat | typing.SupportsIndex = 0.001) -> Trajectory:
         """
         Like from_crazyswarm_csv, from the file's text.
         """

@@ -87,6 +87,16 @@ def _nonnegative(text: str) -> float:
     return v
 
 
+def _gap(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number or inf, got {text!r}") from None
+    if not v >= 0.0:
+        raise argparse.ArgumentTypeError(f"must be >= 0 (inf: no check), got {text!r}")
+    return v
+
+
 def _vec3(text: str) -> Tuple[float, float, float]:
     parts = [p for p in text.replace(" ", "").split(",") if p != ""]
     try:
@@ -278,6 +288,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="a Crazyswarm uav_trajectory CSV (z-up; converted to NED)")
     sim.add_argument("--offset", metavar="X,Y,Z", type=_vec3, default=(0.0, 0.0, -1.0),
                      help="NED shift of --trajectory (default: 0,0,-1 = 1 m altitude)")
+    sim.add_argument("--max-gap", metavar="M", type=_gap, default=1e-3,
+                     help="largest jump in position between two pieces of --trajectory, m "
+                     "(default: 0.001; inf: load a discontinuous file anyway)")
     sim.add_argument("--start-time", metavar="S", type=_nonnegative, default=0.0,
                      help="enter --trajectory S seconds into it, in flight, on the reference "
                      "(default: 0, hover at its start)")
@@ -534,7 +547,7 @@ def cmd_paper(args) -> int:
     return EXIT_OK
 
 
-def _load_trajectory(path: str, offset):
+def _load_trajectory(path: str, offset, max_gap: float = 1e-3):
     import numpy as np
 
     from . import _core
@@ -549,7 +562,7 @@ def _load_trajectory(path: str, offset):
     except (OSError, UnicodeDecodeError) as e:
         raise RuntimeError(f"--trajectory {path!r}: cannot read it: {e}") from None
     try:
-        return _core.Trajectory.from_crazyswarm_text(text, np.array(offset, dtype=float))
+        return _core.Trajectory.from_crazyswarm_text(text, np.array(offset, dtype=float), max_gap)
     except (ValueError, RuntimeError) as e:
         raise RuntimeError(f"--trajectory {path!r}: not a valid Crazyswarm trajectory: {e}") from None
 
@@ -559,7 +572,7 @@ def cmd_simulate(args) -> int:
 
     started = time.perf_counter()
     if args.trajectory is not None:
-        traj = _load_trajectory(args.trajectory, args.offset)
+        traj = _load_trajectory(args.trajectory, args.offset, args.max_gap)
         stem = os.path.splitext(os.path.basename(args.trajectory))[0] or "trajectory"
         if args.start_time > 0.0:
             try:

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <functional>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <vector>
@@ -424,6 +425,24 @@ TEST_CASE("trajectory: Crazyswarm text: comments, blanks, trailing commas, frame
   CHECK(g.yaw == doctest::Approx(-0.15));
 }
 
+TEST_CASE("trajectory: Crazyswarm pieces must join (max_gap)") {
+  // Piece 1 ends at x = 1 + 2 = 3 (z-up); piece 2 starts 2 mm or 0.35 m further.
+  const std::string first = row(1.0, {1, 2}, {0}, {1}, {0}) + "\n";
+  const std::string near = row(1.0, {3.002}, {0}, {1}, {0}) + "\n";
+  const std::string far = row(1.0, {3.0, 0.5}, {0.35}, {1}, {0}) + "\n";
+  CHECK_THROWS_WITH_AS(Trajectory::from_crazyswarm_text("d\n" + first + far),
+                       doctest::Contains("<text>:3: piece 2 starts 0.35 m from where piece 1 ends"),
+                       std::invalid_argument);
+  CHECK_THROWS_WITH_AS(Trajectory::from_crazyswarm_text("d\n" + first + near),
+                       doctest::Contains("0.002 m"), std::invalid_argument);
+  CHECK(Trajectory::from_crazyswarm_text("d\n" + first + near, Vec3::Zero(), 0.01).piece_count() == 2);
+  const Trajectory jumpy = Trajectory::from_crazyswarm_text(
+      "d\n" + first + far, Vec3::Zero(), std::numeric_limits<double>::infinity());
+  CHECK(jumpy.state(1.0)(1) == doctest::Approx(-0.35));  // loaded as written (NED y = -y)
+  CHECK_THROWS_WITH_AS(Trajectory::from_crazyswarm_text(first, Vec3::Zero(), -1.0),
+                       doctest::Contains("max_gap = -1"), std::invalid_argument);
+}
+
 TEST_CASE("trajectory: Crazyswarm parse errors say where") {
   const std::string header = "duration,x^0\n";
   const std::string good = row(1.0, {1}, {0}, {0}, {0}) + "\n";
@@ -451,12 +470,22 @@ TEST_CASE("trajectory: Crazyswarm parse errors say where") {
 }
 
 TEST_CASE("trajectory: every Crazyswarm file in the data folder loads and is finite") {
-  int files = 0;
+  // Crazyswarm2's multi_trajectory traj0 (and the systemtest built from it) jumps 0.35 m
+  // between two pieces: refused by default, loaded as written with max_gap = inf.
+  int files = 0, jumps = 0;
   for (const auto& entry : std::filesystem::directory_iterator(manreg_test::data_dir())) {
     if (entry.path().extension() != ".csv") continue;
     ++files;
     INFO(entry.path().string());
-    const Trajectory t = Trajectory::from_crazyswarm_csv(entry.path().string());
+    const bool jumpy = entry.path().filename().string().find("traj0") != std::string::npos;
+    if (jumpy) {
+      ++jumps;
+      CHECK_THROWS_WITH_AS(Trajectory::from_crazyswarm_csv(entry.path().string()),
+                           doctest::Contains("0.348 m from where piece"), std::invalid_argument);
+    }
+    const Trajectory t = Trajectory::from_crazyswarm_csv(
+        entry.path().string(), Vec3::Zero(),
+        jumpy ? std::numeric_limits<double>::infinity() : 1e-3);
     CHECK(t.piece_count() >= 1);
     CHECK(std::isfinite(t.duration()));
     CHECK(t.duration() > 0.0);
@@ -470,6 +499,7 @@ TEST_CASE("trajectory: every Crazyswarm file in the data folder loads and is fin
     CHECK(finite);
   }
   CHECK(files >= 100);
+  CHECK(jumps == 2);
 }
 
 TEST_CASE("trajectory: turn geometry, corner speed and C^4 joints") {

@@ -87,6 +87,19 @@ def test_unreadable_and_malformed_trajectory_files_exit_1(capsys, tmp_path):
     bad.write_text("duration,x^0\n1.0,zero\n")
     code, _, err = run(capsys, "simulate", "--trajectory", str(bad), "--out", str(tmp_path / "o"))
     assert code == 1 and "bad.csv" in err and "not a valid Crazyswarm trajectory" in err
+    # Two pieces that do not join: refused, named, unless --max-gap allows the jump.
+    jump = tmp_path / "jump.csv"
+    jump.write_text("duration\n" + "1," + "0," * 16 + "1" + ",0" * 15 + "\n"
+                    + "1,0.4" + ",0" * 15 + ",1" + ",0" * 15 + "\n")
+    code, _, err = run(capsys, "simulate", "--trajectory", str(jump), "--out", str(tmp_path / "o"))
+    assert code == 1 and "jump.csv" in err and "piece 2 starts 0.4 m" in err and "max_gap" in err
+    code, _, err = run(capsys, "simulate", "--trajectory", str(jump), "--max-gap", "inf",
+                       "--controller", "tracking", "--no-figures", "--quiet",
+                       "--out", str(tmp_path / "o"))
+    assert code == 0, err
+    code, _, err = run(capsys, "simulate", "--trajectory", str(jump), "--max-gap", "-1",
+                       "--out", str(tmp_path / "o"))
+    assert code == 2 and "--max-gap" in err
 
 
 def test_parse_disturbance_specs():

@@ -159,6 +159,30 @@ def test_project_after_is_the_best_point_after_tau_min(name, crazyswarm_dir):
     assert restricted > 100  # the restriction was exercised
 
 
+def test_hysteresis_keeps_the_hint_at_a_rest_point_visited_twice(crazyswarm_dir):
+    """Crazyswarm2's figure8 systemtest hovers 3 s at one point, flies the figure and hovers
+    there again for 1.7 s. Hovering there, both rests cost the same up to rounding, so the
+    scan's few candidates can all fall in the other one; with a hint and the controller's
+    branch hysteresis the answer stays in the hint's rest. The states are the ones a
+    simulated vehicle measured hovering in the first rest."""
+    from manreg_core import scenarios
+
+    traj = m.Trajectory.from_crazyswarm_csv(
+        str(crazyswarm_dir / "crazyswarm2__systemtests__figure8_ideal_traj.csv"),
+        np.array([0.0, 0.0, -1.0]))
+    scen = scenarios.trajectory_scenario(traj, "figure8-systemtest", hover_time=0.0)
+    log = scenarios.run_scenario(scen, "maneuver-regulation", duration=5.6).log
+    proj = m.Controller(traj, m.ControllerConfig()).projector
+    first = (2.6, 5.6)  # the first hover, s
+    rows = np.flatnonzero((log["t"] > first[0] + 0.2) & (log["t"] < first[1] - 0.2))
+    assert rows.size > 500
+    for i in rows:
+        z = np.r_[log["p"][i], log["v"][i], log["rpy"][i, 2]]
+        hint = log["t"][i]  # the rest rule keeps tau with the clock there
+        r = proj.project_global(z, hint)
+        assert first[0] - 0.3 <= r.tau <= first[1] + 0.3, (log["t"][i], hint, r)
+
+
 def test_project_after_without_a_binding_floor_is_the_global_search(crazyswarm_dir):
     circle = trajectories(crazyswarm_dir)["circle"]
     proj = m.Projector(circle, np.array(m.lyapunov_metric(m.Gains()).P_z))

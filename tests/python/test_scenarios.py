@@ -436,3 +436,21 @@ def test_raw_figure8_from_a_hover_is_flown_once(max_rewind, crazyswarm_dir):
     else:
         assert started_over and not held.any()
         assert np.linalg.norm(log["v"][-1]) > 0.3  # still flying the figure
+
+
+def test_a_rest_point_visited_twice_does_not_skip_the_figure(crazyswarm_dir):
+    """Crazyswarm2's figure8 systemtest: take off, hover 3 s, the figure8, hover 1.7 s at the
+    same point, land. Hovering in the first rest, the vehicle is as close to the second;
+    maneuver regulation must fly the figure in between, not skip to the landing."""
+    traj = mc.Trajectory.from_crazyswarm_csv(
+        str(crazyswarm_dir / "crazyswarm2__systemtests__figure8_ideal_traj.csv"),
+        np.array([0.0, 0.0, -1.0]))
+    scen = scenarios.trajectory_scenario(traj, "figure8-systemtest", settle=2.0)
+    runs = {c: scenarios.run_scenario(scen, c) for c in scenarios.CONTROLLERS}
+    log = runs["maneuver-regulation"].log
+    tau = np.minimum(log["tau"], traj.duration)
+    assert np.max(np.diff(tau)) < 0.5  # no jump forward
+    assert np.max(np.abs(log["p"][:, 0])) > 0.9  # the figure spans x = -1 .. 1
+    m, t = runs["maneuver-regulation"].metrics, runs["tracking"].metrics
+    assert m["max_path_distance"] <= t["max_path_distance"]
+    assert np.linalg.norm(log["p"][-1] - traj.state(traj.duration)[:3]) < 0.02  # landed

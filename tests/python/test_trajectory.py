@@ -164,10 +164,16 @@ def test_figure8_file_facts(figure8: m.Trajectory, crazyswarm_dir: Path) -> None
 def test_every_data_file_loads(crazyswarm_dir: Path) -> None:
     files = sorted(crazyswarm_dir.glob("*.csv"))
     assert len(files) >= 100
+    jumps = 0
     for path in files:
-        traj = m.Trajectory.from_crazyswarm_csv(path)
+        if "traj0" in path.name:  # Crazyswarm2's multi_trajectory traj0 jumps 0.35 m once
+            with pytest.raises(ValueError, match="0.348 m from where piece"):
+                m.Trajectory.from_crazyswarm_csv(path)
+            jumps += 1
+        traj = m.Trajectory.from_crazyswarm_csv(path, max_gap=math.inf if "traj0" in path.name else 1e-3)
         z, dz, ddz = traj.state_jets(np.linspace(0, traj.duration, 50))
         assert np.isfinite(z).all() and np.isfinite(dz).all() and np.isfinite(ddz).all(), path
+    assert jumps == 2
 
 
 def test_spline_matches_scipy_not_a_knot() -> None:
@@ -279,6 +285,10 @@ def test_wrong_shapes_raise(figure8: m.Trajectory) -> None:
          "coefficients"),
         (lambda: m.Trajectory.from_crazyswarm_text("duration\n1,2,3\n"), "line 2 has 3 numbers"),
         (lambda: m.Trajectory.from_crazyswarm_text("d\n" + "1," * 32 + "x\n"), "'x'"),
+        (lambda: m.Trajectory.from_crazyswarm_text("d\n1" + ",0" * 32 + "\n1,0.5" + ",0" * 31 + "\n"),
+         "piece 2 starts 0.5 m from where piece 1 ends"),
+        (lambda: m.Trajectory.from_crazyswarm_text("d\n" + "1," * 32 + "0\n", max_gap=-1.0),
+         "max_gap = -1"),
         (lambda: m.Trajectory.from_crazyswarm_csv(Path("/no/such/file.csv")), "/no/such/file.csv"),
     ],
 )

@@ -65,11 +65,14 @@ class Trajectory {
                                          const std::vector<double>& coefficients,
                                          bool periodic = false);
   // Crazyswarm / Crazyswarm2 uav_trajectory CSV (z-up: x forward, y left). Converted to
-  // NED (x, -y, -z, -yaw) and then shifted by `offset_ned`.
+  // NED (x, -y, -z, -yaw) and then shifted by `offset_ned`. A piece that starts more than
+  // `max_gap` (m) from where the previous one ended is an error naming both (inf: none).
   static Trajectory from_crazyswarm_csv(const std::string& path,
-                                        const Vec3& offset_ned = Vec3::Zero());
+                                        const Vec3& offset_ned = Vec3::Zero(),
+                                        double max_gap = 1e-3);
   static Trajectory from_crazyswarm_text(const std::string& text,
-                                         const Vec3& offset_ned = Vec3::Zero());
+                                         const Vec3& offset_ned = Vec3::Zero(),
+                                         double max_gap = 1e-3);
   // Interpolating quintic spline (C^4, not-a-knot ends) through user samples, finite.
   // times strictly increasing, at least 6 samples; yaw empty means yaw = 0.
   static Trajectory from_samples(const std::vector<double>& times,
