@@ -454,3 +454,22 @@ def test_a_rest_point_visited_twice_does_not_skip_the_figure(crazyswarm_dir):
     m, t = runs["maneuver-regulation"].metrics, runs["tracking"].metrics
     assert m["max_path_distance"] <= t["max_path_distance"]
     assert np.linalg.norm(log["p"][-1] - traj.state(traj.duration)[:3]) < 0.02  # landed
+
+
+def test_every_data_file_flies_with_both_controllers(crazyswarm_dir):
+    """All Crazyswarm files that join up (every one but the two traj0 files), from a hover at
+    their start, 1 m up: neither controller crashes; maneuver regulation finishes the
+    maneuver, stops at its end and stays about as close to the path as tracking."""
+    flown = 0
+    for path in sorted(crazyswarm_dir.glob("*.csv")):
+        if "traj0" in path.name:
+            continue
+        traj = mc.Trajectory.from_crazyswarm_csv(str(path), np.array([0.0, 0.0, -1.0]))
+        scen = scenarios.trajectory_scenario(traj, path.stem, settle=3.0)
+        t, m = (scenarios.run_scenario(scen, c) for c in scenarios.CONTROLLERS)
+        assert not t.crashed and not m.crashed, path.name
+        assert m.log["tau"][-1] >= traj.duration, path.name
+        assert np.linalg.norm(m.log["v"][-1]) < 0.05, path.name
+        assert m.metrics["max_path_distance"] <= 1.5 * t.metrics["max_path_distance"] + 0.02, path.name
+        flown += 1
+    assert flown >= 150
