@@ -151,6 +151,9 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
     }
     tau = out.projection.tau;
     status |= status_of(out.projection.status);
+    // Progress is what pi found, not where the rest rule below let the clock take tau: a
+    // vehicle held back at a rest point must not be barred from its own position.
+    if (!warm_valid_ || tau > tau_reached_) tau_reached_ = tau;
   }
 
   // Past the end of a finite maneuver the reference is its end point at rest.
@@ -210,7 +213,6 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   out.status = status;
   t_prev_ = t;
   tau_prev_ = tau;
-  if (!warm_valid_ || tau > tau_reached_) tau_reached_ = tau;
   started_ = true;
   warm_valid_ = true;
   return status;

@@ -40,8 +40,8 @@ struct ControllerConfig {
   // Without it a vehicle at the start of a maneuver that ends at rest where it started is as
   // close to the end and never sets off. 0 = the exact argmin.
   double branch_hysteresis = 0.05;
-  // s. On a finite maneuver tau never falls more than this behind the furthest tau reached
-  // (pi(z) is searched after that point instead): a maneuver whose end comes back near its
+  // s. On a finite maneuver tau never falls more than this behind the furthest tau pi(z)
+  // has given (pi(z) is searched after that point instead): a maneuver whose end comes back near its
   // start, at the same speed (a figure8 that starts and ends at rest, flown with a lag),
   // is flown once rather than again from the start. Shorter returns (a vehicle pushed back
   // along the path) are pi's own answer. inf = pi over the whole curve, as in the paper.
@@ -92,7 +92,7 @@ class Controller {
   double t_start_ = 0.0;
   double t_prev_ = 0.0;
   double tau_prev_ = 0.0;
-  double tau_reached_ = 0.0;  // the furthest tau so far (max_rewind)
+  double tau_reached_ = 0.0;  // the furthest tau pi gave so far (max_rewind)
   bool started_ = false;     // t_prev_ valid: integrate from it
   bool warm_valid_ = false;  // tau_prev_ valid: warm-start the projection from it
   Vec3 eta_ = Vec3::Zero();
