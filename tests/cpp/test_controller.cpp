@@ -272,7 +272,9 @@ TEST_CASE("max_rewind: tau never falls more than it behind the furthest point re
       CHECK(!has(s, Status::rewind_held));
     }
     const double reached = out.tau;
+    const long before = manreg_test::allocation_count();
     const Status s = regulation.step(k * 0.01, figure8.state(0.3 * T), out);
+    CHECK(manreg_test::allocation_count() == before);  // the search after the floor too
     CAPTURE(rewind);
     if (std::isfinite(rewind)) {
       CHECK(has(s, Status::rewind_held));
