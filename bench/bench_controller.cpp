@@ -36,24 +36,13 @@ void BM_FeedbackLinearize(benchmark::State& state) {
 }
 
 // States: those a closed-loop simulation measured (when the simulator is built), else the
-// synthetic control-loop set. Replayed forward; at the end the controller restarts (one
-// global projection per replay, 2000 steps on the circle, ~730 on figure8).
+// synthetic control-loop set (manreg_bench::ControllerReplay).
 void BM_ControllerStep(benchmark::State& state, Shape shape, manreg::TimeSource source) {
-  const manreg::Trajectory traj = manreg_bench::make_trajectory(shape);
-  manreg::ControllerConfig config;
-  config.time_source = source;
-  manreg::Controller controller(traj, config);
-  const manreg_bench::QuerySet q = manreg_bench::controller_queries(traj, source);
+  manreg_bench::ControllerReplay replay(manreg_bench::make_trajectory(shape), source);
   manreg::ControlOutput out;
-  std::size_t k = 0;
   long iterations = 0, evaluations = 0, fallbacks = 0;
   for (auto _ : state) {
-    if (k == q.size()) {
-      k = 0;
-      controller.reset();
-    }
-    controller.step(q.tau[k], q.z[k], out);
-    ++k;
+    replay.step(out);
     iterations += out.projection.iterations;
     evaluations += out.projection.evaluations;
     fallbacks += out.projection.status == manreg::ProjectionStatus::fell_back_to_global;

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "manreg/controller.hpp"
 #include "manreg/gains.hpp"
 #include "manreg/projection.hpp"
 #include "manreg/trajectory.hpp"
@@ -150,6 +151,33 @@ inline QuerySet controller_queries(const manreg::Trajectory& traj, manreg::TimeS
   return make_queries(traj);
 #endif
 }
+
+// Controller::step replaying controller_queries as a control loop: forward; at the end the
+// controller restarts (one global projection per replay, 2000 steps on the circle, ~730 on
+// the figure8). The caller counts what it wants from `out`.
+class ControllerReplay {
+ public:
+  ControllerReplay(const manreg::Trajectory& traj, manreg::TimeSource source)
+      : controller_(traj, config(source)), queries_(controller_queries(traj, source)) {}
+  void step(manreg::ControlOutput& out) noexcept {
+    if (next_ == queries_.size()) {
+      next_ = 0;
+      controller_.reset();
+    }
+    controller_.step(queries_.tau[next_], queries_.z[next_], out);
+    ++next_;
+  }
+
+ private:
+  static manreg::ControllerConfig config(manreg::TimeSource source) {
+    manreg::ControllerConfig c;
+    c.time_source = source;
+    return c;
+  }
+  manreg::Controller controller_;
+  QuerySet queries_;
+  std::size_t next_ = 0;
+};
 
 // The warm-projection query set: closed-loop (maneuver regulation) or synthetic.
 inline QuerySet projection_queries(const manreg::Trajectory& traj, bool closed_loop) {

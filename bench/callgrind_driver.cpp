@@ -41,17 +41,10 @@ __attribute__((noinline)) void timed_global(const manreg::Projector& projector,
   for (long i = 0; i < count; ++i) keep(projector.project_global(q.z[static_cast<std::size_t>(i) % q.size()]));
 }
 
-__attribute__((noinline)) void timed_controller(manreg::Controller& c, const manreg_bench::QuerySet& q,
-                                                long count) {
+__attribute__((noinline)) void timed_controller(manreg_bench::ControllerReplay& replay, long count) {
   manreg::ControlOutput out;
-  std::size_t k = 0;
   for (long i = 0; i < count; ++i) {
-    if (k == q.size()) {
-      k = 0;
-      c.reset();
-    }
-    c.step(q.tau[k], q.z[k], out);
-    ++k;
+    replay.step(out);
     keep(out);
   }
 }
@@ -82,16 +75,8 @@ int global(Shape shape, int table_size, long count) {
 }
 
 int controller(Shape shape, manreg::TimeSource source, long count) {
-  const manreg::Trajectory traj = manreg_bench::make_trajectory(shape);
-  manreg::ControllerConfig config;
-  config.time_source = source;
-  manreg::Controller c(traj, config);
-#ifdef MANREG_BENCH_HAVE_SIMULATOR
-  const manreg_bench::QuerySet q = manreg_bench::closed_loop_queries(traj, source, 20.0);
-#else
-  const manreg_bench::QuerySet q = manreg_bench::make_queries(traj);
-#endif
-  timed_controller(c, q, count);
+  manreg_bench::ControllerReplay replay(manreg_bench::make_trajectory(shape), source);
+  timed_controller(replay, count);
   return 0;
 }
 

@@ -236,21 +236,11 @@ void controller_step(const Options& o, Shape shape, manreg::TimeSource source, d
                            (source == manreg::TimeSource::clock ? "tracking, " : "regulation, ") +
                            manreg_bench::name(shape);
   if (!selected(o, name)) return;
-  const manreg::Trajectory traj = manreg_bench::make_trajectory(shape);
-  manreg::ControllerConfig config;
-  config.time_source = source;
-  manreg::Controller controller(traj, config);
-  const manreg_bench::QuerySet q = manreg_bench::controller_queries(traj, source);
+  manreg_bench::ControllerReplay replay(manreg_bench::make_trajectory(shape), source);
   manreg::ControlOutput out;
-  std::size_t k = 0;
   long calls = 0, evals = 0, iters = 0, fallbacks = 0;
   Row row = measure(o, name, [&](long) {
-    if (k == q.size()) {  // replay: restart (one global projection per replay)
-      k = 0;
-      controller.reset();
-    }
-    controller.step(q.tau[k], q.z[k], out);
-    ++k;
+    replay.step(out);
     keep(out);
     ++calls;
     evals += out.projection.evaluations;
