@@ -687,6 +687,25 @@ struct Projector::Detail {
     }
   }
 
+  // The dip walk beside every scan candidate whose sampled cost a minimum between samples
+  // could bring below `best`: between two samples the cost dips below the lower one by at
+  // most max(H) h^2 / 4, with H = d^2 cost / dtau^2 / 2 <= max ||z_d'||^2 + ||e|| max ||z_d''||
+  // (25 % spare for the maxima between samples).
+  static void walk_candidates(const Projector& s, const Vec7& z, const Query& q, const Scan& scan,
+                              Solve& best, int& evaluations, double floor = -kInf) noexcept {
+    const double h = s.spacing_;
+    const double c = best.p.cost;
+    const double threshold =
+        c + 0.3125 * (s.max_speed_ * s.max_speed_ + (std::sqrt(c) + s.max_speed_ * h) * s.max_accel_) * h * h;
+    for (int k = 0; k < scan.count; ++k) {
+      if (!(scan.cand[k].cost < threshold)) continue;
+      Solve found;
+      found.p.cost = kInf;
+      walk(s, z, q, scan.cand[k].index, c, found, evaluations, floor);
+      if (found.p.cost < best.p.cost) best = found;
+    }
+  }
+
   // tau into the domain: [0, T) for a periodic curve (then unwrapped near the hint), [0, T].
   static double place(const Projector& s, double tau, double hint, bool has_hint) noexcept {
     const double T = s.trajectory_.duration();
@@ -1186,21 +1205,7 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   int best = 0;
   for (int k = 1; k < count; ++k)
     if (solved[k].p.cost < solved[best].p.cost) best = k;
-  {
-    // Between two samples the cost dips below the lower one by at most max(H) h^2 / 4, with
-    // H = d^2 cost / dtau^2 / 2 <= max ||z_d'||^2 + ||e|| max ||z_d''|| (25 % spare for the
-    // maxima between samples).
-    const double c = solved[best].p.cost;
-    const double threshold =
-        c + 0.3125 * (max_speed_ * max_speed_ + (std::sqrt(c) + max_speed_ * h) * max_accel_) * h * h;
-    for (int k = 0; k < scan.count; ++k) {
-      if (!(scan.cand[k].cost < threshold)) continue;
-      Detail::Solve found;
-      found.p.cost = kInf;
-      Detail::walk(*this, z, q, scan.cand[k].index, c, found, evaluations);
-      if (found.p.cost < solved[best].p.cost) solved[best] = found;
-    }
-  }
+  Detail::walk_candidates(*this, z, q, scan, solved[best], evaluations);
 
   // Near ties: another minimum as close within the hysteresis. Distinct minima make pi a
   // set (degenerate); with a hint the tie goes to the one nearest to it.
@@ -1290,16 +1295,7 @@ ProjectionResult Projector::project_after(const Vec7& z, double tau_min) const n
     const Detail::Solve r = polish_in(tau, std::max(tau - h, tau_min), std::min(tau + h, T));
     if (r.p.cost < best.p.cost) best = r;
   }
-  const double c = best.p.cost;
-  const double threshold =
-      c + 0.3125 * (max_speed_ * max_speed_ + (std::sqrt(c) + max_speed_ * h) * max_accel_) * h * h;
-  for (int k = 0; k < scan.count; ++k) {
-    if (!(scan.cand[k].cost < threshold)) continue;
-    Detail::Solve found;
-    found.p.cost = kInf;
-    Detail::walk(*this, z, q, scan.cand[k].index, c, found, evaluations, tau_min);
-    if (found.p.cost < best.p.cost) best = found;
-  }
+  Detail::walk_candidates(*this, z, q, scan, best, evaluations, tau_min);
 
   ProjectionResult out = Detail::to_result(best);
   out.evaluations = evaluations;
