@@ -53,6 +53,7 @@ void bind_basics(py::module_& m) {
       .value("integrator_saturated", Status::integrator_saturated)
       .value("reference_at_rest", Status::reference_at_rest)
       .value("rewind_held", Status::rewind_held)
+      .value("arrived", Status::arrived)
       .finalize();
 
   m.def("wrap_angle", &wrap_angle, py::arg("angle"), "Wrap an angle to (-pi, pi].");

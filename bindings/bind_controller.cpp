@@ -36,7 +36,7 @@ void bind_controller(py::module_& m) {
       .def(py::init([](const VehicleParams& vehicle, const Gains& gains, TimeSource time_source,
                        const ProjectorOptions& projector, const Vec3& integral_limit,
                        bool project_with_integral, double max_thrust, double rest_speed,
-                       double branch_hysteresis, double max_rewind) {
+                       double branch_hysteresis, double max_rewind, double arrival_radius) {
              ControllerConfig c;
              c.vehicle = vehicle;
              c.gains = gains;
@@ -48,6 +48,7 @@ void bind_controller(py::module_& m) {
              c.rest_speed = rest_speed;
              c.branch_hysteresis = branch_hysteresis;
              c.max_rewind = max_rewind;
+             c.arrival_radius = arrival_radius;
              c.validate();
              return c;
            }),
@@ -59,7 +60,8 @@ void bind_controller(py::module_& m) {
            py::arg("project_with_integral") = true, py::arg("max_thrust") = 0.0,
            py::arg("rest_speed") = ControllerConfig{}.rest_speed,
            py::arg("branch_hysteresis") = ControllerConfig{}.branch_hysteresis,
-           py::arg("max_rewind") = ControllerConfig{}.max_rewind)
+           py::arg("max_rewind") = ControllerConfig{}.max_rewind,
+           py::arg("arrival_radius") = ControllerConfig{}.arrival_radius)
       .def_readwrite("vehicle", &ControllerConfig::vehicle)
       .def_readwrite("gains", &ControllerConfig::gains)
       .def_readwrite("time_source", &ControllerConfig::time_source)
@@ -78,6 +80,9 @@ void bind_controller(py::module_& m) {
       .def_readwrite("max_rewind", &ControllerConfig::max_rewind,
                      "s; on a finite maneuver tau never falls more than this behind the "
                      "furthest tau reached; inf = pi over the whole curve")
+      .def_readwrite("arrival_radius", &ControllerConfig::arrival_radius,
+                     "m; within this of the end point, with less path left, a finite "
+                     "maneuver has arrived and the clock finishes it; 0 = never")
       .def("validate", &ControllerConfig::validate);
 
   py::class_<ControlOutput>(m, "ControlOutput", "What one control step writes.")
@@ -122,5 +127,7 @@ void bind_controller(py::module_& m) {
       .def_property_readonly("trajectory", &Controller::trajectory,
                              py::return_value_policy::reference_internal)
       .def_property_readonly("projector", &Controller::projector,
-                             py::return_value_policy::reference_internal);
+                             py::return_value_policy::reference_internal)
+      .def("remaining_length", &Controller::remaining_length, py::arg("tau"),
+           "Path length of a finite maneuver from tau to its end (0 for a periodic one), m.");
 }

@@ -3,6 +3,7 @@
 1 m up, optionally in a wind, and say which ones maneuver regulation did not finish.
 
     PYTHONPATH=<build>/pkg python tools/fly_all_files.py [--data DIR] [--wind X,Y,Z] [--gust S]
+        [--seed N] [--arrival-radius M]
 
 A run lasts the maneuver plus twice its length plus 5 s, so a vehicle that maneuver
 regulation slows down (a headwind) still has time to finish. Files whose pieces do not join
@@ -28,6 +29,8 @@ def main() -> None:
     parser.add_argument("--wind", default="0,0,0", help="mean air velocity, m/s NED")
     parser.add_argument("--gust", type=float, default=0.3, help="m/s, std of the gusts")
     parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--arrival-radius", type=float, default=None,
+                        help="ControllerConfig.arrival_radius, m (default: its default)")
     args = parser.parse_args()
     wind = np.array([float(x) for x in args.wind.split(",")])
 
@@ -43,16 +46,20 @@ def main() -> None:
         dist = [mc.Wind(mean=wind, gust_intensity=args.gust, seed=args.seed)] if wind.any() else []
         scen = scenarios.trajectory_scenario(traj, path.stem, settle=2.0 * T + 5.0,
                                              disturbances=dist)
-        t, m = (scenarios.run_scenario(scen, c) for c in scenarios.CONTROLLERS)
+        options = {} if args.arrival_radius is None else {"arrival_radius": args.arrival_radius}
+        t, m = (scenarios.run_scenario(scen, c, controller_options=options)
+                for c in scenarios.CONTROLLERS)
         flown += 1
         crashed += int(t.crashed or m.crashed)
         if m.log["tau"][-1] < T:
-            unfinished.append((path.name, T, float(m.log["tau"][-1]), m.metrics["max_path_distance"]))
+            to_end = float(np.linalg.norm(m.log["p"][-1] - traj.state(T)[:3]))
+            unfinished.append((path.name, T, float(m.log["tau"][-1]), m.metrics["max_path_distance"], to_end))
     air = f"wind {args.wind} m/s, gusts {args.gust} m/s" if wind.any() else "no wind"
     print(f"{air}: {flown} files flown, {crashed} with a crash, maneuver regulation "
           f"finished {flown - len(unfinished)}")
-    for name, T, tau, d in unfinished:
-        print(f"  not finished: {name} (tau {tau:.2f} of {T:.2f} s, within {d:.3f} m of the path)")
+    for name, T, tau, d, to_end in unfinished:
+        print(f"  not finished: {name} (tau {tau:.2f} of {T:.2f} s, within {d:.3f} m of the path, "
+              f"{to_end:.3f} m from its end)")
 
 
 if __name__ == "__main__":

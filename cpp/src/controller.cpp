@@ -8,6 +8,8 @@ namespace manreg {
 
 namespace {
 
+constexpr int kArcSamples = 1024;  // arc-length table of a finite maneuver (arrival_radius)
+
 const ControllerConfig& validated(const ControllerConfig& config) {
   config.validate();
   return config;
@@ -75,6 +77,11 @@ void ControllerConfig::validate() const {
     msg << "ControllerConfig.max_rewind = " << max_rewind << ": must be >= 0 (inf: no limit)";
     throw std::invalid_argument(msg.str());
   }
+  if (!std::isfinite(arrival_radius) || arrival_radius < 0.0) {
+    std::ostringstream msg;
+    msg << "ControllerConfig.arrival_radius = " << arrival_radius << ": must be finite and >= 0";
+    throw std::invalid_argument(msg.str());
+  }
   if (!std::isfinite(rest_speed) || rest_speed < 0.0) {
     std::ostringstream msg;
     msg << "ControllerConfig.rest_speed = " << rest_speed << ": must be finite and >= 0";
@@ -87,13 +94,36 @@ Controller::Controller(Trajectory trajectory, const ControllerConfig& config)
       command_vehicle_(with_thrust_limit(config.vehicle, config.max_thrust)),
       command_limits_(command_vehicle_),
       metric_(lyapunov_metric(config.gains)),
-      projector_(std::move(trajectory), metric_.P_z, with_branch_hysteresis(config, metric_)) {}
+      projector_(std::move(trajectory), metric_.P_z, with_branch_hysteresis(config, metric_)) {
+  const Trajectory& t = projector_.trajectory();
+  if (!t.periodic()) {
+    arc_length_.resize(kArcSamples + 1);
+    arc_length_[0] = 0.0;
+    Vec3 previous = t.state(0.0).head<3>();
+    for (int i = 1; i <= kArcSamples; ++i) {
+      const Vec3 p = t.state(t.duration() * i / kArcSamples).head<3>();
+      arc_length_[static_cast<std::size_t>(i)] = arc_length_[static_cast<std::size_t>(i - 1)] + (p - previous).norm();
+      previous = p;
+    }
+  }
+}
+
+double Controller::remaining_length(double tau) const noexcept {
+  if (arc_length_.empty() || !std::isfinite(tau)) return 0.0;
+  const double T = projector_.trajectory().duration();
+  const double x = std::min(std::max(tau / T, 0.0), 1.0) * kArcSamples;
+  const int i = std::min(static_cast<int>(x), kArcSamples - 1);
+  const double f = x - i;
+  const double at = (1.0 - f) * arc_length_[static_cast<std::size_t>(i)] + f * arc_length_[static_cast<std::size_t>(i + 1)];
+  return std::max(arc_length_.back() - at, 0.0);
+}
 
 void Controller::reset(double t_start) noexcept {
   t_start_ = std::isfinite(t_start) ? t_start : 0.0;
   t_prev_ = t_start_;
   tau_prev_ = 0.0;
   tau_reached_ = 0.0;
+  arrived_ = false;
   started_ = false;
   warm_valid_ = false;
   eta_.setZero();
@@ -137,18 +167,25 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   } else {
     Vec7 query = z;
     if (integral && config_.project_with_integral) query.noalias() += metric_.integral_shift * eta_;
+    const double T = trajectory.duration();
     // Start-up and recovery search globally, ties broken toward the clock.
     out.projection = warm_valid_ ? projector_.project_warm(query, tau_prev_)
                                  : projector_.project_global(query, t - t_start_);
     // No rewind past max_rewind behind the furthest point reached (finite maneuvers).
     // (Past the end tau runs on with the clock; the floor stays below the end.)
-    const double floor = std::min(tau_reached_, trajectory.duration()) - config_.max_rewind;
+    const double floor = std::min(tau_reached_, T) - config_.max_rewind;
     if (warm_valid_ && !trajectory.periodic() && out.projection.tau < floor) {
       const int evaluations = out.projection.evaluations;
       out.projection = projector_.project_after(query, floor);
       out.projection.evaluations += evaluations;
       status |= Status::rewind_held;
     }
+    // Arrival: near the end point with less than arrival_radius of path left, the clock
+    // finishes the maneuver (below), as at a rest point.
+    if (!arrived_ && warm_valid_ && !trajectory.periodic() && config_.arrival_radius > 0.0 &&
+        remaining_length(out.projection.tau) <= config_.arrival_radius &&
+        (z.segment<3>(zi::p) - trajectory.state(T).head<3>()).norm() <= config_.arrival_radius)
+      arrived_ = true;
     tau = out.projection.tau;
     status |= status_of(out.projection.status);
     // Progress is what pi found, not where the rest rule below let the clock take tau: a
@@ -166,13 +203,13 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   };
   reference_at(tau);
   if (config_.time_source == TimeSource::projection && warm_valid_ &&
-      ref.v.norm() < config_.rest_speed && t > t_prev_) {
+      (arrived_ || ref.v.norm() < config_.rest_speed) && t > t_prev_) {
     const double advanced = tau_prev_ + (t - t_prev_);
     if (advanced > tau) {
       tau = advanced;
       reference_at(tau);
     }
-    status |= Status::reference_at_rest;
+    status |= arrived_ ? Status::arrived : Status::reference_at_rest;
   }
 
   const Vec3 e_p = z.segment<3>(zi::p) - ref.p;

@@ -12,6 +12,7 @@ class Status(enum.IntFlag):
     """
     Flags returned by the real-time calls; several can be set at once.
     """
+    arrived: typing.ClassVar[Status]
     integrator_saturated: typing.ClassVar[Status]
     invalid_input: typing.ClassVar[Status]
     ok: typing.ClassVar[Status]
@@ -668,9 +669,17 @@ class ControllerConfig:
     projector: ProjectorOptions
     time_source: TimeSource
     vehicle: VehicleParams
-    def __init__(self, *, vehicle: VehicleParams = ..., gains: Gains = ..., time_source: TimeSource = ..., projector: ProjectorOptions = ..., integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., project_with_integral: bool = True, max_thrust: typing.SupportsFloat | typing.SupportsIndex = 0.0, rest_speed: typing.SupportsFloat | typing.SupportsIndex = 0.02, branch_hysteresis: typing.SupportsFloat | typing.SupportsIndex = 0.05, max_rewind: typing.SupportsFloat | typing.SupportsIndex = 1.0) -> None:
+    def __init__(self, *, vehicle: VehicleParams = ..., gains: Gains = ..., time_source: TimeSource = ..., projector: ProjectorOptions = ..., integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., project_with_integral: bool = True, max_thrust: typing.SupportsFloat | typing.SupportsIndex = 0.0, rest_speed: typing.SupportsFloat | typing.SupportsIndex = 0.02, branch_hysteresis: typing.SupportsFloat | typing.SupportsIndex = 0.05, max_rewind: typing.SupportsFloat | typing.SupportsIndex = 1.0, arrival_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05) -> None:
         ...
     def validate(self) -> None:
+        ...
+    @property
+    def arrival_radius(self) -> float:
+        """
+        m; within this of the end point, with less path left, a finite maneuver has arrived and the clock finishes it; 0 = never
+        """
+    @arrival_radius.setter
+    def arrival_radius(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def branch_hysteresis(self) -> float:
@@ -774,6 +783,10 @@ class Controller:
     time_source: TimeSource
     def __init__(self, trajectory: Trajectory, config: ControllerConfig = ...) -> None:
         ...
+    def remaining_length(self, tau: typing.SupportsFloat | typing.SupportsIndex) -> float:
+        """
+        Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
+        """
     def reset(self, t_start: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
         """
         Restart the maneuver at t_start (clears the integrator; next projection global).

@@ -294,4 +294,7 @@ TEST_CASE("max_rewind: tau never falls more than it behind the furthest point re
   ControllerConfig bad;
   bad.max_rewind = -1.0;
   CHECK_THROWS_WITH_AS(bad.validate(), doctest::Contains("max_rewind = -1"), std::invalid_argument);
+  bad = ControllerConfig{};
+  bad.arrival_radius = -0.1;
+  CHECK_THROWS_WITH_AS(bad.validate(), doctest::Contains("arrival_radius = -0.1"), std::invalid_argument);
 }

@@ -57,6 +57,25 @@ def test_config_errors_name_the_value():
         with pytest.raises(ValueError, match=r"max_rewind = (-0.5|nan)"):
             mc.ControllerConfig(max_rewind=bad)
     assert mc.ControllerConfig(max_rewind=math.inf).max_rewind == math.inf
+    for bad in (-0.01, math.inf):
+        with pytest.raises(ValueError, match="arrival_radius"):
+            mc.ControllerConfig(arrival_radius=bad)
+
+
+def test_remaining_length_is_the_path_left():
+    start, end = np.zeros(3), np.array([3.0, 1.0, -1.0])
+    line = mc.Trajectory.line(start, end, 1.1, -0.4)
+    ctrl = mc.Controller(line)
+    T = line.duration
+    length = float(np.linalg.norm(end - start))
+    taus = np.linspace(0.0, T, 2001)
+    arc = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(line.states(taus)[:, :3], axis=0), axis=1))]
+    for k in (0, 300, 1000, 1700, 2000):  # against a dense polyline of the curve
+        assert ctrl.remaining_length(taus[k]) == pytest.approx(arc[-1] - arc[k], abs=1e-4)
+    assert ctrl.remaining_length(0.0) == pytest.approx(length, rel=1e-4)
+    assert ctrl.remaining_length(-1.0) == ctrl.remaining_length(0.0)
+    assert ctrl.remaining_length(2.0 * T) == 0.0
+    assert mc.Controller(paper_circle()).remaining_length(1.0) == 0.0  # periodic
     with pytest.raises(TypeError):
         mc.Controller(paper_circle()).step(0.0, np.zeros(6))
 

@@ -404,27 +404,33 @@ def test_figure8_started_on_the_reference_same_path_not_same_clock():
     assert np.linalg.norm(b["p"][-1] - runs["tracking"].path[-1]) < 0.03
 
 
-@pytest.mark.parametrize("max_rewind", [1.0, math.inf])
-def test_raw_figure8_from_a_hover_is_flown_once(max_rewind, crazyswarm_dir):
+@pytest.mark.parametrize("max_rewind, arrival_radius",
+                         [(1.0, 0.05), (1.0, 0.0), (math.inf, 0.05), (math.inf, 0.0)])
+def test_raw_figure8_from_a_hover_is_flown_once(max_rewind, arrival_radius, crazyswarm_dir):
     """The Crazyswarm figure8 from rest at its start, where it also ends. The attitude loop
     makes the vehicle lag; near the end its state is as close to the start's speed-up as to
-    the slow-down it is on, and pi alone sends it round again. max_rewind (the default, 1 s)
-    flies the figure once and stops at its end; the whole-curve pi (inf) flies it again."""
+    the slow-down it is on, and pi alone sends it round again. Either max_rewind (1 s) or the
+    arrival at the end (5 cm; both are the defaults) flies the figure once and stops at its
+    end; the whole-curve pi without arrival (inf, 0) flies it again."""
     traj = mc.Trajectory.from_crazyswarm_csv(
         str(crazyswarm_dir / "crazyswarm__scripts__figure8.csv"), np.array([0.0, 0.0, -1.0]))
     T = traj.duration
     scen = scenarios.trajectory_scenario(traj, "figure8-raw", settle=6.0)
-    r = scenarios.run_scenario(scen, "maneuver-regulation",
-                               controller_options={"max_rewind": max_rewind})
+    options = {"max_rewind": max_rewind, "arrival_radius": arrival_radius}
+    r = scenarios.run_scenario(scen, "maneuver-regulation", controller_options=options)
     log = r.log
-    tau, t = log["tau"], log["t"]
+    tau = log["tau"]
     reached = np.maximum.accumulate(np.minimum(tau, T))
     started_over = np.any(tau < reached - 0.5 * T)
-    held = (log["status"].astype(np.int64) & int(mc.Status.rewind_held)) != 0
-    if math.isfinite(max_rewind):
+    status = log["status"].astype(np.int64)
+    held = (status & int(mc.Status.rewind_held)) != 0
+    arrived = (status & int(mc.Status.arrived)) != 0
+    if math.isfinite(max_rewind) or arrival_radius > 0.0:
         assert not started_over
-        assert np.all(tau >= np.minimum(reached, T) - max_rewind - 1e-9)
-        assert held.any() and held.mean() < 0.05  # the search after the floor is rare
+        if math.isfinite(max_rewind):
+            assert np.all(tau >= np.minimum(reached, T) - max_rewind - 1e-9)
+        assert held.mean() < 0.05  # the search after the floor is rare
+        assert arrived.any() == (arrival_radius > 0.0)
         end = traj.state(T)
         assert np.linalg.norm(log["p"][-1] - end[:3]) < 0.03  # at rest at the end
         assert np.linalg.norm(log["v"][-1]) < 0.05
@@ -434,7 +440,7 @@ def test_raw_figure8_from_a_hover_is_flown_once(max_rewind, crazyswarm_dir):
         assert r.metrics["max_path_distance"] <= track["max_path_distance"]
         assert r.metrics["mean_path_distance"] <= 1.1 * track["mean_path_distance"]
     else:
-        assert started_over and not held.any()
+        assert started_over and not held.any() and not arrived.any()
         assert np.linalg.norm(log["v"][-1]) > 0.3  # still flying the figure
 
 
@@ -473,3 +479,31 @@ def test_every_data_file_flies_with_both_controllers(crazyswarm_dir):
         assert m.metrics["max_path_distance"] <= 1.5 * t.metrics["max_path_distance"] + 0.02, path.name
         flown += 1
     assert flown >= 150
+
+
+@pytest.mark.parametrize("arrival_radius", [0.05, 0.0])
+def test_arrival_finishes_a_maneuver_a_headwind_holds_short_of_its_end(arrival_radius, crazyswarm_dir):
+    """A Crazyswarm sequence piece in a 1 m/s wind: it slows to rest at its end, where the
+    law's push along the path (about kd |v_d|) falls below the wind's pull, and maneuver
+    regulation stops a centimetre or two short. Within arrival_radius of the end, with less
+    path than that left, the clock finishes it; without (0) it waits there."""
+    traj = mc.Trajectory.from_crazyswarm_csv(
+        str(crazyswarm_dir / "crazyswarm__scripts__sequence_trajectories__1__4.csv"),
+        np.array([0.0, 0.0, -1.0]))
+    T = traj.duration
+    wind = [mc.Wind(mean=np.array([1.0, 0.0, 0.0]), gust_intensity=0.3, seed=1)]
+    scen = scenarios.trajectory_scenario(traj, "sequence", settle=2.0 * T + 5.0, disturbances=wind)
+    r = scenarios.run_scenario(scen, "maneuver-regulation",
+                               controller_options={"arrival_radius": arrival_radius})
+    log = r.log
+    end = traj.state(T)[:3]
+    arrived = (log["status"].astype(np.int64) & int(mc.Status.arrived)) != 0
+    if arrival_radius > 0.0:
+        assert log["tau"][-1] >= T and arrived[-1]
+        assert np.linalg.norm(log["p"][-1] - end) < 0.02  # held at the end, in the gusts
+        first = np.argmax(arrived)
+        assert np.linalg.norm(log["p"][first] - end) <= arrival_radius
+    else:
+        assert log["tau"][-1] < T - 0.5 and not arrived.any()
+        assert 0.005 < np.linalg.norm(log["p"][-1] - end) < 0.05  # waiting short of it
+    assert r.metrics["max_path_distance"] < 0.05

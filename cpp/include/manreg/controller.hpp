@@ -4,6 +4,7 @@
 #pragma once
 
 #include <cstdint>
+#include <vector>
 
 #include "manreg/feedback_linearization.hpp"
 #include "manreg/gains.hpp"
@@ -46,6 +47,13 @@ struct ControllerConfig {
   // is flown once rather than again from the start. Shorter returns (a vehicle pushed back
   // along the path) are pi's own answer. inf = pi over the whole curve, as in the paper.
   double max_rewind = 1.0;
+  // m. On a finite maneuver, once the vehicle is within this of the end point and pi(z) has
+  // less than this of path left, the maneuver has arrived: from then on tau never falls
+  // behind the clock, as at a rest point, and the reference runs its last centimetres to the
+  // end (reset() starts again). Without it a vehicle that a steady wind holds a few
+  // centimetres short of a rest end (where the maneuver is too slow to out-push it) never
+  // finishes. 0 = never.
+  double arrival_radius = 0.05;
 
   void validate() const;  // throws std::invalid_argument naming the bad value
 };
@@ -81,6 +89,8 @@ class Controller {
   const LyapunovMetric& metric() const noexcept { return metric_; }
   TimeSource time_source() const noexcept { return config_.time_source; }
   void set_time_source(TimeSource source) noexcept;
+  // Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
+  double remaining_length(double tau) const noexcept;
 
  private:
   ControllerConfig config_;
@@ -93,6 +103,9 @@ class Controller {
   double t_prev_ = 0.0;
   double tau_prev_ = 0.0;
   double tau_reached_ = 0.0;  // the furthest tau pi gave so far (max_rewind)
+  bool arrived_ = false;      // arrival_radius reached: tau keeps up with the clock
+  // Finite maneuvers: path length from tau = 0 at kArcSamples even steps (arrival_radius).
+  std::vector<double> arc_length_;
   bool started_ = false;     // t_prev_ valid: integrate from it
   bool warm_valid_ = false;  // tau_prev_ valid: warm-start the projection from it
   Vec3 eta_ = Vec3::Zero();

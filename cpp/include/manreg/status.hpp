@@ -18,6 +18,7 @@ enum class Status : std::uint32_t {
   integrator_saturated = 1u << 8,
   reference_at_rest = 1u << 9,  // maneuver at rest at pi(z): tau advanced with the clock
   rewind_held = 1u << 10,  // pi(z) lay further back than max_rewind: tau kept after it
+  arrived = 1u << 11,      // near the end of a finite maneuver (arrival_radius): tau with the clock
 };
 
 constexpr Status operator|(Status a, Status b) noexcept {
