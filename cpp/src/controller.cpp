@@ -97,6 +97,7 @@ Controller::Controller(Trajectory trajectory, const ControllerConfig& config)
       projector_(std::move(trajectory), metric_.P_z, with_branch_hysteresis(config, metric_)) {
   const Trajectory& t = projector_.trajectory();
   if (!t.periodic()) {
+    end_position_ = t.state(t.duration()).head<3>();
     arc_length_.resize(kArcSamples + 1);
     arc_length_[0] = 0.0;
     Vec3 previous = t.state(0.0).head<3>();
@@ -183,8 +184,8 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
     // Arrival: near the end point with less than arrival_radius of path left, the clock
     // finishes the maneuver (below), as at a rest point.
     if (!arrived_ && warm_valid_ && !trajectory.periodic() && config_.arrival_radius > 0.0 &&
-        remaining_length(out.projection.tau) <= config_.arrival_radius &&
-        (z.segment<3>(zi::p) - trajectory.state(T).head<3>()).norm() <= config_.arrival_radius)
+        (z.segment<3>(zi::p) - end_position_).norm() <= config_.arrival_radius &&
+        remaining_length(out.projection.tau) <= config_.arrival_radius)
       arrived_ = true;
     tau = out.projection.tau;
     status |= status_of(out.projection.status);

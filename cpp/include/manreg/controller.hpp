@@ -106,6 +106,7 @@ class Controller {
   bool arrived_ = false;      // arrival_radius reached: tau keeps up with the clock
   // Finite maneuvers: path length from tau = 0 at kArcSamples even steps (arrival_radius).
   std::vector<double> arc_length_;
+  Vec3 end_position_ = Vec3::Zero();  // p_d(T) of a finite maneuver
   bool started_ = false;     // t_prev_ valid: integrate from it
   bool warm_valid_ = false;  // tau_prev_ valid: warm-start the projection from it
   Vec3 eta_ = Vec3::Zero();
