@@ -1,4 +1,6 @@
 cmake_minimum_required(VERSION 3.20)
+# The one place the version is written: pyproject.toml reads it from here, the module from
+# MANREG_VERSION.
 project(manreg VERSION 0.1.0 LANGUAGES CXX)
 
 option(MANREG_BUILD_TESTS "Build the C++ unit tests (needs doctest)" OFF)

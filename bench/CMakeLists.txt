@@ -2,8 +2,8 @@
 # harness and a driver for instruction counts under callgrind. See bench/README.md.
 find_package(benchmark REQUIRED)
 
-# Real trajectory files live in ../shared next to the checkout; MANREG_DATA_DIR overrides.
-get_filename_component(MANREG_BENCH_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data/crazyswarm" ABSOLUTE)
+# Real trajectory files, bundled in tests/data (MIT, see its LICENSE); MANREG_DATA_DIR overrides.
+set(MANREG_BENCH_DATA_DIR "${PROJECT_SOURCE_DIR}/tests/data/crazyswarm")
 
 # The simulator benchmarks need its implementation, not only its header.
 set(MANREG_BENCH_HAVE_SIMULATOR OFF)

@@ -24,7 +24,7 @@ done
 driver=$build/bench/callgrind_driver
 [ -x "$driver" ] || { echo "no $driver: build with tools/dev-build $build -DMANREG_BUILD_BENCH=ON" >&2; exit 1; }
 command -v valgrind >/dev/null || { echo "valgrind not found (apt-get install valgrind)" >&2; exit 1; }
-export MANREG_DATA_DIR=${MANREG_DATA_DIR:-$root/../shared/data/crazyswarm}
+export MANREG_DATA_DIR=${MANREG_DATA_DIR:-$root/tests/data/crazyswarm}
 out=$(mktemp -d)
 trap 'rm -rf "$out"' EXIT
 

@@ -57,7 +57,7 @@ def data_dir() -> Path:
     env = os.environ.get("MANREG_DATA_DIR")
     if env:
         return Path(env)
-    return Path(__file__).resolve().parent.parent.parent / "shared" / "data" / "crazyswarm"
+    return Path(__file__).resolve().parent.parent / "tests" / "data" / "crazyswarm"
 
 
 def make_trajectory(shape: str):

@@ -12,6 +12,7 @@ void bind_simulator(py::module_& m);   // bind_simulator.cpp
 PYBIND11_MODULE(_core, m) {
   m.doc() = "manreg C++ core: vectored-thrust model, feedback linearization, trajectories, "
             "projection operator and the tracking / maneuver-regulation controller.";
+  m.attr("__version__") = MANREG_VERSION;
   bind_basics(m);
   bind_trajectory(m);
   bind_projection(m);

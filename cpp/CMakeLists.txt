@@ -1,8 +1,18 @@
 include(GNUInstallDirs)
 include(CMakePackageConfigHelpers)
 
-file(GLOB MANREG_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/*.cpp)
-add_library(manreg_core STATIC ${MANREG_SOURCES})
+add_library(manreg_core STATIC
+  src/attitude_controller.cpp
+  src/controller.cpp
+  src/disturbance.cpp
+  src/feedback_linearization.cpp
+  src/gains.cpp
+  src/mixer.cpp
+  src/model.cpp
+  src/projection.cpp
+  src/simulator.cpp
+  src/trajectory.cpp
+  src/vehicle.cpp)
 add_library(manreg::core ALIAS manreg_core)
 set_target_properties(manreg_core PROPERTIES
   OUTPUT_NAME manreg

@@ -25,7 +25,7 @@ def main() -> None:
     here = Path(__file__).resolve().parent
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", default=os.environ.get(
-        "MANREG_DATA_DIR", str(here.parent.parent / "shared" / "data" / "crazyswarm")))
+        "MANREG_DATA_DIR", str(here.parent / "tests" / "data" / "crazyswarm")))
     parser.add_argument("--wind", default="0,0,0", help="mean air velocity, m/s NED")
     parser.add_argument("--gust", type=float, default=0.3, help="m/s, std of the gusts")
     parser.add_argument("--seed", type=int, default=1)

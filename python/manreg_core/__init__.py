@@ -10,5 +10,5 @@ from __future__ import annotations
 from . import _core
 from ._core import *  # noqa: F401,F403
 
-__version__ = "0.1.0"
+__version__ = _core.__version__
 __all__ = [name for name in dir(_core) if not name.startswith("_")]

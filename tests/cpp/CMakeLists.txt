@@ -1,9 +1,16 @@
 find_package(doctest CONFIG REQUIRED)
-file(GLOB MANREG_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cpp)
-add_executable(manreg_tests ${MANREG_TEST_SOURCES})
+add_executable(manreg_tests
+  main.cpp
+  test_allocation_counter.cpp
+  test_controller.cpp
+  test_feedback_linearization.cpp
+  test_gains.cpp
+  test_projection.cpp
+  test_simulator.cpp
+  test_trajectory.cpp)
 target_link_libraries(manreg_tests PRIVATE manreg::core doctest::doctest)
-# Real trajectory files live in ../shared next to the checkout; MANREG_DATA_DIR overrides.
-get_filename_component(MANREG_DEFAULT_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data/crazyswarm" ABSOLUTE)
+# Real trajectory files, bundled in tests/data (MIT, see its LICENSE); MANREG_DATA_DIR overrides.
+set(MANREG_DEFAULT_DATA_DIR "${PROJECT_SOURCE_DIR}/tests/data/crazyswarm")
 target_compile_definitions(manreg_tests PRIVATE MANREG_DEFAULT_DATA_DIR="${MANREG_DEFAULT_DATA_DIR}")
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(manreg_tests PRIVATE -Wall -Wextra)

@@ -9,9 +9,9 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def data_dir() -> Path:
-    """The Crazyswarm CSV folder: $MANREG_DATA_DIR, else ../shared next to the checkout."""
+    """The Crazyswarm CSV folder: $MANREG_DATA_DIR, else the copy bundled in tests/data."""
     env = os.environ.get("MANREG_DATA_DIR")
-    return Path(env) if env else REPO.parent / "shared" / "data" / "crazyswarm"
+    return Path(env) if env else REPO / "tests" / "data" / "crazyswarm"
 
 
 @pytest.fixture(scope="session")
