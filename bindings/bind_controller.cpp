@@ -90,6 +90,8 @@ void bind_controller(py::module_& m) {
       .def_readonly("command", &ControlOutput::command)
       .def_readonly("tau", &ControlOutput::tau, "reference time used")
       .def_readonly("z_ref", &ControlOutput::z_ref, "z_d(tau)")
+      .def_readonly("yaw_setpoint", &ControlOutput::yaw_setpoint,
+                    "rad, psi_d(tau): the heading for attitude interfaces")
       .def_readonly("mu", &ControlOutput::mu, "virtual input asked for")
       .def_readonly("mu_applied", &ControlOutput::mu_applied, "virtual input after limits")
       .def_readonly("integral", &ControlOutput::integral, "integrator state eta")

@@ -5,6 +5,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <limits>
 #include <optional>
 #include <sstream>
 #include <string>
@@ -148,6 +149,10 @@ void bind_trajectory(py::module_& m) {
                   "from north to east (clockwise seen from above), -1 the other way.")
       .def_static("line", &Trajectory::line, py::arg("start"), py::arg("end"), py::arg("speed"),
                   py::arg("yaw") = 0.0, "Straight segment at constant speed; finite.")
+      .def_static("hover", &Trajectory::hover, py::arg("point"), py::arg("yaw") = 0.0,
+                  py::arg("duration") = std::numeric_limits<double>::infinity(),
+                  "At rest at `point` with heading `yaw`: finite of length `duration`, or "
+                  "periodic (period 1 s) when duration is inf.")
       .def_static("lemniscate", &Trajectory::lemniscate, py::arg("center"),
                   py::arg("half_length_x"), py::arg("half_width_y"), py::arg("period"),
                   py::arg("yaw") = 0.0,

@@ -144,6 +144,7 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
     out.command = AttitudeCommand{vehicle.hover_thrust(), 0.0, 0.0, 0.0};
     out.tau = tau_prev_;
     out.z_ref = trajectory.state(tau_prev_);
+    out.yaw_setpoint = out.z_ref[zi::psi];
     out.mu.setZero();
     out.mu_applied.setZero();
     out.integral = eta_;
@@ -247,6 +248,7 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
 
   out.tau = tau;
   out.z_ref << ref.p, ref.v, ref.yaw;
+  out.yaw_setpoint = ref.yaw;
   out.integral = eta_;
   out.status = status;
   t_prev_ = t;

@@ -280,6 +280,18 @@ Trajectory Trajectory::line(const Vec3& start, const Vec3& end, double speed, do
   return t;
 }
 
+Trajectory Trajectory::hover(const Vec3& point, double yaw, double duration) {
+  const std::string w = "hover";
+  require_finite(w, "point", point);
+  require_finite(w, "yaw", yaw);
+  if (!(duration > 0.0)) fail(w, "duration must be positive (inf: periodic), got " + num(duration));
+  const bool periodic = std::isinf(duration);
+  std::vector<double> coefficients(kCh * kC, 0.0);
+  for (int c = 0; c < 3; ++c) coefficients[c * kC] = point[c];
+  coefficients[3 * kC] = yaw;
+  return piecewise_polynomial({periodic ? 1.0 : duration}, coefficients, periodic);
+}
+
 Trajectory Trajectory::lemniscate(const Vec3& center, double half_length_x, double half_width_y,
                                   double period, double yaw) {
   const std::string w = "lemniscate";

@@ -375,6 +375,11 @@ class Trajectory:
         Interpolating quintic spline (C^4, not-a-knot ends) through samples: times (N,) strictly increasing, N >= 6, positions (N, 3), yaw (N,) or None (unwrapped before interpolation). tau = 0 is the first sample.
         """
     @staticmethod
+    def hover(point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], yaw: typing.SupportsFloat | typing.SupportsIndex = 0.0, duration: typing.SupportsFloat | typing.SupportsIndex = ...) -> Trajectory:
+        """
+        At rest at `point` with heading `yaw`: finite of length `duration`, or periodic (period 1 s) when duration is inf.
+        """
+    @staticmethod
     def lemniscate(center: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"], half_length_x: typing.SupportsFloat | typing.SupportsIndex, half_width_y: typing.SupportsFloat | typing.SupportsIndex, period: typing.SupportsFloat | typing.SupportsIndex, yaw: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> Trajectory:
         """
         Lemniscate of Gerono, periodic: p = center + [ax sin(w tau), ay sin(2 w tau) / 2, 0], w = 2 pi / period; crosses itself at the centre.
@@ -770,6 +775,11 @@ class ControlOutput:
     def tau(self) -> float:
         """
         reference time used
+        """
+    @property
+    def yaw_setpoint(self) -> float:
+        """
+        rad, psi_d(tau): the heading for attitude interfaces
         """
     @property
     def z_ref(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[7, 1]"]:
@@ -1511,3 +1521,4 @@ def wrap_angle(angle: typing.SupportsFloat | typing.SupportsIndex) -> float:
     """
     Wrap an angle to (-pi, pi].
     """
+__version__: str = '0.1.0'

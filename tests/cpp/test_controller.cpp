@@ -298,3 +298,29 @@ TEST_CASE("max_rewind: tau never falls more than it behind the furthest point re
   bad.arrival_radius = -0.1;
   CHECK_THROWS_WITH_AS(bad.validate(), doctest::Contains("arrival_radius = -0.1"), std::invalid_argument);
 }
+
+TEST_CASE("yaw_setpoint is the reference heading psi_d(tau), also on invalid input") {
+  // a piece whose yaw turns: psi(tau) = 0.2 + 0.5 tau over 2 s
+  std::vector<double> coefficients(Trajectory::kChannels * Trajectory::kCoefficients, 0.0);
+  coefficients[0 * Trajectory::kCoefficients + 1] = 0.3;  // x = 0.3 tau
+  coefficients[2 * Trajectory::kCoefficients] = -1.0;     // z = -1
+  coefficients[3 * Trajectory::kCoefficients] = 0.2;
+  coefficients[3 * Trajectory::kCoefficients + 1] = 0.5;
+  const Trajectory turning = Trajectory::piecewise_polynomial({2.0}, coefficients);
+  for (TimeSource source : {TimeSource::clock, TimeSource::projection}) {
+    ControllerConfig config;
+    config.time_source = source;
+    Controller controller(turning, config);
+    ControlOutput out;
+    for (double t : {0.0, 0.5, 1.0, 1.5}) {
+      Vec7 z = turning.state(t);
+      z[0] += 0.01;
+      controller.step(t, z, out);
+      CHECK(out.yaw_setpoint == doctest::Approx(0.2 + 0.5 * out.tau));
+    }
+    Vec7 bad = Vec7::Zero();
+    bad[1] = std::nan("");
+    controller.step(1.6, bad, out);
+    CHECK(out.yaw_setpoint == doctest::Approx(out.z_ref[6]));
+  }
+}

@@ -739,3 +739,33 @@ TEST_CASE("trajectory: invalid arguments throw std::invalid_argument naming them
   MANREG_BAD(Trajectory::from_samples(t6, p6, {0, 0, 0, nan, 0, 0}), "yaw[3]");
 #undef MANREG_BAD
 }
+
+TEST_CASE("hover: at rest at the point with the heading, finite or periodic") {
+  const Vec3 point(0.4, -0.3, -1.2);
+  const Trajectory held = Trajectory::hover(point, 0.7, 2.5);
+  CHECK_FALSE(held.periodic());
+  CHECK(held.duration() == doctest::Approx(2.5));
+  const Trajectory forever = Trajectory::hover(point, -0.2);
+  CHECK(forever.periodic());
+  for (double tau : {0.0, 0.3, 1.7, 2.5, 40.0}) {
+    FlatOutput f;
+    held.evaluate(tau, f);
+    CHECK((f.p - point).norm() < 1e-12);
+    CHECK(f.v.norm() + f.a.norm() + f.j.norm() + f.s.norm() < 1e-12);
+    CHECK(f.yaw == doctest::Approx(0.7));
+    CHECK(f.yaw_rate == 0.0);
+    const Vec7 z = forever.state(tau);
+    CHECK((z.head<3>() - point).norm() < 1e-12);
+    CHECK(z.segment<3>(3).norm() < 1e-12);
+    CHECK(z[6] == doctest::Approx(-0.2));
+  }
+  // flatness: hovering needs the weight and no tilt
+  const VehicleParams vehicle;
+  const AttitudeCommand u = held.input(vehicle, 1.0);
+  CHECK(u.thrust == doctest::Approx(vehicle.mass * vehicle.gravity));
+  CHECK(std::abs(u.roll) + std::abs(u.pitch) + std::abs(u.yaw_rate) < 1e-12);
+  CHECK_THROWS_AS(Trajectory::hover(Vec3(0, std::nan(""), 0)), std::invalid_argument);
+  CHECK_THROWS_AS(Trajectory::hover(point, std::nan("")), std::invalid_argument);
+  CHECK_THROWS_AS(Trajectory::hover(point, 0.0, 0.0), std::invalid_argument);
+  CHECK_THROWS_AS(Trajectory::hover(point, 0.0, -1.0), std::invalid_argument);
+}

@@ -62,6 +62,9 @@ struct ControlOutput {
   AttitudeCommand command{};  // thrust, roll, pitch, yaw rate
   double tau = 0.0;           // the reference time used
   Vec7 z_ref = Vec7::Zero();  // z_d(tau)
+  // rad, the heading an attitude interface (rotorpy's cmd_q, a firmware attitude setpoint)
+  // should hold: psi_d(tau), beside command.yaw_rate.
+  double yaw_setpoint = 0.0;
   Vec4 mu = Vec4::Zero();     // virtual input asked for
   Vec4 mu_applied = Vec4::Zero();  // what the command achieves after limits
   Vec3 integral = Vec3::Zero();    // eta

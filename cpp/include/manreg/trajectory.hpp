@@ -3,6 +3,7 @@
 #pragma once
 
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -46,6 +47,10 @@ class Trajectory {
                            double phase = 0.0, int direction = 1);
   // Straight segment from start to end at constant speed; finite.
   static Trajectory line(const Vec3& start, const Vec3& end, double speed, double yaw = 0.0);
+  // At rest at `point` with heading `yaw`: finite of length `duration`, or periodic (any
+  // period fits a constant; 1 s is used) when duration is inf.
+  static Trajectory hover(const Vec3& point, double yaw = 0.0,
+                          double duration = std::numeric_limits<double>::infinity());
   // Lemniscate of Gerono, periodic: p = center + [ax sin(w tau), ay sin(2 w tau) / 2, 0],
   // w = 2 pi / period. It crosses itself at the centre at tau = 0 and period / 2.
   static Trajectory lemniscate(const Vec3& center, double half_length_x, double half_width_y,
