@@ -315,6 +315,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("list", help="list the scenarios and their parameters",
                    description="The scenarios and their parameters with defaults.")
+    from .crazyflie import commands as crazyflie_commands  # fly, emulate, compare (no cflib import)
+
+    crazyflie_commands.add_parsers(sub, {"vec3": _vec3, "assignment": _assignment,
+                                         "positive": _positive, "nonnegative": _nonnegative})
     return parser
 
 
@@ -644,6 +648,9 @@ def cmd_list(args) -> int:
 
 
 _COMMANDS = {"paper": cmd_paper, "simulate": cmd_simulate, "list": cmd_list}
+from .crazyflie.commands import COMMANDS as _CRAZYFLIE_COMMANDS  # noqa: E402
+
+_COMMANDS.update(_CRAZYFLIE_COMMANDS)
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
