@@ -210,6 +210,12 @@ class Emulator:
         self._rate_integral = np.zeros(3)
         self.variance_t0 = 0.0
         self.ext_pose: Optional[Tuple[float, np.ndarray]] = None
+        self.last_legacy_time = -math.inf
+        self.last_stop_time = -math.inf
+        # arrival order of the packets (several can arrive within one physics step)
+        self.packet_seq = 0
+        self.last_legacy_seq = -1
+        self.last_stop_seq = -1
         self.frozen_estimate: Optional[Dict[str, float]] = None
         self.rng = np.random.default_rng(0)
         self._update_measurement()
@@ -293,6 +299,7 @@ class Emulator:
     # --- packets -----------------------------------------------------------------------
 
     def _handle(self, header: int, payload: bytes) -> None:
+        self.packet_seq += 1
         port, channel = (header >> 4) & 0x0F, header & 0x03
         if header == 0xFF or (port == PORT_LINK and channel == 3):
             self._send(PORT_LINK, 3, b"")
@@ -504,6 +511,8 @@ class Emulator:
             self.event("nonfinite_setpoint")
             return
         self._count("legacy_setpoint")
+        self.last_legacy_time = self.time
+        self.last_legacy_seq = self.packet_seq
         first = self.setpoint is None or self.stopped
         self.setpoint = sp
         self.setpoint_time = self.time
@@ -517,6 +526,8 @@ class Emulator:
     def _generic(self, channel: int, payload: bytes) -> None:
         if channel == 0 and payload[:1] == b"\x00":
             self._count("stop_setpoint")
+            self.last_stop_time = self.time
+            self.last_stop_seq = self.packet_seq
             self.setpoint = None
             self.setpoint_time = self.time
             if not self.stopped:

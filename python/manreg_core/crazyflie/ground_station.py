@@ -487,8 +487,14 @@ class GroundStation:
             except Exception:
                 pass
             time.sleep(0.05)
-            # cflib's close_link sends a zero legacy setpoint when its link is still open;
-            # closing the driver first keeps the stop setpoint the last one on the wire.
+            # The packet thread stops while log packets still arrive (it waits up to 1 s on
+            # an idle link). cflib's close_link sends a zero legacy setpoint when its link is
+            # still open; closing the driver first keeps the stop setpoint the last one.
+            try:
+                cf.incoming.stop()
+                cf.incoming.join(timeout=1.0)
+            except Exception:
+                pass
             try:
                 cf.link.close()
             except Exception:
@@ -547,8 +553,9 @@ class GroundStation:
             if self._link_lost.is_set() or (now - self._last_packet > c.link_timeout):
                 why = self._link_error or f"no packet from the vehicle for {now - self._last_packet:.2f} s"
                 self._link_lost.set()
+                # a lost link also silences the state: it explains an earlier stale state
                 self._abort(f"link lost: {why}; the Crazyflie's setpoint watchdog levels it after "
-                            f"0.5 s and stops its motors after 2 s")
+                            f"0.5 s and stops its motors after 2 s", override=True)
                 self._log_row(now, "stopped", m, None, None, period, None)
                 break
             if self._wake.is_set():
@@ -683,8 +690,8 @@ class GroundStation:
         self.event("landing", frm=np.round(p, 3).tolist(), duration=round(duration, 2))
         return "landing", ctrl, duration, now
 
-    def _abort(self, reason: str) -> None:
-        if not self.aborted:
+    def _abort(self, reason: str, override: bool = False) -> None:
+        if not self.aborted or override:
             self.aborted = True
             self.reason = reason
         self.event("abort", reason=reason)
@@ -694,7 +701,7 @@ class GroundStation:
         for k, v in self.rows.items():
             cols[k] = np.asarray(v)
         return FlightLog(cols, meta={
-            "uri": self.cfg.uri, "controller": self.cfg.controller, "mode": self.cfg.mode,
+            "t0_perf_counter": self.t0, "uri": self.cfg.uri, "controller": self.cfg.controller, "mode": self.cfg.mode,
             "source": self.cfg.source, "rate": self.cfg.rate,
             "maneuver_start": self.maneuver_start, "maneuver_end": self.maneuver_end,
             "reason": self.reason or "completed", "aborted": self.aborted,
