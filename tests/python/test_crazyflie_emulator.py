@@ -8,13 +8,18 @@ import math
 import threading
 import time
 
+import manreg_core as m
 import numpy as np
 import pytest
-
-import manreg_core as m
 from manreg_core.crazyflie import convert
-from manreg_core.crazyflie.emulator import (COMMANDER_WDT_TIMEOUT_SHUTDOWN, COMMANDER_WDT_TIMEOUT_STABILIZE,
-                                            LOG_VARIABLES, PARAMETERS, Emulator, EmulatorConfig)
+from manreg_core.crazyflie.emulator import (
+    COMMANDER_WDT_TIMEOUT_SHUTDOWN,
+    COMMANDER_WDT_TIMEOUT_STABILIZE,
+    LOG_VARIABLES,
+    PARAMETERS,
+    Emulator,
+    EmulatorConfig,
+)
 
 
 def _wait(cond, timeout=3.0):

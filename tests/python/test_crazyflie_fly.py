@@ -4,8 +4,6 @@ flights are short and timing assertions loose (timing is measured in bench/)."""
 
 from __future__ import annotations
 
-import math
-import os
 import signal
 import subprocess
 import sys

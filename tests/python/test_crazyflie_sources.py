@@ -8,9 +8,13 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-
-from manreg_core.crazyflie import convert
-from manreg_core.crazyflie.sources import AlphaBetaFilter, HealthMonitor, Measurement, MotionCapture, Replay
+from manreg_core.crazyflie.sources import (
+    AlphaBetaFilter,
+    HealthMonitor,
+    Measurement,
+    MotionCapture,
+    Replay,
+)
 
 
 def test_alpha_beta_velocity_beats_raw_difference() -> None:

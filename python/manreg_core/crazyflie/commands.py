@@ -5,8 +5,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import sys
-from typing import Any, Dict, List, Optional, Tuple
+from typing import Any, Dict, Optional, Tuple
 
 import numpy as np
 
@@ -131,8 +130,13 @@ def _trajectory(args, usage_error):
 
 def cmd_fly(args) -> int:
     from .. import cli
-    from .ground_station import (EXIT_ABORTED, FlightConfig, FlightSetupError, Geofence,
-                                 GroundStation)
+    from .ground_station import (
+        EXIT_ABORTED,
+        FlightConfig,
+        FlightSetupError,
+        Geofence,
+        GroundStation,
+    )
 
     traj, name = _trajectory(args, cli.UsageError)
     gains = cli._gains(args.gain)

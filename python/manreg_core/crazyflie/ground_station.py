@@ -25,7 +25,14 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from . import convert
-from .sources import CrazyflieEstimate, HealthMonitor, Measurement, MotionCapture, Replay, StateSource
+from .sources import (
+    CrazyflieEstimate,
+    HealthMonitor,
+    Measurement,
+    MotionCapture,
+    Replay,
+    StateSource,
+)
 
 # Exit codes of `manreg fly` (cli.py: 0 ok, 1 runtime failure, 2 usage).
 EXIT_OK = 0
@@ -329,7 +336,7 @@ class GroundStation:
         if m is None:
             raise FlightError(f"pre-flight: no state from the {self.source.name} source within 3 s")
         # link: the log packets of 0.5 s against what was asked for
-        seq0, n0 = m.seq, self._telemetry.get("_count", 0)
+        seq0 = m.seq
         time.sleep(0.5)
         m = self.source.latest()
         got = (m.seq - seq0) if m else 0
