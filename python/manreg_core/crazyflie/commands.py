@@ -84,6 +84,8 @@ def add_parsers(sub: Any, helpers: Dict[str, Any]) -> None:
     fly.add_argument("--on-state-loss", choices=("land", "stop"), default="land",
                      help="stale, frozen or jumping state: blind descent or motor stop")
     fly.add_argument("--rate", type=helpers["positive"], default=100.0, metavar="HZ")
+    fly.add_argument("--realtime", action="store_true",
+                     help="run the outer loop under SCHED_FIFO (Linux; needs the permission)")
     fly.add_argument("--log", metavar="FILE.npz", default=None,
                      help="the flight log (default: manreg-out/fly_<name>_<controller>.npz)")
     fly.add_argument("--quiet", action="store_true", help="print only errors and the summary")
@@ -151,7 +153,7 @@ def cmd_fly(args) -> int:
             min_battery=args.min_battery, on_interrupt=args.on_interrupt,
             on_state_loss=args.on_state_loss, source=args.source,
             mocap_system=args.mocap_system, mocap_host=args.mocap_host,
-            mocap_body=args.mocap_body,
+            mocap_body=args.mocap_body, realtime=args.realtime,
             print_fn=None if args.quiet else (lambda s: print(s, flush=True)))
         station = GroundStation(config)
         log = station.fly()

@@ -15,6 +15,7 @@ from __future__ import annotations
 import json
 import logging
 import math
+import os
 import re
 import signal
 import threading
@@ -117,6 +118,9 @@ class FlightConfig:
     replay: Optional[Tuple[np.ndarray, np.ndarray]] = None
     thrust_map: convert.ThrustMap = convert.DEFAULT_THRUST_MAP
     install_sigint: bool = True
+    # Run the outer loop's thread under SCHED_FIFO (Linux, needs the permission) so that a
+    # loaded machine does not delay it; it sleeps between periods, so it cannot starve others.
+    realtime: bool = False
     print_fn: Optional[Callable[[str], None]] = None
 
     def validate(self) -> None:
@@ -455,8 +459,17 @@ class GroundStation:
         self.interrupts.append(time.perf_counter())
         self._wake.set()
 
+    def _realtime(self) -> None:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(10))
+            self.event("realtime", policy="SCHED_FIFO")
+        except (AttributeError, OSError, PermissionError) as e:
+            self.event("realtime_unavailable", error=str(e))
+
     def fly(self) -> "FlightLog":
         c = self.cfg
+        if c.realtime:
+            self._realtime()
         old_handler = None
         if c.install_sigint and threading.current_thread() is threading.main_thread():
             old_handler = signal.signal(signal.SIGINT, self._on_sigint)
