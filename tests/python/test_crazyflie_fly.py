@@ -58,24 +58,32 @@ def test_fly_whole_flight_and_agree_with_simulate(tmp_path: Path, maneuver: str)
     # both controllers fly at once, each against its own emulator (the suite's time budget)
     src = ["--scenario", "circle", "--set", "speed=0.5"] if maneuver == "circle" \
         else ["--trajectory", str(FIGURE8)]
+    flights = [("tracking", "attitude"), ("maneuver-regulation", "attitude")]
+    if maneuver == "circle":
+        flights.append(("maneuver-regulation", "rate"))  # thrust and body rates, the paper's
     emus, procs = {}, {}
     try:
-        for controller in ("tracking", "maneuver-regulation"):
-            emus[controller] = _emulator()
-            procs[controller] = subprocess.Popen(
-                _fly_cmd(emus[controller].port, tmp_path / f"{controller}.npz", *src,
-                         "--controller", controller),
+        for controller, mode in flights:
+            key = f"{controller}-{mode}"
+            emus[key] = _emulator()
+            procs[key] = subprocess.Popen(
+                _fly_cmd(emus[key].port, tmp_path / f"{key}.npz", *src, "--controller", controller,
+                         "--mode", mode),
                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        outputs = {c: p.communicate(timeout=60) for c, p in procs.items()}
+        outputs = {k: p.communicate(timeout=60) for k, p in procs.items()}
         time.sleep(0.1)
     finally:
         for e in emus.values():
             e.stop()
-    for controller in ("tracking", "maneuver-regulation"):
-        out, err = outputs[controller]
-        assert procs[controller].returncode == 0, err + out
+    for controller, mode in flights:
+        key = f"{controller}-{mode}"
+        out, err = outputs[key]
+        assert procs[key].returncode == 0, err + out
         assert "completed" in out
-        _check_flight(emus[controller], tmp_path / f"{controller}.npz", maneuver, controller, tmp_path)
+        _check_flight(emus[key], tmp_path / f"{key}.npz", maneuver, controller, tmp_path)
+        if mode == "rate":
+            assert [e["value"] for e in emus[key].events if e["event"] == "param"
+                    and e["param"] == "flightmode.stabModeRoll"] == [0, 1]
 
 
 def _check_flight(emu: Emulator, log: Path, maneuver: str, controller: str, tmp_path: Path) -> None:

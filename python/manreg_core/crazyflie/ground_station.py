@@ -490,6 +490,24 @@ class GroundStation:
             if old_handler is not None:
                 signal.signal(signal.SIGINT, old_handler)
 
+    def _set_stab_mode(self, value: int) -> None:
+        """flightmode.stabModeRoll/Pitch: 0 rate, 1 angle (crtp_commander_rpyt.c); waits for
+        the vehicle to echo both writes."""
+        echoed = threading.Event()
+        seen: Dict[str, str] = {}
+
+        def cb(name, val):
+            seen[name] = val
+            if all(seen.get(f"flightmode.stabMode{a}") == str(value) for a in ("Roll", "Pitch")):
+                echoed.set()
+
+        for axis in ("Roll", "Pitch"):
+            self.cf.param.add_update_callback(group="flightmode", name=f"stabMode{axis}", cb=cb)
+            self.cf.param.set_value(f"flightmode.stabMode{axis}", value)
+        if not echoed.wait(2.0):
+            raise FlightError(f"the vehicle did not confirm flightmode.stabModeRoll/Pitch = {value}")
+        self.event("stab_mode", value=value)
+
     def _shutdown(self) -> None:
         if self.source is not None:
             self.source.stop()
@@ -500,6 +518,11 @@ class GroundStation:
             if self.sent and self.stop_sent_at is None:  # e.g. an exception in the loop
                 try:
                     self.send_stop()
+                except Exception:
+                    pass
+            if self.cfg.mode == "rate":  # back to the firmware's default, angle mode
+                try:
+                    self._set_stab_mode(1)
                 except Exception:
                     pass
             try:
@@ -534,6 +557,8 @@ class GroundStation:
         start = z0[:3].copy()
         yaw0 = float(z0[6])
         yaw_d0 = yaw0 + _wrap(float(zd0[6]) - yaw0)
+        if c.mode == "rate":
+            self._set_stab_mode(0)
         # arm, unlock the thrust (one zero setpoint), take off
         self.cf.supervisor.send_arming_request(True)
         time.sleep(0.05)
