@@ -9,6 +9,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -122,18 +123,71 @@ def _check_flight(emu: Emulator, log: Path, maneuver: str, controller: str, tmp_
         assert res["position_difference_rms"] < 0.04, res
 
 
-def test_link_killed_mid_flight(tmp_path: Path) -> None:
-    emu = _emulator(drop_link_after=2.5)
-    log = tmp_path / "flight.npz"
-    try:
-        proc = _fly(emu.port, log, "--scenario", "circle", "--set", "speed=0.5")
-        time.sleep(2.2)  # the firmware's watchdog: level at 0.5 s, motors off at 2 s
-    finally:
-        emu.stop()
-    assert proc.returncode == 3, proc.stderr + proc.stdout
-    assert "link lost" in proc.stdout
-    cols, meta = commands.load_log(str(log))
-    assert meta["reason"].startswith("link lost")
+# --- faults: the flights run concurrently in two waves (the suite's time budget), each
+# checked by its own test ---------------------------------------------------------------
+
+CIRCLE = ["--scenario", "circle", "--set", "speed=0.5"]
+FAULT_FLIGHTS = {
+    # name: (emulator config, extra fly arguments, SIGINT after arming at S)
+    "link": (dict(faults=Faults(drop_link_after=2.5)), [], None),
+    "stale": (dict(faults=Faults(stop_log_after=2.5)), [], None),
+    "frozen": (dict(faults=Faults(freeze_estimate_after=2.5)), [], None),
+    "geofence": (dict(faults=Faults(push_force=(0.0, 0.15, 0.0), push_after=2.5, push_duration=1.0)),
+                 ["--geofence=-0.5,-0.5,-1.5,0.5,0.5,0.1"], None),
+    "battery": (dict(battery_voltage=3.75, battery_drain=0.12), [], None),
+    "sigint_stop": (dict(), ["--on-interrupt", "stop"], 2.0),
+    "sigint_land": (dict(), [], 2.0),
+}
+WAVES = (("link", "stale", "frozen", "geofence"), ("battery", "sigint_stop", "sigint_land"))
+
+
+@pytest.fixture(scope="module")
+def fault_flights(tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("faults")
+    results = {}
+    for wave in WAVES:
+        emus, procs, signalled = {}, {}, set()
+        try:
+            for name in wave:
+                config, extra, _ = FAULT_FLIGHTS[name]
+                emus[name] = Emulator(EmulatorConfig(port=0, **config)).start()
+                procs[name] = subprocess.Popen(_fly_cmd(emus[name].port, tmp / f"{name}.npz", *CIRCLE, *extra),
+                                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            t_end = time.monotonic() + 60.0
+            while any(p.poll() is None for p in procs.values()) and time.monotonic() < t_end:
+                for name in wave:
+                    after = FAULT_FLIGHTS[name][2]
+                    emu = emus[name]
+                    if after is not None and name not in signalled and emu.armed_at is not None \
+                            and emu.time - emu.armed_at >= after:
+                        procs[name].send_signal(signal.SIGINT)
+                        signalled.add(name)
+                time.sleep(0.02)
+            outputs = {n: p.communicate(timeout=10) for n, p in procs.items()}
+            if "link" in wave:
+                time.sleep(2.3)  # the firmware's watchdog: level at 0.5 s, motors off at 2 s
+            time.sleep(0.1)
+        finally:
+            for e in emus.values():
+                e.stop()
+        for name in wave:
+            log = tmp / f"{name}.npz"
+            results[name] = SimpleNamespace(
+                returncode=procs[name].returncode, stdout=outputs[name][0], stderr=outputs[name][1],
+                emu=emus[name], log=commands.load_log(str(log)) if log.exists() else None)
+    return results
+
+
+def _fault(results, name):
+    r = results[name]
+    assert r.returncode == 3, r.stderr + r.stdout
+    return r, r.log[0], r.log[1]
+
+
+def test_link_killed_mid_flight(fault_flights) -> None:
+    r, cols, meta = _fault(fault_flights, "link")
+    assert "link lost" in r.stdout and meta["reason"].startswith("link lost")
+    emu = r.emu
     ev = {e["event"]: e["t"] for e in emu.events}
     t_last = emu.last_legacy_time
     assert ev["watchdog_level"] - t_last == pytest.approx(0.5, abs=0.01)
@@ -141,62 +195,43 @@ def test_link_killed_mid_flight(tmp_path: Path) -> None:
     assert emu.locked and emu.thrust_n == 0.0
 
 
-@pytest.mark.parametrize("fault,problem", [("stop_log_after", "stale"),
-                                           ("freeze_estimate_after", "frozen")])
-def test_state_source_lost_lands(tmp_path: Path, fault: str, problem: str) -> None:
-    emu = _emulator(**{fault: 2.5})
-    log = tmp_path / "flight.npz"
-    try:
-        proc = _fly(emu.port, log, "--scenario", "circle", "--set", "speed=0.5")
-        time.sleep(0.1)
-    finally:
-        emu.stop()
-    assert proc.returncode == 3, proc.stderr + proc.stdout
-    cols, meta = commands.load_log(str(log))
-    assert f"state source {problem}" in meta["reason"]
-    _landed_and_disarmed(emu)
-    assert "touchdown" in _names(emu)
+@pytest.mark.parametrize("name", ["stale", "frozen"])
+def test_state_source_lost_lands(fault_flights, name: str) -> None:
+    r, cols, meta = _fault(fault_flights, name)
+    assert f"state source {name}" in meta["reason"], meta["reason"]
+    assert 6 in set(cols["phase"].tolist())  # the blind descent
+    _landed_and_disarmed(r.emu)
+    assert "touchdown" in _names(r.emu)
 
 
-def test_geofence_violation_lands(tmp_path: Path) -> None:
-    emu = Emulator(EmulatorConfig(port=0, faults=Faults(push_force=(0.0, 0.15, 0.0), push_after=2.5,
-                                                        push_duration=1.0))).start()
-    log = tmp_path / "flight.npz"
-    try:
-        proc = _fly(emu.port, log, "--scenario", "circle", "--set", "speed=0.5",
-                    "--geofence=-0.5,-0.5,-1.5,0.5,0.5,0.1")
-        time.sleep(0.1)
-    finally:
-        emu.stop()
-    assert proc.returncode == 3, proc.stderr + proc.stdout
-    cols, meta = commands.load_log(str(log))
+def test_geofence_violation_lands(fault_flights) -> None:
+    r, cols, meta = _fault(fault_flights, "geofence")
     assert meta["reason"].startswith("geofence"), meta["reason"]
-    _landed_and_disarmed(emu)
+    assert 5 in set(cols["phase"].tolist())
+    _landed_and_disarmed(r.emu)
 
 
-def test_sigint_stops_within_one_period(tmp_path: Path) -> None:
-    emu = _emulator()
-    log = tmp_path / "flight.npz"
-    try:
-        proc = subprocess.Popen(_fly_cmd(emu.port, log, "--scenario", "circle", "--set", "speed=0.5",
-                                         "--on-interrupt", "stop"),
-                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        t_end = time.monotonic() + 20.0
-        while emu.armed_at is None or emu.time - emu.armed_at < 2.0:
-            assert time.monotonic() < t_end and proc.poll() is None, "the flight did not start"
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=20)
-        time.sleep(0.1)
-    finally:
-        emu.stop()
-    assert proc.returncode == 3, err + out
-    cols, meta = commands.load_log(str(log))
-    assert "interrupted" in meta["reason"]
+def test_low_battery_lands(fault_flights) -> None:
+    # 3.75 V at rest passes the pre-flight check; under load and draining it falls below 3.2 V
+    r, cols, meta = _fault(fault_flights, "battery")
+    assert meta["reason"].startswith("battery"), meta["reason"]
+    _landed_and_disarmed(r.emu)
+
+
+def test_sigint_stops_within_one_period(fault_flights) -> None:
+    r, cols, meta = _fault(fault_flights, "sigint_stop")
+    assert "interrupted" in meta["reason"] and "stopped" in meta["reason"]
     period = 1.0 / meta["rate"]
     assert meta["stop_sent_at"] - meta["interrupts"][0] <= period + 0.005
-    assert emu.last_stop_seq > emu.last_legacy_seq
-    assert emu.thrust_n == 0.0
+    assert r.emu.last_stop_seq > r.emu.last_legacy_seq
+    assert r.emu.thrust_n == 0.0
+
+
+def test_sigint_default_lands(fault_flights) -> None:
+    r, cols, meta = _fault(fault_flights, "sigint_land")
+    assert meta["reason"].startswith("interrupted (Ctrl-C): landing")
+    assert 5 in set(cols["phase"].tolist())
+    _landed_and_disarmed(r.emu)
 
 
 def test_errors_before_take_off(tmp_path: Path) -> None:
@@ -216,3 +251,50 @@ def test_errors_before_take_off(tmp_path: Path) -> None:
     outside = _fly(free, log, "--scenario", "circle", "--geofence=-0.1,-0.1,-1.5,0.1,0.1,0.1")
     assert outside.returncode == 2 and "leaves the geofence" in outside.stderr, outside.stderr
     assert not log.exists()
+
+
+def test_motion_capture_source_flies_and_feeds_external_pose(tmp_path: Path) -> None:
+    """The ground station in this process on a stand-in of the motioncapture API that
+    reports the emulator's true pose (z up) at 100 Hz."""
+    from manreg_core.crazyflie import convert
+    from manreg_core.crazyflie.ground_station import FlightConfig, GroundStation
+
+    emu = _emulator()
+
+    class Mocap:
+        def __init__(self):
+            self.rigidBodies = {}
+
+        def waitForNextFrame(self):
+            time.sleep(0.01)
+            with emu.lock:
+                p, rpy = emu.p.copy(), emu.rpy.copy()
+            q = convert.quat_ned_to_cf(convert.quat_from_rpy(*rpy))
+            self.rigidBodies = {"cf1": SimpleNamespace(
+                position=convert.ned_to_cf(p), rotation=SimpleNamespace(w=q[0], x=q[1], y=q[2], z=q[3]))}
+
+    module = SimpleNamespace(connect=lambda kind, options: Mocap())
+    try:
+        traj = scenarios.get_scenario("circle").build(speed=0.5).trajectory
+        cfg = FlightConfig(uri=f"udp://127.0.0.1:{emu.port}", trajectory=traj, source="mocap",
+                           mocap_module=module, mocap_body="cf1", install_sigint=False,
+                           takeoff_time=1.5, hover_before=1.0, settle=0.5, landing_time=1.5)
+        log = GroundStation(cfg).fly()
+        time.sleep(0.1)
+    finally:
+        emu.stop()
+    assert log.meta["reason"] == "completed", log.meta["reason"]
+    _landed_and_disarmed(emu)
+    assert emu.counters.get("extpose", 0) > 500  # the pose went to the vehicle all flight
+    summary = commands.summarize(log.columns, log.meta)
+    assert summary["max_path_distance"] < 0.07, summary
+
+
+def test_core_install_does_not_import_cflib() -> None:
+    code = ("import sys; sys.modules['cflib'] = None\n"
+            "from manreg_core import cli\n"
+            "import manreg_core.crazyflie.convert, manreg_core.crazyflie.emulator\n"
+            "cli.build_parser().parse_args(['fly', '--uri', 'udp://127.0.0.1:1'])\n"
+            "assert cli.main(['list']) == 0\n")
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
