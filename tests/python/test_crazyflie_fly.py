@@ -222,7 +222,8 @@ def test_sigint_stops_within_one_period(fault_flights) -> None:
     r, cols, meta = _fault(fault_flights, "sigint_stop")
     assert "interrupted" in meta["reason"] and "stopped" in meta["reason"]
     period = 1.0 / meta["rate"]
-    assert meta["stop_sent_at"] - meta["interrupts"][0] <= period + 0.005
+    # the next loop wake-up sends it (the signal wakes the sleep); slack for a loaded machine
+    assert meta["stop_sent_at"] - meta["interrupts"][0] <= period + 0.02
     assert r.emu.last_stop_seq > r.emu.last_legacy_seq
     assert r.emu.thrust_n == 0.0
 

@@ -103,7 +103,7 @@ class FlightConfig:
     preflight_battery: float = 3.7  # V before take-off
     on_interrupt: str = "land"  # Ctrl-C: "land" (a second one stops) or "stop"
     on_state_loss: str = "land"  # stale/frozen/jumping state: "land" (blind descent) or "stop"
-    stale_timeout: float = 0.1  # s
+    stale_timeout: float = 0.25  # s (25 periods at 100 Hz: a loaded ground station is not a lost sensor)
     frozen_timeout: float = 0.15  # s
     jump_distance: float = 0.25  # m
     link_timeout: float = 0.5  # s without any packet from the vehicle: the link is lost
@@ -576,7 +576,6 @@ class GroundStation:
         ]
         maneuver_time = c.laps * T if periodic else T
         monitor = HealthMonitor(c.stale_timeout, c.frozen_timeout, c.jump_distance)
-        phase_i = 0
         phase, ptraj, pdur = plan[0]
         ctrl = self._controller(ptraj, "tracking")
         t_phase = time.perf_counter()
@@ -695,7 +694,6 @@ class GroundStation:
                 else:
                     done = elapsed >= pdur
                 if done:
-                    phase_i += 1
                     if phase == "hover_start":
                         phase = "maneuver"
                         ctrl = self._controller(traj, c.controller)
