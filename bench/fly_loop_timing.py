@@ -53,7 +53,7 @@ def main() -> int:
         log = GroundStation(cfg).fly()
     finally:
         emu.terminate()
-        emu.wait(timeout=10)
+        emu.communicate(timeout=10)
     period = np.asarray(log["period"], float)
     period = period[np.isfinite(period)]
     T = 1.0 / args.rate

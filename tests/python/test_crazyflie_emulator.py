@@ -173,3 +173,55 @@ def test_disarmed_motors_never_run() -> None:
     for _ in range(100):
         emu.step()
     assert emu.thrust_n == 0.0 and emu.on_ground and emu.p[2] == 0.0
+
+
+def test_emulate_and_compare_commands(tmp_path) -> None:
+    """`manreg emulate` serves cflib and writes its events on SIGTERM; `manreg compare`
+    compares two logs."""
+    import signal
+    import subprocess
+    import sys
+
+    pytest.importorskip("cflib")
+    import socket
+
+    import cflib.crtp
+    from cflib.crazyflie import Crazyflie
+    from cflib.crazyflie.syncCrazyflie import SyncCrazyflie
+
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    events = tmp_path / "events.json"
+    proc = subprocess.Popen([sys.executable, "-m", "manreg_core", "emulate", "--port", str(port),
+                             "--events", str(events), "--truth-log", str(tmp_path / "truth.npz")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        assert f"udp://127.0.0.1:{port}" in proc.stdout.readline()
+        cflib.crtp.init_drivers()
+        with SyncCrazyflie(f"udp://127.0.0.1:{port}", cf=Crazyflie(rw_cache=None)) as scf:
+            assert scf.cf.param.get_value("stabilizer.estimator") == "2"
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.communicate(timeout=10)
+    assert proc.returncode == 0
+    import json
+
+    names = [e["event"] for e in json.loads(events.read_text())["events"]]
+    assert "listening" in names and "client" in names
+    assert np.load(tmp_path / "truth.npz")["t"].size > 0
+    # compare: a simulated flight against itself
+    out = tmp_path / "sim"
+    sim = subprocess.run([sys.executable, "-m", "manreg_core", "simulate", "--scenario", "circle",
+                          "--controller", "tracking", "--duration", "3", "--no-figures", "--quiet",
+                          "--out", str(out)], capture_output=True, text=True, timeout=60)
+    assert sim.returncode == 0, sim.stderr
+    log = str(out / "circle_tracking.npz")
+    cmp_ = subprocess.run([sys.executable, "-m", "manreg_core", "compare", log, log, "--start-a", "1",
+                           "--start-b", "1"], capture_output=True, text=True, timeout=60)
+    assert cmp_.returncode == 0, cmp_.stderr
+    assert "rms 0.0000 m" in cmp_.stdout and "max_path_distance" in cmp_.stdout
+    missing = subprocess.run([sys.executable, "-m", "manreg_core", "compare", log, str(tmp_path / "none.npz")],
+                             capture_output=True, text=True, timeout=60)
+    assert missing.returncode == 1 and "no such file" in missing.stderr
