@@ -134,11 +134,12 @@ FAULT_FLIGHTS = {
     "frozen": (dict(faults=Faults(freeze_estimate_after=2.5)), [], None),
     "geofence": (dict(faults=Faults(push_force=(0.0, 0.15, 0.0), push_after=2.5, push_duration=1.0)),
                  ["--geofence=-0.5,-0.5,-1.5,0.5,0.5,0.1"], None),
+    "jump": (dict(faults=Faults(jump_estimate_after=2.5)), [], None),
     "battery": (dict(battery_voltage=3.75, battery_drain=0.12), [], None),
     "sigint_stop": (dict(), ["--on-interrupt", "stop"], 2.0),
     "sigint_land": (dict(), [], 2.0),
 }
-WAVES = (("link", "stale", "frozen", "geofence"), ("battery", "sigint_stop", "sigint_land"))
+WAVES = (("link", "stale", "frozen", "geofence"), ("jump", "battery", "sigint_stop", "sigint_land"))
 
 
 @pytest.fixture(scope="module")
@@ -195,7 +196,7 @@ def test_link_killed_mid_flight(fault_flights) -> None:
     assert emu.locked and emu.thrust_n == 0.0
 
 
-@pytest.mark.parametrize("name", ["stale", "frozen"])
+@pytest.mark.parametrize("name", ["stale", "frozen", "jump"])
 def test_state_source_lost_lands(fault_flights, name: str) -> None:
     r, cols, meta = _fault(fault_flights, name)
     assert f"state source {name}" in meta["reason"], meta["reason"]

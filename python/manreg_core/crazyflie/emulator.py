@@ -119,6 +119,8 @@ class Faults:
     drop_link_after: float = math.inf    # stop answering and stop listening: a lost radio
     freeze_estimate_after: float = math.inf  # stateEstimate.* keeps its last value
     stop_log_after: float = math.inf     # no more log packets (the link still works)
+    jump_estimate_after: float = math.inf  # stateEstimate.x/y/z offset by jump_offset
+    jump_offset: Tuple[float, float, float] = (0.5, 0.0, 0.0)  # m, NED
     push_force: Tuple[float, float, float] = (0.0, 0.0, 0.0)  # N, NED
     push_after: float = math.inf
     push_duration: float = 0.0
@@ -659,7 +661,13 @@ class Emulator:
     # --- the logged variables ------------------------------------------------------------
 
     def _estimate(self) -> Dict[str, float]:
-        e = convert.estimate_from_ned(self.p, self.v, self.rpy)
+        p = self.p
+        if self._since_armed() >= self.config.faults.jump_estimate_after:
+            p = p + np.asarray(self.config.faults.jump_offset, float)
+            if not getattr(self, "_jumped", False):
+                self._jumped = True
+                self.event("estimate_jump")
+        e = convert.estimate_from_ned(p, self.v, self.rpy)
         if self.config.estimate_noise > 0.0:
             for k, n in zip(("x", "y", "z"), self.rng.normal(0.0, self.config.estimate_noise, 3)):
                 e[k] += n
@@ -796,6 +804,9 @@ def add_arguments(p) -> None:
                    help="fault: stateEstimate.* frozen S seconds after the first arming")
     p.add_argument("--stop-log-after", type=float, default=math.inf, metavar="S",
                    help="fault: no log packets S seconds after the first arming")
+    p.add_argument("--jump-estimate-after", type=float, default=math.inf, metavar="S",
+                   help="fault: stateEstimate.x/y/z jump by --jump-offset S seconds after the first arming")
+    p.add_argument("--jump-offset", type=_triple, default=(0.5, 0.0, 0.0), metavar="X,Y,Z")
     p.add_argument("--push", type=_triple, default=None, metavar="FX,FY,FZ",
                    help="fault: a force (N, NED) on the vehicle, see --push-after/--push-for")
     p.add_argument("--push-after", type=float, default=math.inf, metavar="S")
@@ -806,6 +817,7 @@ def run_from_args(args) -> int:
     faults = Faults(drop_link_after=args.drop_link_after,
                     freeze_estimate_after=args.freeze_estimate_after,
                     stop_log_after=args.stop_log_after,
+                    jump_estimate_after=args.jump_estimate_after, jump_offset=args.jump_offset,
                     push_force=args.push or (0.0, 0.0, 0.0), push_after=args.push_after,
                     push_duration=args.push_for)
     cfg = EmulatorConfig(host=args.host, port=args.port, start=args.start,
