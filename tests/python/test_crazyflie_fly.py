@@ -288,6 +288,8 @@ def test_motion_capture_source_flies_and_feeds_external_pose(tmp_path: Path) -> 
     assert log.meta["reason"] == "completed", log.meta["reason"]
     _landed_and_disarmed(emu)
     assert emu.counters.get("extpose", 0) > 500  # the pose went to the vehicle all flight
+    assert [e["value"] for e in emu.events if e["event"] == "param"
+            and e["param"] == "kalman.resetEstimation"] == [1, 0]  # its estimator restarted on it
     summary = commands.summarize(log.columns, log.meta)
     assert summary["max_path_distance"] < 0.07, summary
 

@@ -140,7 +140,7 @@ class EmulatorConfig:
     # m, std added to the logged position: a live estimator never repeats a value exactly
     # (the ground station's frozen-measurement check relies on it)
     estimate_noise: float = 0.0005
-    settle_time: float = 0.3  # s, time constant of the estimator variances
+    settle_time: float = 0.15  # s, time constant of the estimator variances (below 1e-3 after 1 s)
     truth_rate: float = 100.0  # Hz of the recorded true state
     faults: Faults = field(default_factory=Faults)
     vehicle: Any = None  # manreg_core.VehicleParams (default: the Crazyflie 2.x)

@@ -482,6 +482,8 @@ class GroundStation:
                 self.source = self._make_source()
                 self.source.start(self.cf)
                 self._start_telemetry()
+                if c.source == "mocap":
+                    self._reset_estimator()
                 z0 = self.preflight()
                 return self._flight(z0)
             finally:
@@ -489,6 +491,17 @@ class GroundStation:
         finally:
             if old_handler is not None:
                 signal.signal(signal.SIGINT, old_handler)
+
+    def _reset_estimator(self) -> None:
+        """Restart the Crazyflie's Kalman filter once external poses arrive, so that it starts
+        from the motion-capture position (as cflib's examples do)."""
+        t_end = time.perf_counter() + 2.0
+        while self.source.latest() is None and time.perf_counter() < t_end:
+            time.sleep(0.02)
+        self.cf.param.set_value("kalman.resetEstimation", "1")
+        time.sleep(0.1)
+        self.cf.param.set_value("kalman.resetEstimation", "0")
+        self.event("estimator_reset")
 
     def _set_stab_mode(self, value: int) -> None:
         """flightmode.stabModeRoll/Pitch: 0 rate, 1 angle (crtp_commander_rpyt.c); waits for
@@ -562,7 +575,8 @@ class GroundStation:
         # arm, unlock the thrust (one zero setpoint), take off
         self.cf.supervisor.send_arming_request(True)
         time.sleep(0.05)
-        if not self.cf.supervisor.is_armed:
+        # the supervisor port (its bitfield) exists from CRTP protocol 12 on
+        if self.cf.platform.get_protocol_version() >= 12 and not self.cf.supervisor.is_armed:
             raise FlightError("arming refused (supervisor bitfield says not armed)")
         self.event("armed")
         for _ in range(3):
