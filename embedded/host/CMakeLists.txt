@@ -1,0 +1,41 @@
+# Host side of the embedded test: the scripted states (simulator) and the reference steps.
+cmake_minimum_required(VERSION 3.20)
+project(manreg_embedded_host LANGUAGES CXX)
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(Python3 REQUIRED COMPONENTS Interpreter)
+
+set(repo ${CMAKE_CURRENT_SOURCE_DIR}/../..)
+set(src ${repo}/cpp/src)
+set(control_sources ${src}/vehicle.cpp ${src}/model.cpp ${src}/gains.cpp
+  ${src}/feedback_linearization.cpp ${src}/trajectory.cpp ${src}/projection.cpp
+  ${src}/controller.cpp ${src}/c_api.cpp)
+add_library(manreg_control_host STATIC ${control_sources})
+target_include_directories(manreg_control_host PUBLIC ${repo}/cpp/include)
+target_link_libraries(manreg_control_host PUBLIC Eigen3::Eigen)
+
+add_executable(gen_states gen_states.cpp ${src}/simulator.cpp ${src}/attitude_controller.cpp
+  ${src}/mixer.cpp ${src}/disturbance.cpp)
+target_link_libraries(gen_states PRIVATE manreg_control_host)
+
+set(figure8_csv
+  ${repo}/tests/data/crazyswarm/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv)
+set(gen ${CMAKE_CURRENT_BINARY_DIR}/generated)
+add_custom_command(OUTPUT ${gen}/scripted_states.h
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${gen}
+  COMMAND gen_states ${figure8_csv} ${gen}/scripted_states.h
+  DEPENDS gen_states ${figure8_csv} VERBATIM)
+add_custom_command(OUTPUT ${gen}/figure8_table.h
+  COMMAND ${CMAKE_COMMAND} -E make_directory ${gen}
+  COMMAND Python3::Interpreter ${repo}/embedded/gen_crazyswarm_table.py ${figure8_csv} figure8
+          ${gen}/figure8_table.h
+  DEPENDS ${repo}/embedded/gen_crazyswarm_table.py ${figure8_csv} VERBATIM)
+
+add_executable(host_cases ${repo}/embedded/test_image/host_main.cpp
+  ${repo}/embedded/test_image/cases.cpp ${gen}/scripted_states.h ${gen}/figure8_table.h)
+target_include_directories(host_cases PRIVATE ${gen})
+target_link_libraries(host_cases PRIVATE manreg_control_host)
