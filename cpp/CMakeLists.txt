@@ -3,6 +3,7 @@ include(CMakePackageConfigHelpers)
 
 add_library(manreg_core STATIC
   src/attitude_controller.cpp
+  src/c_api.cpp
   src/controller.cpp
   src/disturbance.cpp
   src/feedback_linearization.cpp

@@ -52,5 +52,4 @@ target_link_options(manreg_test_image PRIVATE -T${CMAKE_CURRENT_SOURCE_DIR}/stm3
 set_target_properties(manreg_test_image PROPERTIES LINK_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/stm32f405.ld)
 add_custom_command(TARGET manreg_test_image POST_BUILD
-  COMMAND ${CMAKE_SIZE} -A $<TARGET_FILE:manreg_test_image>
   COMMAND ${CMAKE_SIZE} $<TARGET_FILE:manreg_test_image>)

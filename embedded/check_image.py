@@ -83,7 +83,7 @@ def main() -> int:
             print(f"{name:10s} {len(c):5d} {med:12.0f} {p99:9.0f} {mx:9.0f}"
                   f" {med * args.cpi:10.0f} {mx * args.cpi:9.0f}")
     for w in info:
-        if w[0] in ("heap", "allocations", "stack", "done", "error", "terminate:"):
+        if w[0] in ("sizeof", "heap", "allocations", "stack", "done", "error", "terminate:"):
             print(" ".join(w))
     return 1 if bad else 0
 

@@ -1,5 +1,7 @@
 // The C API (manreg.h) over manreg::Controller. Every exception stops at this boundary and
-// becomes an error code with the message naming the bad value.
+// becomes an error code with the message naming the bad value. Built with -fno-exceptions it
+// has no handlers: the buffer and config checks here still report, a throw in the C++
+// constructors cannot be compiled there.
 #include "manreg/manreg.h"
 
 #include <cmath>
@@ -42,7 +44,6 @@ manreg_error_code convert_rows(const double* rows, std::size_t row_count, const 
                                double max_gap, std::vector<double>& durations,
                                std::vector<double>& coefficients, manreg_error* error) {
   char message[160];
-  if (row_count == 0) return report(error, MANREG_ERROR_BAD_TRAJECTORY, "row_count = 0: no pieces");
   durations.resize(row_count);
   coefficients.assign(row_count * kCh * kC, 0.0);
   const double sign[kCh] = {1.0, -1.0, -1.0, -1.0};  // z-up to NED: x, -y, -z, -yaw
@@ -132,12 +133,15 @@ manreg_error_code manreg_controller_create(const double* rows, std::size_t row_c
   }
   if (!out) return report(error, MANREG_ERROR_NULL_ARGUMENT, "out = NULL: must point to a handle");
   *out = nullptr;
+  if (row_count == 0) return report(error, MANREG_ERROR_BAD_TRAJECTORY, "row_count = 0: no pieces");
   if (!rows) return report(error, MANREG_ERROR_NULL_ARGUMENT, "rows = NULL: no trajectory");
   manreg_config defaults;
   manreg_config_init(&defaults);
   const manreg_config& c = config ? *config : defaults;
   if (const manreg_error_code code = check_config(c, error)) return code;
+#if defined(__cpp_exceptions)
   try {
+#endif
     std::vector<double> durations, coefficients;
     if (const manreg_error_code code =
             convert_rows(rows, row_count, c.offset_ned, c.max_gap, durations, coefficients, error))
@@ -156,6 +160,7 @@ manreg_error_code manreg_controller_create(const double* rows, std::size_t row_c
     cc.projector.table_size = c.table_size;
     *out = new manreg_controller{manreg::Controller(std::move(trajectory), cc), {}};
     return MANREG_OK;
+#if defined(__cpp_exceptions)
   } catch (const std::bad_alloc&) {
     return report(error, MANREG_ERROR_OUT_OF_MEMORY, "out of memory");
   } catch (const std::invalid_argument& e) {
@@ -165,6 +170,7 @@ manreg_error_code manreg_controller_create(const double* rows, std::size_t row_c
   } catch (...) {
     return report(error, MANREG_ERROR_INTERNAL, "unknown exception");
   }
+#endif
 }
 
 void manreg_controller_destroy(manreg_controller* controller) { delete controller; }

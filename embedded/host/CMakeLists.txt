@@ -39,3 +39,7 @@ add_executable(host_cases ${repo}/embedded/test_image/host_main.cpp
   ${repo}/embedded/test_image/cases.cpp ${gen}/scripted_states.h ${gen}/figure8_table.h)
 target_include_directories(host_cases PRIVATE ${gen})
 target_link_libraries(host_cases PRIVATE manreg_control_host)
+
+# Heap bytes by projection table size (the memory budget's data).
+add_executable(table_bytes table_bytes.cpp)
+target_link_libraries(table_bytes PRIVATE manreg_control_host)

@@ -11,6 +11,7 @@
 #include <initializer_list>
 
 #include "cases.hpp"
+#include "manreg/controller.hpp"
 #include "semihosting.h"
 
 // Global operator new: 16-byte aligned blocks (the projector checks its table for the x86
@@ -103,6 +104,8 @@ int main() {
   hooks.counter_stop = counter_stop;
   hooks.after_setup = report_heap;
   hooks.after_steps = report_step_allocations;
+  std::printf("sizeof Controller %u\n", static_cast<unsigned>(sizeof(manreg::Controller)));
+  report_heap("start");
   const int status = manreg_embedded::run_cases(hooks);
   report_heap("end");
   std::printf("stack peak %u\n", static_cast<unsigned>(stack_high_water()));

@@ -2,6 +2,7 @@ find_package(doctest CONFIG REQUIRED)
 add_executable(manreg_tests
   main.cpp
   test_allocation_counter.cpp
+  test_c_api.cpp
   test_controller.cpp
   test_feedback_linearization.cpp
   test_gains.cpp
