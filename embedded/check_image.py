@@ -75,13 +75,20 @@ def main() -> int:
         insns, ticks = int(calib[-1][1]), int(calib[-1][2])
         per_tick = insns / ticks
         print(f"calibration: {insns} instructions = {ticks} ticks ({per_tick:.4f} instructions/tick)")
-        print(f"{'case':10s} {'steps':>5s} {'median insns':>12s} {'p99':>9s} {'max':>9s}"
+        print(f"{'case':14s} {'steps':>5s} {'median insns':>12s} {'p99':>9s} {'max':>9s}"
               f" {'median cyc':>10s} {'max cyc':>9s}  (cycles = {args.cpi} x instructions)")
+        # Warm: a moving reference and the warm projection held (not the first step, no
+        # fallback to the global search, not at rest, not arrived).
+        slow = 0x40 | 0x200 | 0x800
         for name, c in counts.items():
             c = [x * per_tick for x in c[:-1]]  # the last step is the non-finite state
-            med, p99, mx = statistics.median(c), percentile(c, 0.99), max(c)
-            print(f"{name:10s} {len(c):5d} {med:12.0f} {p99:9.0f} {mx:9.0f}"
-                  f" {med * args.cpi:10.0f} {mx * args.cpi:9.0f}")
+            warm = [x for k, x in enumerate(c) if k > 0 and not target[(name, k)][1] & slow]
+            for label, xs in ((name, c), (name + " warm", warm)):
+                if not xs:
+                    continue
+                med, p99, mx = statistics.median(xs), percentile(xs, 0.99), max(xs)
+                print(f"{label:14s} {len(xs):5d} {med:12.0f} {p99:9.0f} {mx:9.0f}"
+                      f" {med * args.cpi:10.0f} {mx * args.cpi:9.0f}")
     for w in info:
         if w[0] in ("sizeof", "heap", "allocations", "stack", "done", "error", "terminate:"):
             print(" ".join(w))
