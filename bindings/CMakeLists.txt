@@ -6,6 +6,7 @@ pybind11_add_module(_core
   bind_controller.cpp
   bind_projection.cpp
   bind_simulator.cpp
+  bind_sweep.cpp
   bind_trajectory.cpp)
 target_link_libraries(_core PRIVATE manreg::core)
 target_compile_definitions(_core PRIVATE MANREG_VERSION="${PROJECT_VERSION}")

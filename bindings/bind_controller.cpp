@@ -30,13 +30,20 @@ void bind_controller(py::module_& m) {
                               "Where the controller's reference time comes from.")
       .value("clock", TimeSource::clock, "trajectory tracking: tau = t - t_start")
       .value("projection", TimeSource::projection, "maneuver regulation: tau = pi(z)")
+      .value("time_stretch", TimeSource::time_stretch,
+             "PX4: tau' = 1 - clamp(e / e_max) while behind, 0 above the error limit")
+      .value("leash", TimeSource::leash, "the clock, at most leash_time ahead of pi(z)")
+      .value("update_law", TimeSource::update_law,
+             "tau' = 1 - mu dV/dtau (Skjetne, Fossen, Kokotovic 2004), bounded")
       .finalize();
 
   py::class_<ControllerConfig>(m, "ControllerConfig", "Configuration of a Controller.")
       .def(py::init([](const VehicleParams& vehicle, const Gains& gains, TimeSource time_source,
                        const ProjectorOptions& projector, const Vec3& integral_limit,
                        bool project_with_integral, double max_thrust, double rest_speed,
-                       double branch_hysteresis, double max_rewind, double arrival_radius) {
+                       double branch_hysteresis, double max_rewind, double arrival_radius,
+                       double stretch_xy_error_max, double stretch_z_error_max, double leash_time,
+                       double update_gain, double update_rate_max) {
              ControllerConfig c;
              c.vehicle = vehicle;
              c.gains = gains;
@@ -49,6 +56,11 @@ void bind_controller(py::module_& m) {
              c.branch_hysteresis = branch_hysteresis;
              c.max_rewind = max_rewind;
              c.arrival_radius = arrival_radius;
+             c.stretch_xy_error_max = stretch_xy_error_max;
+             c.stretch_z_error_max = stretch_z_error_max;
+             c.leash_time = leash_time;
+             c.update_gain = update_gain;
+             c.update_rate_max = update_rate_max;
              c.validate();
              return c;
            }),
@@ -61,7 +73,12 @@ void bind_controller(py::module_& m) {
            py::arg("rest_speed") = ControllerConfig{}.rest_speed,
            py::arg("branch_hysteresis") = ControllerConfig{}.branch_hysteresis,
            py::arg("max_rewind") = ControllerConfig{}.max_rewind,
-           py::arg("arrival_radius") = ControllerConfig{}.arrival_radius)
+           py::arg("arrival_radius") = ControllerConfig{}.arrival_radius,
+           py::arg("stretch_xy_error_max") = ControllerConfig{}.stretch_xy_error_max,
+           py::arg("stretch_z_error_max") = ControllerConfig{}.stretch_z_error_max,
+           py::arg("leash_time") = ControllerConfig{}.leash_time,
+           py::arg("update_gain") = ControllerConfig{}.update_gain,
+           py::arg("update_rate_max") = ControllerConfig{}.update_rate_max)
       .def_readwrite("vehicle", &ControllerConfig::vehicle)
       .def_readwrite("gains", &ControllerConfig::gains)
       .def_readwrite("time_source", &ControllerConfig::time_source)
@@ -83,6 +100,18 @@ void bind_controller(py::module_& m) {
       .def_readwrite("arrival_radius", &ControllerConfig::arrival_radius,
                      "m; within this of the end point, with less path left, a finite "
                      "maneuver has arrived and the clock finishes it; 0 = never")
+      .def_readwrite("stretch_xy_error_max", &ControllerConfig::stretch_xy_error_max,
+                     "m; time_stretch stops tau at this horizontal error (PX4 MPC_XY_ERR_MAX); "
+                     "0 = no horizontal stretch")
+      .def_readwrite("stretch_z_error_max", &ControllerConfig::stretch_z_error_max,
+                     "m; time_stretch stops tau at this vertical error (PX4 MPC_Z_ERR_MAX); "
+                     "0 = no vertical stretch")
+      .def_readwrite("leash_time", &ControllerConfig::leash_time,
+                     "s; leash: how far tau may run ahead of pi(z)")
+      .def_readwrite("update_gain", &ControllerConfig::update_gain,
+                     "update_law: mu in tau' = 1 - mu dV/dtau")
+      .def_readwrite("update_rate_max", &ControllerConfig::update_rate_max,
+                     "update_law: tau' is clamped to [0, update_rate_max]")
       .def("validate", &ControllerConfig::validate);
 
   py::class_<ControlOutput>(m, "ControlOutput", "What one control step writes.")
@@ -128,6 +157,9 @@ void bind_controller(py::module_& m) {
                              py::return_value_policy::reference_internal)
       .def_property_readonly("projector", &Controller::projector,
                              py::return_value_policy::reference_internal)
+      .def_property_readonly(
+          "reference_rate", [](const Controller& c) { return c.reference_time().rate(); },
+          "d tau / dt of the last step")
       .def("remaining_length", &Controller::remaining_length, py::arg("tau"),
            "Path length of a finite maneuver from tau to its end (0 for a periodic one), m.");
 }

@@ -8,6 +8,7 @@ void bind_trajectory(py::module_& m);  // bind_trajectory.cpp
 void bind_projection(py::module_& m);  // bind_projection.cpp
 void bind_controller(py::module_& m);  // bind_controller.cpp
 void bind_simulator(py::module_& m);   // bind_simulator.cpp
+void bind_sweep(py::module_& m);       // bind_sweep.cpp: fly_batch
 
 PYBIND11_MODULE(_core, m) {
   m.doc() = "manreg C++ core: vectored-thrust model, feedback linearization, trajectories, "
@@ -18,4 +19,5 @@ PYBIND11_MODULE(_core, m) {
   bind_projection(m);
   bind_controller(m);
   bind_simulator(m);
+  bind_sweep(m);
 }

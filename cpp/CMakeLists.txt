@@ -6,10 +6,12 @@ add_library(manreg_core STATIC
   src/controller.cpp
   src/disturbance.cpp
   src/feedback_linearization.cpp
+  src/flight_metrics.cpp
   src/gains.cpp
   src/mixer.cpp
   src/model.cpp
   src/projection.cpp
+  src/reference_time.cpp
   src/simulator.cpp
   src/trajectory.cpp
   src/vehicle.cpp)

@@ -8,8 +8,6 @@ namespace manreg {
 
 namespace {
 
-constexpr int kArcSamples = 1024;  // arc-length table of a finite maneuver (arrival_radius)
-
 const ControllerConfig& validated(const ControllerConfig& config) {
   config.validate();
   return config;
@@ -19,19 +17,6 @@ VehicleParams with_thrust_limit(const VehicleParams& vehicle, double max_thrust)
   VehicleParams v = vehicle;
   if (max_thrust > 0.0) v.motor_thrust_max = max_thrust / 4.0;
   return v;
-}
-
-Status status_of(ProjectionStatus s) noexcept {
-  switch (s) {
-    case ProjectionStatus::converged: return Status::ok;
-    case ProjectionStatus::clamped_start:
-    case ProjectionStatus::clamped_end: return Status::projection_clamped;
-    case ProjectionStatus::degenerate: return Status::projection_degenerate;
-    case ProjectionStatus::fell_back_to_global: return Status::projection_fallback;
-    case ProjectionStatus::not_converged: return Status::projection_not_converged;
-    case ProjectionStatus::invalid_input: return Status::invalid_input;
-  }
-  return Status::ok;
 }
 
 // The projector options with hysteresis_cost raised to the cost of a branch_hysteresis
@@ -87,6 +72,40 @@ void ControllerConfig::validate() const {
     msg << "ControllerConfig.rest_speed = " << rest_speed << ": must be finite and >= 0";
     throw std::invalid_argument(msg.str());
   }
+  const auto require_nonnegative = [](const char* name, double value, bool positive) {
+    if (std::isfinite(value) && (positive ? value > 0.0 : value >= 0.0)) return;
+    std::ostringstream msg;
+    msg << "ControllerConfig." << name << " = " << value << ": must be finite and "
+        << (positive ? "> 0" : ">= 0");
+    throw std::invalid_argument(msg.str());
+  };
+  require_nonnegative("stretch_xy_error_max", stretch_xy_error_max, false);
+  require_nonnegative("stretch_z_error_max", stretch_z_error_max, false);
+  require_nonnegative("leash_time", leash_time, false);
+  require_nonnegative("update_gain", update_gain, false);
+  require_nonnegative("update_rate_max", update_rate_max, true);
+  if (static_cast<unsigned>(time_source) > static_cast<unsigned>(TimeSource::update_law)) {
+    std::ostringstream msg;
+    msg << "ControllerConfig.time_source = " << static_cast<unsigned>(time_source)
+        << ": not a TimeSource";
+    throw std::invalid_argument(msg.str());
+  }
+}
+
+ReferenceTimeRules ControllerConfig::reference_time_rules() const noexcept {
+  ReferenceTimeRules r;
+  r.source = time_source;
+  r.project_with_integral = project_with_integral;
+  r.integral = gains.has_integral();
+  r.rest_speed = rest_speed;
+  r.max_rewind = max_rewind;
+  r.arrival_radius = arrival_radius;
+  r.stretch_xy_error_max = stretch_xy_error_max;
+  r.stretch_z_error_max = stretch_z_error_max;
+  r.leash_time = leash_time;
+  r.update_gain = update_gain;
+  r.update_rate_max = update_rate_max;
+  return r;
 }
 
 Controller::Controller(Trajectory trajectory, const ControllerConfig& config)
@@ -94,44 +113,23 @@ Controller::Controller(Trajectory trajectory, const ControllerConfig& config)
       command_vehicle_(with_thrust_limit(config.vehicle, config.max_thrust)),
       command_limits_(command_vehicle_),
       metric_(lyapunov_metric(config.gains)),
-      projector_(std::move(trajectory), metric_.P_z, with_branch_hysteresis(config, metric_)) {
-  const Trajectory& t = projector_.trajectory();
-  if (!t.periodic()) {
-    end_position_ = t.state(t.duration()).head<3>();
-    arc_length_.resize(kArcSamples + 1);
-    arc_length_[0] = 0.0;
-    Vec3 previous = t.state(0.0).head<3>();
-    for (int i = 1; i <= kArcSamples; ++i) {
-      const Vec3 p = t.state(t.duration() * i / kArcSamples).head<3>();
-      arc_length_[static_cast<std::size_t>(i)] = arc_length_[static_cast<std::size_t>(i - 1)] + (p - previous).norm();
-      previous = p;
-    }
-  }
-}
+      projector_(std::move(trajectory), metric_.P_z, with_branch_hysteresis(config, metric_)),
+      time_(projector_.trajectory(), config_.reference_time_rules(), metric_) {}
 
 double Controller::remaining_length(double tau) const noexcept {
-  if (arc_length_.empty() || !std::isfinite(tau)) return 0.0;
-  const double T = projector_.trajectory().duration();
-  const double x = std::min(std::max(tau / T, 0.0), 1.0) * kArcSamples;
-  const int i = std::min(static_cast<int>(x), kArcSamples - 1);
-  const double f = x - i;
-  const double at = (1.0 - f) * arc_length_[static_cast<std::size_t>(i)] + f * arc_length_[static_cast<std::size_t>(i + 1)];
-  return std::max(arc_length_.back() - at, 0.0);
+  return time_.remaining_length(tau);
 }
 
 void Controller::reset(double t_start) noexcept {
   t_start_ = std::isfinite(t_start) ? t_start : 0.0;
   t_prev_ = t_start_;
-  tau_prev_ = 0.0;
-  tau_reached_ = 0.0;
-  arrived_ = false;
+  time_.reset(t_start_);
   started_ = false;
-  warm_valid_ = false;
   eta_.setZero();
 }
 
 void Controller::set_time_source(TimeSource source) noexcept {
-  if (source != config_.time_source) warm_valid_ = false;  // re-project globally next step
+  time_.set_source(source);  // a changed law re-initializes on the next step
   config_.time_source = source;
 }
 
@@ -142,14 +140,14 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
 
   if (!std::isfinite(t) || !z.allFinite()) {
     out.command = AttitudeCommand{vehicle.hover_thrust(), 0.0, 0.0, 0.0};
-    out.tau = tau_prev_;
-    out.z_ref = trajectory.state(tau_prev_);
+    out.tau = time_.tau();
+    out.z_ref = trajectory.state(time_.tau());
     out.mu.setZero();
     out.mu_applied.setZero();
     out.integral = eta_;
     out.lyapunov = 0.0;
     out.projection = ProjectionResult{};
-    out.projection.tau = tau_prev_;
+    out.projection.tau = time_.tau();
     out.projection.status = ProjectionStatus::invalid_input;
     out.status = Status::invalid_input;
     return out.status;
@@ -159,59 +157,8 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   Status status = Status::ok;
 
   // The reference time: the only line where tracking and maneuver regulation differ.
-  double tau;
-  if (config_.time_source == TimeSource::clock) {
-    tau = t - t_start_;
-    out.projection = ProjectionResult{};
-    out.projection.tau = tau;
-    out.projection.cost = projector_.cost(z, tau);
-  } else {
-    Vec7 query = z;
-    if (integral && config_.project_with_integral) query.noalias() += metric_.integral_shift * eta_;
-    const double T = trajectory.duration();
-    // Start-up and recovery search globally, ties broken toward the clock.
-    out.projection = warm_valid_ ? projector_.project_warm(query, tau_prev_)
-                                 : projector_.project_global(query, t - t_start_);
-    // No rewind past max_rewind behind the furthest point reached (finite maneuvers).
-    // (Past the end tau runs on with the clock; the floor stays below the end.)
-    const double floor = std::min(tau_reached_, T) - config_.max_rewind;
-    if (warm_valid_ && !trajectory.periodic() && out.projection.tau < floor) {
-      const int evaluations = out.projection.evaluations;
-      out.projection = projector_.project_after(query, floor);
-      out.projection.evaluations += evaluations;
-      status |= Status::rewind_held;
-    }
-    // Arrival: near the end point with less than arrival_radius of path left, the clock
-    // finishes the maneuver (below), as at a rest point.
-    if (!arrived_ && warm_valid_ && !trajectory.periodic() && config_.arrival_radius > 0.0 &&
-        (z.segment<3>(zi::p) - end_position_).norm() <= config_.arrival_radius &&
-        remaining_length(out.projection.tau) <= config_.arrival_radius)
-      arrived_ = true;
-    tau = out.projection.tau;
-    status |= status_of(out.projection.status);
-    // Progress is what pi found, not where the rest rule below let the clock take tau: a
-    // vehicle held back at a rest point must not be barred from its own position.
-    if (!warm_valid_ || tau > tau_reached_) tau_reached_ = tau;
-  }
-
-  // Past the end of a finite maneuver the reference is its end point at rest.
   FlatOutput ref;
-  const auto reference_at = [&](double s) {
-    const bool past_end =
-        !trajectory.periodic() &&
-        (s > trajectory.duration() || out.projection.status == ProjectionStatus::clamped_end);
-    trajectory.evaluate(past_end ? trajectory.duration() + 1.0 : s, ref);
-  };
-  reference_at(tau);
-  if (config_.time_source == TimeSource::projection && warm_valid_ &&
-      (arrived_ || ref.v.norm() < config_.rest_speed) && t > t_prev_) {
-    const double advanced = tau_prev_ + (t - t_prev_);
-    if (advanced > tau) {
-      tau = advanced;
-      reference_at(tau);
-    }
-    status |= arrived_ ? Status::arrived : Status::reference_at_rest;
-  }
+  const double tau = time_.next(projector_, t, z, eta_, ref, out.projection, status);
 
   const Vec3 e_p = z.segment<3>(zi::p) - ref.p;
   const Vec3 e_v = z.segment<3>(zi::v) - ref.v;
@@ -250,9 +197,7 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   out.integral = eta_;
   out.status = status;
   t_prev_ = t;
-  tau_prev_ = tau;
   started_ = true;
-  warm_valid_ = true;
   return status;
 }
 

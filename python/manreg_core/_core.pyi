@@ -7,7 +7,7 @@ import enum
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AttitudeCommand', 'AttitudeController', 'AttitudeGains', 'AttitudeOutput', 'ControlOutput', 'Controller', 'ControllerConfig', 'FlatOutput', 'Gains', 'Hold', 'LyapunovMetric', 'Mixer', 'MixerOutput', 'MixerStatus', 'ModelMismatch', 'Payload', 'ProjectionResult', 'ProjectionStatus', 'Projector', 'ProjectorOptions', 'RigidBody', 'RigidBodyState', 'SimLog', 'Simulator', 'SimulatorConfig', 'Status', 'TimeSource', 'Trajectory', 'TrajectoryKind', 'UniquenessTube', 'VehicleParams', 'Wind', 'achieved_virtual_input', 'body_z_axis', 'feedback_linearize', 'feedback_linearize_exact', 'lyapunov_metric', 'pd_axis_metric', 'pid_axis_metric', 'reduced_dynamics', 'rigid_body_dynamics', 'rotation_from_rpy', 'rpy_from_rotation', 'wrap_angle']
+__all__: list[str] = ['AttitudeCommand', 'AttitudeController', 'AttitudeGains', 'AttitudeOutput', 'ControlOutput', 'Controller', 'ControllerConfig', 'FlatOutput', 'FlightMetrics', 'FlightMetricsOptions', 'FlightSpec', 'Gains', 'Hold', 'LyapunovMetric', 'Mixer', 'MixerOutput', 'MixerStatus', 'ModelMismatch', 'PathDistance', 'Payload', 'ProjectionResult', 'ProjectionStatus', 'Projector', 'ProjectorOptions', 'RigidBody', 'RigidBodyState', 'SimLog', 'Simulator', 'SimulatorConfig', 'Status', 'TimeSource', 'Trajectory', 'TrajectoryKind', 'UniquenessTube', 'VehicleParams', 'Wind', 'achieved_virtual_input', 'body_z_axis', 'feedback_linearize', 'feedback_linearize_exact', 'fly_batch', 'lyapunov_metric', 'pd_axis_metric', 'pid_axis_metric', 'reduced_dynamics', 'rigid_body_dynamics', 'rotation_from_rpy', 'rpy_from_rotation', 'wrap_angle']
 class Status(enum.IntFlag):
     """
     Flags returned by the real-time calls; several can be set at once.
@@ -657,7 +657,10 @@ class TimeSource(enum.Enum):
     Where the controller's reference time comes from.
     """
     clock: typing.ClassVar[TimeSource]
+    leash: typing.ClassVar[TimeSource]
     projection: typing.ClassVar[TimeSource]
+    time_stretch: typing.ClassVar[TimeSource]
+    update_law: typing.ClassVar[TimeSource]
     @classmethod
     def __new__(cls, value):
         ...
@@ -669,7 +672,7 @@ class ControllerConfig:
     projector: ProjectorOptions
     time_source: TimeSource
     vehicle: VehicleParams
-    def __init__(self, *, vehicle: VehicleParams = ..., gains: Gains = ..., time_source: TimeSource = ..., projector: ProjectorOptions = ..., integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., project_with_integral: bool = True, max_thrust: typing.SupportsFloat | typing.SupportsIndex = 0.0, rest_speed: typing.SupportsFloat | typing.SupportsIndex = 0.02, branch_hysteresis: typing.SupportsFloat | typing.SupportsIndex = 0.05, max_rewind: typing.SupportsFloat | typing.SupportsIndex = 1.0, arrival_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05) -> None:
+    def __init__(self, *, vehicle: VehicleParams = ..., gains: Gains = ..., time_source: TimeSource = ..., projector: ProjectorOptions = ..., integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., project_with_integral: bool = True, max_thrust: typing.SupportsFloat | typing.SupportsIndex = 0.0, rest_speed: typing.SupportsFloat | typing.SupportsIndex = 0.02, branch_hysteresis: typing.SupportsFloat | typing.SupportsIndex = 0.05, max_rewind: typing.SupportsFloat | typing.SupportsIndex = 1.0, arrival_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, stretch_xy_error_max: typing.SupportsFloat | typing.SupportsIndex = 2.0, stretch_z_error_max: typing.SupportsFloat | typing.SupportsIndex = 1.0, leash_time: typing.SupportsFloat | typing.SupportsIndex = 0.5, update_gain: typing.SupportsFloat | typing.SupportsIndex = 10.0, update_rate_max: typing.SupportsFloat | typing.SupportsIndex = 2.0) -> None:
         ...
     def validate(self) -> None:
         ...
@@ -696,6 +699,14 @@ class ControllerConfig:
         """
     @integral_limit.setter
     def integral_limit(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+        ...
+    @property
+    def leash_time(self) -> float:
+        """
+        s; leash: how far tau may run ahead of pi(z)
+        """
+    @leash_time.setter
+    def leash_time(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def max_rewind(self) -> float:
@@ -728,6 +739,38 @@ class ControllerConfig:
         """
     @rest_speed.setter
     def rest_speed(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def stretch_xy_error_max(self) -> float:
+        """
+        m; time_stretch stops tau at this horizontal error (PX4 MPC_XY_ERR_MAX); 0 = no horizontal stretch
+        """
+    @stretch_xy_error_max.setter
+    def stretch_xy_error_max(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def stretch_z_error_max(self) -> float:
+        """
+        m; time_stretch stops tau at this vertical error (PX4 MPC_Z_ERR_MAX); 0 = no vertical stretch
+        """
+    @stretch_z_error_max.setter
+    def stretch_z_error_max(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def update_gain(self) -> float:
+        """
+        update_law: mu in tau' = 1 - mu dV/dtau
+        """
+    @update_gain.setter
+    def update_gain(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def update_rate_max(self) -> float:
+        """
+        update_law: tau' is clamped to [0, update_rate_max]
+        """
+    @update_rate_max.setter
+    def update_rate_max(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
 class ControlOutput:
     """
@@ -804,6 +847,11 @@ class Controller:
     @property
     def projector(self) -> Projector:
         ...
+    @property
+    def reference_rate(self) -> float:
+        """
+        d tau / dt of the last step
+        """
     @property
     def trajectory(self) -> Trajectory:
         ...
@@ -1462,6 +1510,146 @@ class Simulator:
         """
         the physics (mass scaled)
         """
+class PathDistance:
+    """
+    Exact distance from points to a polyline (the desired path).
+    """
+    def __init__(self, vertices: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> None:
+        ...
+    def distance(self, point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> float:
+        """
+        min over the segments of ||point - segment||, m
+        """
+    @property
+    def size(self) -> int:
+        """
+        number of vertices
+        """
+class FlightMetricsOptions:
+    """
+    How a flight is measured (metrics.flight_metrics' options).
+    """
+    def __init__(self, *, t_eval: typing.SupportsFloat | typing.SupportsIndex = 0.0, distance_tolerance: typing.SupportsFloat | typing.SupportsIndex = 0.02, speed_tolerance: typing.SupportsFloat | typing.SupportsIndex = 0.2, speed_floor: typing.SupportsFloat | typing.SupportsIndex = 0.02, final_window: typing.SupportsFloat | typing.SupportsIndex = 1.0, finish_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, sample_every: typing.SupportsInt | typing.SupportsIndex = 2) -> None:
+        ...
+    def validate(self) -> None:
+        ...
+    @property
+    def distance_tolerance(self) -> float:
+        """
+        m
+        """
+    @distance_tolerance.setter
+    def distance_tolerance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def final_window(self) -> float:
+        """
+        s
+        """
+    @final_window.setter
+    def final_window(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def finish_radius(self) -> float:
+        """
+        m
+        """
+    @finish_radius.setter
+    def finish_radius(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def sample_every(self) -> int:
+        """
+        physics steps per sample (SimLog log_decimation)
+        """
+    @sample_every.setter
+    def sample_every(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def speed_floor(self) -> float:
+        """
+        m/s
+        """
+    @speed_floor.setter
+    def speed_floor(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def speed_tolerance(self) -> float:
+        """
+        relative
+        """
+    @speed_tolerance.setter
+    def speed_tolerance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def t_eval(self) -> float:
+        """
+        s, start of the after-release metrics
+        """
+    @t_eval.setter
+    def t_eval(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+class FlightMetrics:
+    """
+    The metrics of one flight (see metrics.py).
+    """
+    def __init__(self) -> None:
+        ...
+    def as_dict(self) -> dict:
+        """
+        every metric by its metrics.py name, plus finished, finish_time, final_tau, samples
+        """
+    @property
+    def crashed(self) -> bool:
+        ...
+    @property
+    def cruise_speed_ratio(self) -> float:
+        ...
+    @property
+    def final_tau(self) -> float:
+        ...
+    @property
+    def finish_time(self) -> float:
+        ...
+    @property
+    def finished(self) -> bool:
+        ...
+    @property
+    def max_path_distance(self) -> float:
+        ...
+    @property
+    def mean_path_distance(self) -> float:
+        ...
+    @property
+    def peak_speed(self) -> float:
+        ...
+    @property
+    def reconverge_time(self) -> float:
+        ...
+    @property
+    def samples(self) -> int:
+        ...
+    @property
+    def thrust_saturated_time(self) -> float:
+        ...
+class FlightSpec:
+    """
+    One flight for fly_batch.
+    """
+    def __init__(self, trajectory: Trajectory, *, controller: ControllerConfig = ..., simulator: SimulatorConfig = ..., disturbances: collections.abc.Sequence[Hold | Payload | Wind | ModelMismatch] = [], true_vehicle: VehicleParams | None = None, initial_state: RigidBodyState | None = None, duration: typing.SupportsFloat | typing.SupportsIndex = 20.0, metrics: FlightMetricsOptions = ..., path: PathDistance) -> None:
+        ...
+    @property
+    def controller(self) -> ControllerConfig:
+        ...
+    @property
+    def duration(self) -> float:
+        ...
+    @property
+    def metrics(self) -> FlightMetricsOptions:
+        ...
+    @property
+    def simulator(self) -> SimulatorConfig:
+        ...
 def achieved_virtual_input(vehicle: VehicleParams, yaw: typing.SupportsFloat | typing.SupportsIndex, command: AttitudeCommand) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 1]"]:
     """
     The mu that `command` achieves at `yaw` (inverse map).
@@ -1478,6 +1666,10 @@ def feedback_linearize(vehicle: VehicleParams, yaw: typing.SupportsFloat | typin
 def feedback_linearize_exact(vehicle: VehicleParams, yaw: typing.SupportsFloat | typing.SupportsIndex, mu: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[4, 1]"]) -> tuple[AttitudeCommand, Status]:
     """
     The paper's map without limits (needs mu3 < g) -> (AttitudeCommand, Status).
+    """
+def fly_batch(specs: collections.abc.Sequence[FlightSpec], threads: typing.SupportsInt | typing.SupportsIndex = 1) -> list[FlightMetrics]:
+    """
+    Fly every spec (GIL released) on `threads` threads (0: all cores) -> [FlightMetrics], in spec order, identical whatever the thread count. ValueError names a bad flight before any flies.
     """
 def lyapunov_metric(gains: Gains) -> LyapunovMetric:
     """
@@ -1511,3 +1703,4 @@ def wrap_angle(angle: typing.SupportsFloat | typing.SupportsIndex) -> float:
     """
     Wrap an angle to (-pi, pi].
     """
+__version__: str = '0.1.0'

@@ -9,16 +9,12 @@
 #include "manreg/feedback_linearization.hpp"
 #include "manreg/gains.hpp"
 #include "manreg/projection.hpp"
+#include "manreg/reference_time.hpp"
 #include "manreg/status.hpp"
 #include "manreg/trajectory.hpp"
 #include "manreg/vehicle.hpp"
 
 namespace manreg {
-
-enum class TimeSource : std::uint8_t {
-  clock,       // trajectory tracking: tau = t - t_start
-  projection,  // maneuver regulation: tau = pi(z)
-};
 
 struct ControllerConfig {
   VehicleParams vehicle{};
@@ -54,7 +50,18 @@ struct ControllerConfig {
   // centimetres short of a rest end (where the maneuver is too slow to out-push it) never
   // finishes. 0 = never.
   double arrival_radius = 0.05;
+  // The time laws of flight stacks (docs/time-laws.md), same inner law and gains.
+  // time_stretch (PX4): m, the horizontal and vertical position errors at which tau stops
+  // (MPC_XY_ERR_MAX, MPC_Z_ERR_MAX defaults); 0 disables that axis group.
+  double stretch_xy_error_max = 2.0;
+  double stretch_z_error_max = 1.0;
+  // leash: s, how far tau may run ahead of pi(z).
+  double leash_time = 0.5;
+  // update_law: tau' = 1 - update_gain dV/dtau, clamped to [0, update_rate_max].
+  double update_gain = 10.0;
+  double update_rate_max = 2.0;
 
+  ReferenceTimeRules reference_time_rules() const noexcept;
   void validate() const;  // throws std::invalid_argument naming the bad value
 };
 
@@ -91,6 +98,7 @@ class Controller {
   void set_time_source(TimeSource source) noexcept;
   // Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
   double remaining_length(double tau) const noexcept;
+  const ReferenceTime& reference_time() const noexcept { return time_; }
 
  private:
   ControllerConfig config_;
@@ -99,16 +107,10 @@ class Controller {
   LyapunovMetric metric_;
   Projector projector_;
   // Workspace, reused every step.
+  ReferenceTime time_;  // tau: the clock, pi(z) with its progress rules, or a time law
   double t_start_ = 0.0;
   double t_prev_ = 0.0;
-  double tau_prev_ = 0.0;
-  double tau_reached_ = 0.0;  // the furthest tau pi gave so far (max_rewind)
-  bool arrived_ = false;      // arrival_radius reached: tau keeps up with the clock
-  // Finite maneuvers: path length from tau = 0 at kArcSamples even steps (arrival_radius).
-  std::vector<double> arc_length_;
-  Vec3 end_position_ = Vec3::Zero();  // p_d(T) of a finite maneuver
   bool started_ = false;     // t_prev_ valid: integrate from it
-  bool warm_valid_ = false;  // tau_prev_ valid: warm-start the projection from it
   Vec3 eta_ = Vec3::Zero();
 };
 

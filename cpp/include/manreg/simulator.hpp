@@ -156,6 +156,7 @@ class Simulator {
   long step_count() const noexcept { return step_count_; }
   RigidBodyState state() const noexcept;
   const Vec4& motor_forces() const noexcept { return motor_force_; }  // N, after thrust_scale
+  bool motor_saturated() const noexcept { return motor_saturated_; }  // a motor at its limit
   const ControlOutput& control_output() const noexcept { return control_; }
   const AttitudeCommand& command() const noexcept { return control_.command; }
   bool crashed() const noexcept { return crash_reason_ != CrashReason::none; }

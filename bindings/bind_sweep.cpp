@@ -1,0 +1,143 @@
+// Many flights per call, measured in C++ while they fly, with the GIL released.
+#include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <sstream>
+
+#include "manreg/flight_metrics.hpp"
+
+namespace py = pybind11;
+using namespace manreg;
+
+namespace {
+
+py::dict metrics_dict(const FlightMetrics& m) {
+  py::dict d;
+  d["peak_speed"] = m.peak_speed;
+  d["max_path_distance"] = m.max_path_distance;
+  d["mean_path_distance"] = m.mean_path_distance;
+  d["thrust_saturated_time"] = m.thrust_saturated_time;
+  d["command_saturated_time"] = m.command_saturated_time;
+  d["motor_saturated_time"] = m.motor_saturated_time;
+  d["tilt_saturated_time"] = m.tilt_saturated_time;
+  d["crashed"] = m.crashed;
+  d["crash_time"] = m.crash_time;
+  d["crash_reason"] = std::string(to_string(m.crash_reason));
+  d["reconverge_time"] = m.reconverge_time;
+  d["cruise_speed_ratio"] = m.cruise_speed_ratio;
+  d["final_speed"] = m.final_speed;
+  d["final_reference_speed"] = m.final_reference_speed;
+  d["peak_thrust"] = m.peak_thrust;
+  d["peak_tilt"] = m.peak_tilt;
+  d["duration"] = m.duration;
+  d["finished"] = m.finished;
+  d["finish_time"] = m.finish_time;
+  d["final_tau"] = m.final_tau;
+  d["samples"] = m.samples;
+  return d;
+}
+
+}  // namespace
+
+void bind_sweep(py::module_& m) {
+  py::class_<PathDistance, std::shared_ptr<PathDistance>>(
+      m, "PathDistance", "Exact distance from points to a polyline (the desired path).")
+      .def(py::init([](const py::array_t<double, py::array::c_style | py::array::forcecast>& v) {
+             if (v.ndim() != 2 || v.shape(1) != 3)
+               throw py::value_error("PathDistance: vertices must be an (m, 3) array");
+             return std::make_shared<PathDistance>(v.data(), static_cast<int>(v.shape(0)));
+           }),
+           py::arg("vertices"))
+      .def(
+          "distance",
+          [](const PathDistance& path, const Vec3& q) {
+            int hint = 0;
+            return path.distance(q, hint);
+          },
+          py::arg("point"), "min over the segments of ||point - segment||, m")
+      .def_property_readonly("size", &PathDistance::size, "number of vertices");
+
+  py::class_<FlightMetricsOptions>(m, "FlightMetricsOptions",
+                                   "How a flight is measured (metrics.flight_metrics' options).")
+      .def(py::init([](double t_eval, double distance_tolerance, double speed_tolerance,
+                       double speed_floor, double final_window, double finish_radius,
+                       int sample_every) {
+             FlightMetricsOptions o;
+             o.t_eval = t_eval;
+             o.distance_tolerance = distance_tolerance;
+             o.speed_tolerance = speed_tolerance;
+             o.speed_floor = speed_floor;
+             o.final_window = final_window;
+             o.finish_radius = finish_radius;
+             o.sample_every = sample_every;
+             o.validate();
+             return o;
+           }),
+           py::kw_only(), py::arg("t_eval") = 0.0,
+           py::arg("distance_tolerance") = FlightMetricsOptions{}.distance_tolerance,
+           py::arg("speed_tolerance") = FlightMetricsOptions{}.speed_tolerance,
+           py::arg("speed_floor") = FlightMetricsOptions{}.speed_floor,
+           py::arg("final_window") = FlightMetricsOptions{}.final_window,
+           py::arg("finish_radius") = FlightMetricsOptions{}.finish_radius,
+           py::arg("sample_every") = FlightMetricsOptions{}.sample_every)
+      .def_readwrite("t_eval", &FlightMetricsOptions::t_eval, "s, start of the after-release metrics")
+      .def_readwrite("distance_tolerance", &FlightMetricsOptions::distance_tolerance, "m")
+      .def_readwrite("speed_tolerance", &FlightMetricsOptions::speed_tolerance, "relative")
+      .def_readwrite("speed_floor", &FlightMetricsOptions::speed_floor, "m/s")
+      .def_readwrite("final_window", &FlightMetricsOptions::final_window, "s")
+      .def_readwrite("finish_radius", &FlightMetricsOptions::finish_radius, "m")
+      .def_readwrite("sample_every", &FlightMetricsOptions::sample_every,
+                     "physics steps per sample (SimLog log_decimation)")
+      .def("validate", &FlightMetricsOptions::validate);
+
+  py::class_<FlightMetrics>(m, "FlightMetrics", "The metrics of one flight (see metrics.py).")
+      .def(py::init<>())
+      .def_readonly("peak_speed", &FlightMetrics::peak_speed)
+      .def_readonly("max_path_distance", &FlightMetrics::max_path_distance)
+      .def_readonly("mean_path_distance", &FlightMetrics::mean_path_distance)
+      .def_readonly("thrust_saturated_time", &FlightMetrics::thrust_saturated_time)
+      .def_readonly("crashed", &FlightMetrics::crashed)
+      .def_readonly("reconverge_time", &FlightMetrics::reconverge_time)
+      .def_readonly("cruise_speed_ratio", &FlightMetrics::cruise_speed_ratio)
+      .def_readonly("finished", &FlightMetrics::finished)
+      .def_readonly("finish_time", &FlightMetrics::finish_time)
+      .def_readonly("final_tau", &FlightMetrics::final_tau)
+      .def_readonly("samples", &FlightMetrics::samples)
+      .def("as_dict", &metrics_dict, "every metric by its metrics.py name, plus finished, "
+                                     "finish_time, final_tau, samples");
+
+  py::class_<FlightSpec>(m, "FlightSpec", "One flight for fly_batch.")
+      .def(py::init([](const Trajectory& trajectory, const ControllerConfig& controller,
+                       const SimulatorConfig& simulator, const std::vector<Disturbance>& disturbances,
+                       const std::optional<VehicleParams>& true_vehicle,
+                       const std::optional<RigidBodyState>& initial_state, double duration,
+                       const FlightMetricsOptions& metrics, std::shared_ptr<PathDistance> path) {
+             return FlightSpec{trajectory, controller, simulator, disturbances, true_vehicle,
+                               initial_state, duration, metrics, std::move(path)};
+           }),
+           py::arg("trajectory"), py::kw_only(),
+           py::arg_v("controller", ControllerConfig{}, "ControllerConfig()"),
+           py::arg_v("simulator", SimulatorConfig{}, "SimulatorConfig()"),
+           py::arg("disturbances") = std::vector<Disturbance>{},
+           py::arg("true_vehicle") = std::nullopt, py::arg("initial_state") = std::nullopt,
+           py::arg("duration") = 20.0,
+           py::arg_v("metrics", FlightMetricsOptions{}, "FlightMetricsOptions()"),
+           py::arg("path"))
+      .def_readonly("duration", &FlightSpec::duration)
+      .def_readonly("controller", &FlightSpec::controller)
+      .def_readonly("simulator", &FlightSpec::simulator)
+      .def_readonly("metrics", &FlightSpec::metrics);
+
+  m.def(
+      "fly_batch",
+      [](const std::vector<FlightSpec>& specs, int threads) {
+        py::gil_scoped_release release;
+        return fly_batch(specs, threads);
+      },
+      py::arg("specs"), py::arg("threads") = 1,
+      "Fly every spec (GIL released) on `threads` threads (0: all cores) -> [FlightMetrics], in "
+      "spec order, identical whatever the thread count. ValueError names a bad flight before "
+      "any flies.");
+}

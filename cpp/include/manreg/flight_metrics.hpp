@@ -1,0 +1,141 @@
+// Many flights in one call, measured while they fly: the metrics `manreg paper` reports
+// (python/manreg_core/metrics.py, same definitions and sampling) plus whether and when the
+// maneuver finished, without keeping a log. Per sample only t, ||v|| and ||v_ref|| are kept
+// (for the cruise ratio, the final window and the median sample weight); the rest is summed.
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <vector>
+
+#include "manreg/controller.hpp"
+#include "manreg/disturbance.hpp"
+#include "manreg/model.hpp"
+#include "manreg/simulator.hpp"
+#include "manreg/trajectory.hpp"
+
+namespace manreg {
+
+// Exact Euclidean distance from a point to a polyline, by branch and bound over a tree of
+// bounding spheres of vertex ranges, warm-started at the last nearest segment.
+class PathDistance {
+ public:
+  // vertices: m x 3 row-major, m >= 1. Throws std::invalid_argument for m = 0 or non-finite.
+  PathDistance(const double* vertices, int count);
+  explicit PathDistance(const std::vector<Vec3>& vertices);
+
+  // min over the segments of ||q - segment||; `hint` (in/out) is the segment found last.
+  double distance(const Vec3& q, int& hint) const noexcept;
+  int size() const noexcept { return static_cast<int>(vertices_.size()); }
+
+ private:
+  struct Node {
+    Vec3 center = Vec3::Zero();
+    double radius = 0.0;
+    int first = 0, last = 0;   // segments [first, last)
+    int left = -1, right = -1;  // children, -1 for a leaf
+  };
+  int build(int first, int last);
+  double segment_distance2(const Vec3& q, int i) const noexcept;
+
+  std::vector<Vec3> vertices_;
+  std::vector<Node> nodes_;
+};
+
+struct FlightMetricsOptions {
+  double t_eval = 0.0;               // s, start of the "after release" metrics
+  double distance_tolerance = 0.02;  // m, reconverge
+  double speed_tolerance = 0.2;      // relative, reconverge
+  double speed_floor = 0.02;         // m/s, reconverge
+  double final_window = 1.0;         // s, final speeds
+  double finish_radius = 0.05;       // m, finish: within it of the end (of the path, periodic)
+  int sample_every = 2;              // physics steps per sample (SimLog's log_decimation)
+  void validate() const;             // throws std::invalid_argument naming the value
+};
+
+// metrics.py's flight_metrics, plus finished / finish_time / final_tau.
+struct FlightMetrics {
+  double peak_speed = 0.0;
+  double max_path_distance = 0.0;
+  double mean_path_distance = 0.0;
+  double thrust_saturated_time = 0.0;
+  double command_saturated_time = 0.0;
+  double motor_saturated_time = 0.0;
+  double tilt_saturated_time = 0.0;
+  bool crashed = false;
+  double crash_time = 0.0;  // NaN when not crashed
+  CrashReason crash_reason = CrashReason::none;
+  double reconverge_time = 0.0;
+  double cruise_speed_ratio = 0.0;
+  double final_speed = 0.0;
+  double final_reference_speed = 0.0;
+  double peak_thrust = 0.0;
+  double peak_tilt = 0.0;
+  double duration = 0.0;
+  // Finite maneuver: tau reached its end and the vehicle came within finish_radius of the end
+  // point. Periodic (no end; a lap can outlast the flight): after t_eval the vehicle came
+  // within finish_radius of its reference point p_d(tau). finish_time is measured from t_eval
+  // (NaN if not finished or crashed).
+  bool finished = false;
+  double finish_time = 0.0;
+  double final_tau = 0.0;
+  int samples = 0;
+};
+
+// One flight: what Simulator and scenarios.run_scenario take.
+struct FlightSpec {
+  Trajectory trajectory;
+  ControllerConfig controller{};
+  SimulatorConfig simulator{};
+  std::vector<Disturbance> disturbances{};
+  std::optional<VehicleParams> true_vehicle{};
+  std::optional<RigidBodyState> initial_state{};  // none: hovering at p_d(0)
+  double duration = 20.0;                          // s
+  FlightMetricsOptions metrics{};
+  std::shared_ptr<const PathDistance> path{};  // the desired path (metrics.sample_path)
+};
+
+// Accumulates one flight's samples (reused across flights: no allocation once sized).
+class FlightRecorder {
+ public:
+  void begin(const FlightMetricsOptions& options, const PathDistance& path, bool periodic,
+             double duration_T, const Vec3& end_point, double expected_samples);
+  // One sample (a SimLog row): t, p, v, the reference position and velocity, the
+  // controller's status bits, motor saturation, total thrust (N), tilt (rad), tau.
+  void add(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref, const Vec3& v_ref,
+           std::uint32_t status, bool motor_saturated, double thrust, double tilt,
+           double tau) noexcept;
+  FlightMetrics finish(bool crashed, double crash_time, CrashReason reason);
+
+ private:
+  FlightMetricsOptions options_{};
+  const PathDistance* path_ = nullptr;
+  bool periodic_ = false;
+  double T_ = 0.0;
+  Vec3 end_point_ = Vec3::Zero();
+  int hint_ = 0;
+  std::vector<double> t_, speed_, ref_speed_, steps_;  // steps_: finish()'s workspace
+  // Running sums and extrema over t >= t_eval, weights from the previous sample's dt.
+  double peak_speed_ = 0.0, max_distance_ = 0.0, peak_thrust_ = 0.0, peak_tilt_ = 0.0;
+  bool any_after_ = false;
+  double distance_sum_ = 0.0, weight_sum_ = 0.0;  // all but the last sample after t_eval
+  double last_distance_ = 0.0;                    // the last sample's (weight: the median dt)
+  bool last_after_ = false;
+  int last_flags_ = 0;  // bit 0 command sat, 1 tilt sat, 2 motor sat
+  double sat_time_ = 0.0, command_time_ = 0.0, motor_time_ = 0.0, tilt_time_ = 0.0;
+  bool last_ok_ = false;
+  double reconverge_from_ = 0.0;  // t of the sample after the last bad one after t_eval
+  bool bad_pending_ = false;
+  bool finished_ = false;
+  double finish_at_ = 0.0;
+  double last_tau_ = 0.0;
+};
+
+// Flies one flight from its spec with `recorder` as workspace.
+FlightMetrics fly(const FlightSpec& spec, FlightRecorder& recorder);
+// Flies all specs, in order, on `threads` threads (0: the hardware's); results in spec order,
+// identical whatever the thread count. Throws std::invalid_argument (naming the flight) for
+// a bad spec before any flight starts.
+std::vector<FlightMetrics> fly_batch(const std::vector<FlightSpec>& specs, int threads = 1);
+
+}  // namespace manreg

@@ -1,0 +1,105 @@
+// The reference time tau of a controller: where on its maneuver the reference z_d(tau) is.
+// Tracking and maneuver regulation share one control law; they differ only here. Five laws:
+//   clock         tau = t - t_start (trajectory tracking)
+//   projection    tau = pi(z) with the progress rules: rest speed, branch hysteresis (in the
+//                 projector), max rewind, arrival (maneuver regulation, the paper's eq. 13)
+//   time_stretch  PX4's trajectory generator: tau' = min(s_xy, s_z), s = 1 - clamp(e / e_max)
+//                 while the vehicle is behind the reference, so tau stops above e_max
+//   leash         tau runs with the clock, but never more than leash_time ahead of pi(z)
+//   update_law    the maneuvering update law of Skjetne, Fossen and Kokotovic (2004):
+//                 tau' = 1 - mu dV/dtau (V the controller's Lyapunov function), bounded
+// Sources and parameters: docs/time-laws.md.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "manreg/gains.hpp"
+#include "manreg/projection.hpp"
+#include "manreg/status.hpp"
+#include "manreg/trajectory.hpp"
+
+namespace manreg {
+
+enum class TimeSource : std::uint8_t {
+  clock,         // trajectory tracking: tau = t - t_start
+  projection,    // maneuver regulation: tau = pi(z)
+  time_stretch,  // PX4: tau' scaled down linearly with the position error, 0 above its limit
+  leash,         // clock, at most leash_time ahead of pi(z)
+  update_law,    // tau' = 1 - mu dV/dtau (Skjetne, Fossen, Kokotovic 2004), bounded
+};
+
+const char* to_string(TimeSource source) noexcept;  // "clock", "projection", ...
+
+// The fields of ControllerConfig the reference time reads (copied at construction).
+struct ReferenceTimeRules {
+  TimeSource source = TimeSource::projection;
+  bool project_with_integral = true;  // with integral gains, project z + S eta
+  bool integral = false;              // the gains have integral action
+  double rest_speed = 0.02;           // m/s
+  double max_rewind = 1.0;            // s
+  double arrival_radius = 0.05;       // m
+  double stretch_xy_error_max = 2.0;  // m, 0 = no horizontal stretch
+  double stretch_z_error_max = 1.0;   // m, 0 = no vertical stretch
+  double leash_time = 0.5;            // s
+  double update_gain = 10.0;          // mu, s per unit of V
+  double update_rate_max = 2.0;       // tau' in [0, update_rate_max]
+};
+
+class ReferenceTime {
+ public:
+  // The arc-length table of a finite maneuver is built here (arrival, remaining_length).
+  ReferenceTime(const Trajectory& trajectory, const ReferenceTimeRules& rules,
+                const LyapunovMetric& metric);
+
+  // Restarts at t_start: the clock starts there, the projection searches globally next.
+  void reset(double t_start) noexcept;
+  // Changing the law re-initializes it on the next step (a global projection, the clock).
+  void set_source(TimeSource source) noexcept;
+  TimeSource source() const noexcept { return rules_.source; }
+
+  // The reference time at t for the measured z (integrator state eta), with ref = z_d(tau)
+  // (a finite maneuver's end at rest once past it) and projection (pi(z) where a law uses it;
+  // else tau and the cost there). Sets the progress bits of `status`. Allocation-free.
+  // t and z must be finite (the controller checks them).
+  double next(const Projector& projector, double t, const Vec7& z, const Vec3& eta,
+              FlatOutput& ref, ProjectionResult& projection, Status& status) noexcept;
+
+  double tau() const noexcept { return tau_prev_; }   // the last tau given (0 after reset)
+  double rate() const noexcept { return rate_; }      // d tau / dt of the last step's law
+  bool arrived() const noexcept { return arrived_; }
+  // Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
+  double remaining_length(double tau) const noexcept;
+  const ReferenceTimeRules& rules() const noexcept { return rules_; }
+
+ private:
+  // pi(z): warm from tau_prev_ (global at start-up), held after the rewind floor.
+  void project(const Projector& projector, double t, const Vec7& z, const Vec3& eta,
+               ProjectionResult& projection, Status& status) noexcept;
+  // d tau / dt of time_stretch (from the last reference, as PX4) and of update_law (at tau).
+  double stretch_rate(const Vec7& z) const noexcept;
+  double update_rate(const Trajectory& trajectory, const Vec7& z, const Vec3& eta,
+                     double tau) noexcept;
+
+  ReferenceTimeRules rules_;
+  Mat7 P_z_ = Mat7::Identity();
+  Eigen::Matrix<double, 3, 7> P_eta_z_ = Eigen::Matrix<double, 3, 7>::Zero();
+  Eigen::Matrix<double, 7, 3> integral_shift_ = Eigen::Matrix<double, 7, 3>::Zero();
+  // Finite maneuvers: path length from tau = 0 at kArcSamples even steps.
+  std::vector<double> arc_length_;
+  Vec3 end_position_ = Vec3::Zero();  // p_d(T) of a finite maneuver
+  double duration_ = 0.0;             // T
+  bool periodic_ = false;
+
+  double t_start_ = 0.0;
+  double t_prev_ = 0.0;
+  double tau_prev_ = 0.0;
+  double tau_reached_ = 0.0;  // the furthest tau pi gave so far (max_rewind)
+  double rate_ = 1.0;
+  FlatOutput prev_ref_{};     // z_d(tau_prev_): time_stretch reads the last reference
+  FlatOutput predicted_{};    // update_law's workspace
+  bool arrived_ = false;      // arrival_radius reached: tau keeps up with the clock
+  bool warm_ = false;         // tau_prev_, t_prev_, prev_ref_ valid
+};
+
+}  // namespace manreg

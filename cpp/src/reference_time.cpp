@@ -1,0 +1,206 @@
+#include "manreg/reference_time.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace manreg {
+
+namespace {
+
+constexpr int kArcSamples = 1024;  // arc-length table of a finite maneuver (arrival_radius)
+
+Status status_of(ProjectionStatus s) noexcept {
+  switch (s) {
+    case ProjectionStatus::converged: return Status::ok;
+    case ProjectionStatus::clamped_start:
+    case ProjectionStatus::clamped_end: return Status::projection_clamped;
+    case ProjectionStatus::degenerate: return Status::projection_degenerate;
+    case ProjectionStatus::fell_back_to_global: return Status::projection_fallback;
+    case ProjectionStatus::not_converged: return Status::projection_not_converged;
+    case ProjectionStatus::invalid_input: return Status::invalid_input;
+  }
+  return Status::ok;
+}
+
+double clamp(double x, double lo, double hi) noexcept { return std::min(std::max(x, lo), hi); }
+
+}  // namespace
+
+const char* to_string(TimeSource source) noexcept {
+  switch (source) {
+    case TimeSource::clock: return "clock";
+    case TimeSource::projection: return "projection";
+    case TimeSource::time_stretch: return "time_stretch";
+    case TimeSource::leash: return "leash";
+    case TimeSource::update_law: return "update_law";
+  }
+  return "";
+}
+
+ReferenceTime::ReferenceTime(const Trajectory& trajectory, const ReferenceTimeRules& rules,
+                             const LyapunovMetric& metric)
+    : rules_(rules),
+      P_z_(metric.P_z),
+      P_eta_z_(metric.P_eta_z),
+      integral_shift_(metric.integral_shift),
+      duration_(trajectory.duration()),
+      periodic_(trajectory.periodic()) {
+  if (!periodic_) {
+    end_position_ = trajectory.state(duration_).head<3>();
+    arc_length_.resize(kArcSamples + 1);
+    arc_length_[0] = 0.0;
+    Vec3 previous = trajectory.state(0.0).head<3>();
+    for (int i = 1; i <= kArcSamples; ++i) {
+      const Vec3 p = trajectory.state(duration_ * i / kArcSamples).head<3>();
+      arc_length_[static_cast<std::size_t>(i)] =
+          arc_length_[static_cast<std::size_t>(i - 1)] + (p - previous).norm();
+      previous = p;
+    }
+  }
+}
+
+double ReferenceTime::remaining_length(double tau) const noexcept {
+  if (arc_length_.empty() || !std::isfinite(tau)) return 0.0;
+  const double x = std::min(std::max(tau / duration_, 0.0), 1.0) * kArcSamples;
+  const int i = std::min(static_cast<int>(x), kArcSamples - 1);
+  const double f = x - i;
+  const double at = (1.0 - f) * arc_length_[static_cast<std::size_t>(i)] +
+                    f * arc_length_[static_cast<std::size_t>(i + 1)];
+  return std::max(arc_length_.back() - at, 0.0);
+}
+
+void ReferenceTime::reset(double t_start) noexcept {
+  t_start_ = std::isfinite(t_start) ? t_start : 0.0;
+  t_prev_ = t_start_;
+  tau_prev_ = 0.0;
+  tau_reached_ = 0.0;
+  rate_ = 1.0;
+  arrived_ = false;
+  warm_ = false;
+}
+
+void ReferenceTime::set_source(TimeSource source) noexcept {
+  if (source != rules_.source) warm_ = false;
+  rules_.source = source;
+}
+
+void ReferenceTime::project(const Projector& projector, double t, const Vec7& z, const Vec3& eta,
+                            ProjectionResult& projection, Status& status) noexcept {
+  Vec7 query = z;
+  if (rules_.integral && rules_.project_with_integral) query.noalias() += integral_shift_ * eta;
+  // Start-up and recovery search globally, ties broken toward the clock.
+  projection = warm_ ? projector.project_warm(query, tau_prev_)
+                     : projector.project_global(query, t - t_start_);
+  // No rewind past max_rewind behind the furthest point reached (finite maneuvers).
+  // (Past the end tau runs on with the clock; the floor stays below the end.)
+  const double floor = std::min(tau_reached_, duration_) - rules_.max_rewind;
+  if (warm_ && !periodic_ && projection.tau < floor) {
+    const int evaluations = projection.evaluations;
+    projection = projector.project_after(query, floor);
+    projection.evaluations += evaluations;
+    status |= Status::rewind_held;
+  }
+  // Arrival: near the end point with less than arrival_radius of path left, the clock
+  // finishes the maneuver, as at a rest point.
+  if (rules_.source == TimeSource::projection && !arrived_ && warm_ && !periodic_ &&
+      rules_.arrival_radius > 0.0 &&
+      (z.segment<3>(zi::p) - end_position_).norm() <= rules_.arrival_radius &&
+      remaining_length(projection.tau) <= rules_.arrival_radius)
+    arrived_ = true;
+  status |= status_of(projection.status);
+  // Progress is what pi found, not where the rest rule let the clock take tau: a vehicle
+  // held back at a rest point must not be barred from its own position.
+  if (!warm_ || projection.tau > tau_reached_) tau_reached_ = projection.tau;
+}
+
+double ReferenceTime::stretch_rate(const Vec7& z) const noexcept {
+  // PX4 PositionSmoothing::_generateTrajectory: drone_to_trajectory = p_ref - p; each axis
+  // group is stretched only while the reference leads the vehicle (dot with v_ref >= 0).
+  const Vec3 d = prev_ref_.p - z.segment<3>(zi::p);
+  double s_xy = 1.0, s_z = 1.0;
+  if (rules_.stretch_xy_error_max > 0.0 && d.head<2>().dot(prev_ref_.v.head<2>()) >= 0.0)
+    s_xy = 1.0 - clamp(d.head<2>().norm() / rules_.stretch_xy_error_max, 0.0, 1.0);
+  if (rules_.stretch_z_error_max > 0.0 && d[2] * prev_ref_.v[2] >= 0.0)
+    s_z = 1.0 - clamp(std::abs(d[2]) / rules_.stretch_z_error_max, 0.0, 1.0);
+  return std::min(s_xy, s_z);  // one path parameter: the slower axis group sets it
+}
+
+double ReferenceTime::update_rate(const Trajectory& trajectory, const Vec7& z, const Vec3& eta,
+                                  double tau) noexcept {
+  // V = e^T P_z e (+ eta^T P_eta eta + 2 eta^T P_eta,z e), e = z - z_d(tau):
+  // dV/dtau = -2 (P_z e + P_eta,z^T eta)^T z_d'(tau), z_d' = [v_d; a_d; yaw_rate_d],
+  // at the clock's prediction of tau (z is measured now, not a step ago).
+  trajectory.evaluate(!periodic_ && tau > duration_ ? duration_ + 1.0 : tau, predicted_);
+  const FlatOutput& r = predicted_;
+  Vec7 e;
+  e << z.segment<3>(zi::p) - r.p, z.segment<3>(zi::v) - r.v, wrap_angle(z[zi::psi] - r.yaw);
+  Vec7 dz;
+  dz << r.v, r.a, r.yaw_rate;
+  Vec7 g = P_z_ * e;
+  if (rules_.integral) g.noalias() += P_eta_z_.transpose() * eta;
+  const double dV_dtau = -2.0 * g.dot(dz);
+  const double rate = 1.0 - rules_.update_gain * dV_dtau;
+  return std::isfinite(rate) ? clamp(rate, 0.0, rules_.update_rate_max) : 0.0;
+}
+
+double ReferenceTime::next(const Projector& projector, double t, const Vec7& z, const Vec3& eta,
+                           FlatOutput& ref, ProjectionResult& projection,
+                           Status& status) noexcept {
+  const Trajectory& trajectory = projector.trajectory();
+  const TimeSource source = rules_.source;
+  const double dt = warm_ && t > t_prev_ ? t - t_prev_ : 0.0;
+  double tau;
+  switch (source) {
+    case TimeSource::projection:
+    case TimeSource::leash:
+      project(projector, t, z, eta, projection, status);
+      tau = projection.tau;
+      if (source == TimeSource::leash)
+        tau = std::min(warm_ ? tau_prev_ + dt : t - t_start_, projection.tau + rules_.leash_time);
+      break;
+    case TimeSource::time_stretch:
+    case TimeSource::update_law:
+      rate_ = !warm_                              ? 1.0
+              : source == TimeSource::time_stretch ? stretch_rate(z)
+                                                   : update_rate(trajectory, z, eta, tau_prev_ + dt);
+      tau = warm_ ? tau_prev_ + rate_ * dt : t - t_start_;
+      break;
+    case TimeSource::clock:
+    default:
+      tau = t - t_start_;
+      break;
+  }
+  if (source != TimeSource::projection && source != TimeSource::leash) {
+    projection = ProjectionResult{};
+    projection.tau = tau;
+    projection.cost = projector.cost(z, tau);
+  }
+
+  // Past the end of a finite maneuver the reference is its end point at rest.
+  const bool projected = source == TimeSource::projection;
+  const auto reference_at = [&](double s) {
+    const bool past_end =
+        !periodic_ &&
+        (s > duration_ || (projected && projection.status == ProjectionStatus::clamped_end));
+    trajectory.evaluate(past_end ? duration_ + 1.0 : s, ref);
+  };
+  reference_at(tau);
+  if (projected && warm_ && (arrived_ || ref.v.norm() < rules_.rest_speed) && t > t_prev_) {
+    const double advanced = tau_prev_ + (t - t_prev_);
+    if (advanced > tau) {
+      tau = advanced;
+      reference_at(tau);
+    }
+    status |= arrived_ ? Status::arrived : Status::reference_at_rest;
+  }
+  if (source == TimeSource::clock || source == TimeSource::projection || source == TimeSource::leash)
+    rate_ = warm_ && t > t_prev_ ? (tau - tau_prev_) / (t - t_prev_) : 1.0;
+
+  t_prev_ = t;
+  tau_prev_ = tau;
+  prev_ref_ = ref;
+  warm_ = true;
+  return tau;
+}
+
+}  // namespace manreg
