@@ -315,6 +315,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     sub.add_parser("list", help="list the scenarios and their parameters",
                    description="The scenarios and their parameters with defaults.")
+    from . import sweep as _sweep  # its parser and command live in sweep.py
+
+    _sweep.add_parser(sub)
     return parser
 
 
@@ -643,7 +646,13 @@ def cmd_list(args) -> int:
     return EXIT_OK
 
 
-_COMMANDS = {"paper": cmd_paper, "simulate": cmd_simulate, "list": cmd_list}
+def cmd_sweep(args) -> int:
+    from . import sweep
+
+    return sweep.cmd_sweep(args)
+
+
+_COMMANDS = {"paper": cmd_paper, "simulate": cmd_simulate, "list": cmd_list, "sweep": cmd_sweep}
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
