@@ -13,6 +13,11 @@ using namespace manreg;
 
 namespace {
 
+// A controller shared by many FlightSpecs (the Python Controller class has its own holder).
+struct ControllerPrototype {
+  std::shared_ptr<const Controller> controller;
+};
+
 py::dict metrics_dict(const FlightMetrics& m) {
   py::dict d;
   d["peak_speed"] = m.peak_speed;
@@ -108,14 +113,25 @@ void bind_sweep(py::module_& m) {
       .def("as_dict", &metrics_dict, "every metric by its metrics.py name, plus finished, "
                                      "finish_time, final_tau, samples");
 
+  py::class_<ControllerPrototype, std::shared_ptr<ControllerPrototype>>(
+      m, "ControllerPrototype",
+      "A Controller built once (projection tables and all) that FlightSpecs copy.")
+      .def(py::init([](const Trajectory& trajectory, const ControllerConfig& config) {
+             return ControllerPrototype{std::make_shared<const Controller>(trajectory, config)};
+           }),
+           py::arg("trajectory"), py::arg("config"));
+
   py::class_<FlightSpec>(m, "FlightSpec", "One flight for fly_batch.")
       .def(py::init([](const Trajectory& trajectory, const ControllerConfig& controller,
                        const SimulatorConfig& simulator, const std::vector<Disturbance>& disturbances,
                        const std::optional<VehicleParams>& true_vehicle,
                        const std::optional<RigidBodyState>& initial_state, double duration,
-                       const FlightMetricsOptions& metrics, std::shared_ptr<PathDistance> path) {
-             return FlightSpec{trajectory, controller, simulator, disturbances, true_vehicle,
-                               initial_state, duration, metrics, std::move(path)};
+                       const FlightMetricsOptions& metrics, std::shared_ptr<PathDistance> path,
+                       const std::shared_ptr<ControllerPrototype>& prototype) {
+             FlightSpec spec{trajectory, controller, simulator, disturbances, true_vehicle,
+                             initial_state, duration, metrics, std::move(path), nullptr};
+             if (prototype) spec.prototype = prototype->controller;
+             return spec;
            }),
            py::arg("trajectory"), py::kw_only(),
            py::arg_v("controller", ControllerConfig{}, "ControllerConfig()"),
@@ -124,7 +140,7 @@ void bind_sweep(py::module_& m) {
            py::arg("true_vehicle") = std::nullopt, py::arg("initial_state") = std::nullopt,
            py::arg("duration") = 20.0,
            py::arg_v("metrics", FlightMetricsOptions{}, "FlightMetricsOptions()"),
-           py::arg("path"))
+           py::arg("path"), py::arg("prototype") = nullptr)
       .def_readonly("duration", &FlightSpec::duration)
       .def_readonly("controller", &FlightSpec::controller)
       .def_readonly("simulator", &FlightSpec::simulator)

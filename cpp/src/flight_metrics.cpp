@@ -212,10 +212,16 @@ void FlightRecorder::add(double t, const Vec3& p, const Vec3& v, const Vec3& p_r
       reconverge_from_ = t;
       bad_pending_ = false;
     }
-    if (!finished_) {
-      const bool done = periodic_ ? (p - p_ref).norm() <= options_.finish_radius
-                                  : tau >= T_ && (p - end_point_).norm() <= options_.finish_radius;
-      if (done) finished_ = true, finish_at_ = t;
+    if (periodic_) {  // on the reference from finish_at_ to now
+      if ((p - p_ref).norm() > options_.finish_radius) {
+        finished_ = false;
+      } else if (!finished_) {
+        finished_ = true;
+        finish_at_ = t;
+      }
+    } else if (!finished_ && tau >= T_ && (p - end_point_).norm() <= options_.finish_radius) {
+      finished_ = true;
+      finish_at_ = t;
     }
   }
   last_tau_ = tau;
@@ -325,8 +331,11 @@ double tilt_of(const Mat3& R) noexcept {
 
 FlightMetrics fly(const FlightSpec& spec, FlightRecorder& recorder) {
   check_spec(spec, 0);
-  Simulator sim(spec.trajectory, spec.controller, spec.simulator, spec.disturbances,
-                spec.true_vehicle);
+  Simulator sim = spec.prototype
+                      ? Simulator(Controller(*spec.prototype), spec.simulator, spec.disturbances,
+                                  spec.true_vehicle)
+                      : Simulator(spec.trajectory, spec.controller, spec.simulator,
+                                  spec.disturbances, spec.true_vehicle);
   if (spec.initial_state) sim.reset(*spec.initial_state);
   const Trajectory& trajectory = sim.controller().trajectory();
   const long steps = std::lround(spec.duration * spec.simulator.physics_rate);

@@ -336,10 +336,17 @@ VehicleParams validated(const VehicleParams& v) {
 Simulator::Simulator(Trajectory trajectory, const ControllerConfig& controller_config,
                      const SimulatorConfig& config, const std::vector<Disturbance>& disturbances,
                      const std::optional<VehicleParams>& true_vehicle)
+    // (validated(config), ...): the simulator's configuration is checked before the controller's.
+    : Simulator(Controller((validated(config), std::move(trajectory)), controller_config), config,
+                disturbances, true_vehicle) {}
+
+Simulator::Simulator(Controller controller, const SimulatorConfig& config,
+                     const std::vector<Disturbance>& disturbances,
+                     const std::optional<VehicleParams>& true_vehicle)
     : config_(validated(config)),
-      controller_(std::move(trajectory), controller_config),
-      nominal_(controller_config.vehicle),
-      true_vehicle_(validated(true_vehicle.value_or(controller_config.vehicle))),
+      controller_(std::move(controller)),
+      nominal_(controller_.config().vehicle),
+      true_vehicle_(validated(true_vehicle.value_or(controller_.config().vehicle))),
       attitude_(nominal_, config_.attitude_gains, config_.attitude_rate),
       onboard_mixer_(nominal_),
       true_mixer_(true_vehicle_),

@@ -7,7 +7,7 @@ import enum
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AttitudeCommand', 'AttitudeController', 'AttitudeGains', 'AttitudeOutput', 'ControlOutput', 'Controller', 'ControllerConfig', 'FlatOutput', 'FlightMetrics', 'FlightMetricsOptions', 'FlightSpec', 'Gains', 'Hold', 'LyapunovMetric', 'Mixer', 'MixerOutput', 'MixerStatus', 'ModelMismatch', 'PathDistance', 'Payload', 'ProjectionResult', 'ProjectionStatus', 'Projector', 'ProjectorOptions', 'RigidBody', 'RigidBodyState', 'SimLog', 'Simulator', 'SimulatorConfig', 'Status', 'TimeSource', 'Trajectory', 'TrajectoryKind', 'UniquenessTube', 'VehicleParams', 'Wind', 'achieved_virtual_input', 'body_z_axis', 'feedback_linearize', 'feedback_linearize_exact', 'fly_batch', 'lyapunov_metric', 'pd_axis_metric', 'pid_axis_metric', 'reduced_dynamics', 'rigid_body_dynamics', 'rotation_from_rpy', 'rpy_from_rotation', 'wrap_angle']
+__all__: list[str] = ['AttitudeCommand', 'AttitudeController', 'AttitudeGains', 'AttitudeOutput', 'ControlOutput', 'Controller', 'ControllerConfig', 'ControllerPrototype', 'FlatOutput', 'FlightMetrics', 'FlightMetricsOptions', 'FlightSpec', 'Gains', 'Hold', 'LyapunovMetric', 'Mixer', 'MixerOutput', 'MixerStatus', 'ModelMismatch', 'PathDistance', 'Payload', 'ProjectionResult', 'ProjectionStatus', 'Projector', 'ProjectorOptions', 'RigidBody', 'RigidBodyState', 'SimLog', 'Simulator', 'SimulatorConfig', 'Status', 'TimeSource', 'Trajectory', 'TrajectoryKind', 'UniquenessTube', 'VehicleParams', 'Wind', 'achieved_virtual_input', 'body_z_axis', 'feedback_linearize', 'feedback_linearize_exact', 'fly_batch', 'lyapunov_metric', 'pd_axis_metric', 'pid_axis_metric', 'reduced_dynamics', 'rigid_body_dynamics', 'rotation_from_rpy', 'rpy_from_rotation', 'wrap_angle']
 class Status(enum.IntFlag):
     """
     Flags returned by the real-time calls; several can be set at once.
@@ -1632,11 +1632,17 @@ class FlightMetrics:
     @property
     def thrust_saturated_time(self) -> float:
         ...
+class ControllerPrototype:
+    """
+    A Controller built once (projection tables and all) that FlightSpecs copy.
+    """
+    def __init__(self, trajectory: Trajectory, config: ControllerConfig) -> None:
+        ...
 class FlightSpec:
     """
     One flight for fly_batch.
     """
-    def __init__(self, trajectory: Trajectory, *, controller: ControllerConfig = ..., simulator: SimulatorConfig = ..., disturbances: collections.abc.Sequence[Hold | Payload | Wind | ModelMismatch] = [], true_vehicle: VehicleParams | None = None, initial_state: RigidBodyState | None = None, duration: typing.SupportsFloat | typing.SupportsIndex = 20.0, metrics: FlightMetricsOptions = ..., path: PathDistance) -> None:
+    def __init__(self, trajectory: Trajectory, *, controller: ControllerConfig = ..., simulator: SimulatorConfig = ..., disturbances: collections.abc.Sequence[Hold | Payload | Wind | ModelMismatch] = [], true_vehicle: VehicleParams | None = None, initial_state: RigidBodyState | None = None, duration: typing.SupportsFloat | typing.SupportsIndex = 20.0, metrics: FlightMetricsOptions = ..., path: PathDistance, prototype: ControllerPrototype = None) -> None:
         ...
     @property
     def controller(self) -> ControllerConfig:

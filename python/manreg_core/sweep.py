@@ -26,6 +26,7 @@ import math
 import os
 import sys
 import time
+from collections import OrderedDict
 from dataclasses import dataclass, field
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple
 
@@ -128,6 +129,7 @@ class SweepSpec:
     data_dir: Optional[str] = None
     duration: Optional[float] = None  # s, replaces the scenario's
     physics_rate: float = 1000.0
+    metrics_rate: float = 500.0  # Hz, samples measured (500: the SimLog rows of manreg paper)
 
 
 def _check_value(name: str, value: Any) -> float:
@@ -196,6 +198,10 @@ def cells(spec: SweepSpec) -> List[Dict[str, Any]]:
             raise SweepError(f"seeds: expected integers >= 0, got {s!r}")
     if not (isinstance(spec.physics_rate, (int, float)) and spec.physics_rate in (500.0, 1000.0, 2000.0)):
         raise SweepError(f"physics_rate: expected 500, 1000 or 2000 Hz, got {spec.physics_rate!r}")
+    if not (isinstance(spec.metrics_rate, (int, float)) and spec.metrics_rate > 0
+            and float(spec.physics_rate / spec.metrics_rate).is_integer()):
+        raise SweepError(f"metrics_rate: expected a divisor of physics_rate {spec.physics_rate:g} Hz, "
+                         f"got {spec.metrics_rate!r}")
     if spec.duration is not None and not (isinstance(spec.duration, (int, float))
                                           and math.isfinite(spec.duration) and spec.duration > 0):
         raise SweepError(f"duration: expected a number > 0, got {spec.duration!r}")
@@ -231,7 +237,8 @@ def cells(spec: SweepSpec) -> List[Dict[str, Any]]:
         params.update(fixed)
         params.update(point)
         cell = {"trajectory": traj, "law": law, "seed": int(seed), **params,
-                "duration_override": spec.duration, "physics_rate": float(spec.physics_rate)}
+                "duration_override": spec.duration, "physics_rate": float(spec.physics_rate),
+                "metrics_rate": float(spec.metrics_rate)}
         cell["key"] = cell_key(cell)
         out.append(cell)
     return out
@@ -247,6 +254,10 @@ def cell_key(cell: Mapping[str, Any]) -> str:
 # --- building one flight -------------------------------------------------------------------
 
 _BASE_CACHE: Dict[Tuple[str, float, Optional[str]], Any] = {}
+# Controllers built once per (trajectory, hold, law, controller options); cells are ordered
+# trajectory first, so a short LRU keeps every reuse.
+_PROTOTYPES: "OrderedDict[Tuple, Any]" = OrderedDict()
+_PROTOTYPE_LIMIT = 24
 
 
 @dataclass
@@ -332,10 +343,20 @@ def flight_spec(cell: Mapping[str, Any], data_dir: Optional[str] = None):
     initial = setup.initial_state
     duration = cell["duration_override"] or setup.duration
     metrics = _core.FlightMetricsOptions(t_eval=setup.t_eval,
-                                         sample_every=max(1, int(round(rate / 500.0))))
+                                         sample_every=max(1, int(round(rate / cell["metrics_rate"]))))
+    key = (cell["trajectory"], cell["hold_time"], data_dir, cell["law"], scale, cell["max_thrust"],
+           cell["leash_time"], cell["update_gain"], cell["stretch_xy_error_max"])
+    prototype = _PROTOTYPES.get(key)
+    if prototype is None:
+        prototype = _core.ControllerPrototype(setup.trajectory, config)
+        _PROTOTYPES[key] = prototype
+        if len(_PROTOTYPES) > _PROTOTYPE_LIMIT:
+            _PROTOTYPES.popitem(last=False)
+    else:
+        _PROTOTYPES.move_to_end(key)
     return _core.FlightSpec(setup.trajectory, controller=config, simulator=sim,
                             disturbances=disturbances, initial_state=initial, duration=duration,
-                            metrics=metrics, path=setup.path)
+                            metrics=metrics, path=setup.path, prototype=prototype)
 
 
 def fly_cells(cells_: Sequence[Mapping[str, Any]], data_dir: Optional[str] = None,
@@ -599,8 +620,8 @@ def preset(name: str, data_dir: Optional[str] = None) -> SweepSpec:
     laws = ("clock", "projection", "time_stretch", "leash", "update_law")
     if name == "paper-robustness":
         return SweepSpec(trajectories=("hold-circle", "figure8"), laws=laws,
-                         grid={"hold_time": [0.0, 2.0, 4.0, 6.0, 8.0, 10.0],
-                               "wind_speed": [0.0, 1.0, 2.0, 3.0]},
+                         grid={"hold_time": [0.0, 2.5, 5.0, 7.5, 10.0],
+                               "wind_speed": [0.0, 2.0, 4.0, 6.0]},
                          fixed={"gust": 0.3}, seeds=(0, 1), data_dir=data_dir)
     if name == "crazyswarm-wind":
         return SweepSpec(trajectories=("cs:*",), laws=("clock", "projection", "time_stretch", "update_law"),

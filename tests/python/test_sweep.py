@@ -66,6 +66,22 @@ def test_cpp_metrics_of_a_crash_equal_metrics_py():
         assert same(got[key], ref.metrics[key]), (key, got[key], ref.metrics[key])
 
 
+def test_a_shared_controller_prototype_flies_bit_identically():
+    c = cell(law="update_law", hold_time=2.0, wind_speed=1.0, gust=0.3)
+    spec = sweep.flight_spec(c)
+    fresh = _core.FlightSpec(spec_trajectory(c), controller=spec.controller, simulator=spec.simulator,
+                             disturbances=[_core.Hold(start=0.0, end=3.0),
+                                           _core.Wind(mean=np.array([1.0, 0.0, 0.0]), gust_intensity=0.3, seed=0)],
+                             duration=spec.duration, metrics=spec.metrics,
+                             path=_core.PathDistance(scenarios.trajectory_path(spec_trajectory(c))))
+    a, b = (m.as_dict() for m in _core.fly_batch([spec, fresh]))
+    assert json.dumps(a) == json.dumps(b)
+
+
+def spec_trajectory(c):
+    return sweep._base(c["trajectory"], c["hold_time"], None).trajectory
+
+
 def test_path_distance_is_metrics_distance_to_path():
     rng = np.random.default_rng(4)
     traj = _core.Trajectory.from_crazyswarm_csv(scenarios.os.path.join(scenarios.DATA_DIR, "figure8.csv"),

@@ -73,9 +73,9 @@ struct FlightMetrics {
   double peak_tilt = 0.0;
   double duration = 0.0;
   // Finite maneuver: tau reached its end and the vehicle came within finish_radius of the end
-  // point. Periodic (no end; a lap can outlast the flight): after t_eval the vehicle came
-  // within finish_radius of its reference point p_d(tau). finish_time is measured from t_eval
-  // (NaN if not finished or crashed).
+  // point. Periodic (no end; a lap can outlast the flight): from some time after t_eval to
+  // the end of the flight the vehicle stayed within finish_radius of its reference point
+  // p_d(tau). finish_time: from t_eval to that time (NaN if not finished or crashed).
   bool finished = false;
   double finish_time = 0.0;
   double final_tau = 0.0;
@@ -93,6 +93,9 @@ struct FlightSpec {
   double duration = 20.0;                          // s
   FlightMetricsOptions metrics{};
   std::shared_ptr<const PathDistance> path{};  // the desired path (metrics.sample_path)
+  // Optional: a controller built once from (trajectory, controller) for many flights; the
+  // flight copies it instead of building its tables. Must match trajectory and controller.
+  std::shared_ptr<const Controller> prototype{};
 };
 
 // Accumulates one flight's samples (reused across flights: no allocation once sized).

@@ -134,6 +134,11 @@ class Simulator {
   Simulator(Trajectory trajectory, const ControllerConfig& controller_config,
             const SimulatorConfig& config = {}, const std::vector<Disturbance>& disturbances = {},
             const std::optional<VehicleParams>& true_vehicle = std::nullopt);
+  // The same with the outer controller given: many flights of one maneuver copy one
+  // controller instead of building its projection tables again.
+  explicit Simulator(Controller controller, const SimulatorConfig& config = {},
+                     const std::vector<Disturbance>& disturbances = {},
+                     const std::optional<VehicleParams>& true_vehicle = std::nullopt);
 
   // Back to t = 0 from `initial` (default: at rest, level, at p_d(0) with yaw psi_d(0)), motors
   // at the true trim thrust, every loop and disturbance restarted, noise reseeded.
