@@ -101,6 +101,20 @@ def default_data_dir() -> Optional[str]:
     return None
 
 
+_FILES: Dict[str, Any] = {}
+_LOAD_ERRORS: Dict[str, str] = {}
+
+
+def _load_file(path: str):
+    """The Trajectory of a Crazyswarm file at 1 m altitude, or None when it does not load."""
+    if path not in _FILES and path not in _LOAD_ERRORS:
+        try:
+            _FILES[path] = _core.Trajectory.from_crazyswarm_csv(path, np.array([0.0, 0.0, -1.0]))
+        except ValueError as e:
+            _LOAD_ERRORS[path] = str(e)
+    return _FILES.get(path)
+
+
 def crazyswarm_files(data_dir: Optional[str]) -> List[str]:
     """Sorted Crazyswarm CSV files of a folder."""
     if not data_dir:
@@ -170,9 +184,11 @@ def _trajectory_names(spec: SweepSpec) -> List[str]:
                     raise SweepError(f"trajectory {t!r}: no Crazyswarm files in data folder "
                                      f"{spec.data_dir!r} (use --data DIR)")
             stem = t[len(CRAZYSWARM_PREFIX):]
-            if stem == "*":
-                names += [CRAZYSWARM_PREFIX + s for s in sorted(files)]
+            if stem == "*":  # every file that loads (a few have jumps between pieces)
+                names += [CRAZYSWARM_PREFIX + s for s in sorted(files) if _load_file(files[s]) is not None]
             elif stem in files:
+                if _load_file(files[stem]) is None:
+                    raise SweepError(f"trajectory {t!r}: {_LOAD_ERRORS[files[stem]]}")
                 names.append(t)
             else:
                 raise SweepError(f"trajectory {t!r}: no file {stem}.csv in {spec.data_dir!r}")
@@ -281,7 +297,9 @@ def _base(name: str, hold: float, data_dir: Optional[str]) -> _Base:
         return _BASE_CACHE[key]
     if name.startswith(CRAZYSWARM_PREFIX):
         path = os.path.join(data_dir or "", name[len(CRAZYSWARM_PREFIX):] + ".csv")
-        traj = _core.Trajectory.from_crazyswarm_csv(path, np.array([0.0, 0.0, -1.0]))
+        traj = _load_file(path)
+        if traj is None:
+            raise SweepError(f"trajectory {name!r}: {_LOAD_ERRORS[path]}")
         setup = _scenarios.trajectory_scenario(traj, name=name).build()
     elif name == "hold-circle":
         setup = _scenarios.get_scenario(name).build(hold_time=hold)

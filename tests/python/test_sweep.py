@@ -203,7 +203,14 @@ def test_cli_sweep_writes_the_table_maps_and_ranking(tmp_path, capsys):
 
 def test_crazyswarm_files_are_found_in_the_data_folder(crazyswarm_dir):
     names = sweep._trajectory_names(sweep.SweepSpec(trajectories=["cs:*"], data_dir=str(crazyswarm_dir)))
-    assert len(names) == len(list(crazyswarm_dir.glob("*.csv"))) > 100
+    loads = 0
+    for f in crazyswarm_dir.glob("*.csv"):
+        try:
+            _core.Trajectory.from_crazyswarm_csv(str(f), np.array([0.0, 0.0, -1.0]))
+            loads += 1
+        except ValueError:  # a jump between pieces: skipped by cs:*
+            pass
+    assert len(names) == loads > 100
     rows = sweep.fly_cells([cell(trajectory=names[0], law="projection", data_dir=str(crazyswarm_dir))],
                            str(crazyswarm_dir))
     assert rows[0]["finished"] and not rows[0]["crashed"]
