@@ -198,7 +198,7 @@ double ReferenceTime::next(const Projector& projector, double t, const Vec7& z, 
 
   t_prev_ = t;
   tau_prev_ = tau;
-  prev_ref_ = ref;
+  if (source == TimeSource::time_stretch) prev_ref_ = ref;  // the only law that reads it
   warm_ = true;
   return tau;
 }
