@@ -26,6 +26,12 @@ double clamp(double x, double lo, double hi) noexcept { return std::min(std::max
 
 }  // namespace
 
+double ReferenceTime::rate() const noexcept {
+  if (rules_.source == TimeSource::time_stretch || rules_.source == TimeSource::update_law)
+    return rate_;
+  return step_dt_ > 0.0 ? step_dtau_ / step_dt_ : 1.0;
+}
+
 const char* to_string(TimeSource source) noexcept {
   switch (source) {
     case TimeSource::clock: return "clock";
@@ -75,6 +81,7 @@ void ReferenceTime::reset(double t_start) noexcept {
   tau_prev_ = 0.0;
   tau_reached_ = 0.0;
   rate_ = 1.0;
+  step_dt_ = step_dtau_ = 0.0;
   arrived_ = false;
   warm_ = false;
 }
@@ -148,23 +155,26 @@ double ReferenceTime::next(const Projector& projector, double t, const Vec7& z, 
                            Status& status) noexcept {
   const Trajectory& trajectory = projector.trajectory();
   const TimeSource source = rules_.source;
-  const double dt = warm_ && t > t_prev_ ? t - t_prev_ : 0.0;
   double tau;
   switch (source) {
     case TimeSource::projection:
     case TimeSource::leash:
       project(projector, t, z, eta, projection, status);
       tau = projection.tau;
-      if (source == TimeSource::leash)
+      if (source == TimeSource::leash) {
+        const double dt = warm_ && t > t_prev_ ? t - t_prev_ : 0.0;
         tau = std::min(warm_ ? tau_prev_ + dt : t - t_start_, projection.tau + rules_.leash_time);
+      }
       break;
     case TimeSource::time_stretch:
-    case TimeSource::update_law:
+    case TimeSource::update_law: {
+      const double dt = warm_ && t > t_prev_ ? t - t_prev_ : 0.0;
       rate_ = !warm_                              ? 1.0
               : source == TimeSource::time_stretch ? stretch_rate(z)
                                                    : update_rate(trajectory, z, eta, tau_prev_ + dt);
       tau = warm_ ? tau_prev_ + rate_ * dt : t - t_start_;
       break;
+    }
     case TimeSource::clock:
     default:
       tau = t - t_start_;
@@ -193,8 +203,9 @@ double ReferenceTime::next(const Projector& projector, double t, const Vec7& z, 
     }
     status |= arrived_ ? Status::arrived : Status::reference_at_rest;
   }
-  if (source == TimeSource::clock || source == TimeSource::projection || source == TimeSource::leash)
-    rate_ = warm_ && t > t_prev_ ? (tau - tau_prev_) / (t - t_prev_) : 1.0;
+  // The laws without a rate of their own: rate() divides these on demand.
+  step_dt_ = warm_ ? t - t_prev_ : 0.0;
+  step_dtau_ = tau - tau_prev_;
 
   t_prev_ = t;
   tau_prev_ = tau;

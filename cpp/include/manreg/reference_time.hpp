@@ -66,7 +66,7 @@ class ReferenceTime {
               FlatOutput& ref, ProjectionResult& projection, Status& status) noexcept;
 
   double tau() const noexcept { return tau_prev_; }   // the last tau given (0 after reset)
-  double rate() const noexcept { return rate_; }      // d tau / dt of the last step's law
+  double rate() const noexcept;  // d tau / dt of the last step
   bool arrived() const noexcept { return arrived_; }
   // Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
   double remaining_length(double tau) const noexcept;
@@ -95,7 +95,9 @@ class ReferenceTime {
   double t_prev_ = 0.0;
   double tau_prev_ = 0.0;
   double tau_reached_ = 0.0;  // the furthest tau pi gave so far (max_rewind)
-  double rate_ = 1.0;
+  double rate_ = 1.0;          // time_stretch, update_law: the law's d tau / dt
+  double step_dt_ = 0.0;       // the other laws: the last step's dt and d tau
+  double step_dtau_ = 0.0;
   FlatOutput prev_ref_{};     // z_d(tau_prev_): time_stretch reads the last reference
   FlatOutput predicted_{};    // update_law's workspace
   bool arrived_ = false;      // arrival_radius reached: tau keeps up with the clock
