@@ -319,6 +319,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     crazyflie_commands.add_parsers(sub, {"vec3": _vec3, "assignment": _assignment,
                                          "positive": _positive, "nonnegative": _nonnegative})
+    from . import sweep as _sweep  # its parser and command live in sweep.py
+
+    _sweep.add_parser(sub)
     return parser
 
 
@@ -647,7 +650,13 @@ def cmd_list(args) -> int:
     return EXIT_OK
 
 
-_COMMANDS = {"paper": cmd_paper, "simulate": cmd_simulate, "list": cmd_list}
+def cmd_sweep(args) -> int:
+    from . import sweep
+
+    return sweep.cmd_sweep(args)
+
+
+_COMMANDS = {"paper": cmd_paper, "simulate": cmd_simulate, "list": cmd_list, "sweep": cmd_sweep}
 from .crazyflie.commands import COMMANDS as _CRAZYFLIE_COMMANDS  # noqa: E402
 
 _COMMANDS.update(_CRAZYFLIE_COMMANDS)

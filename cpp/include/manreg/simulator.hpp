@@ -134,6 +134,11 @@ class Simulator {
   Simulator(Trajectory trajectory, const ControllerConfig& controller_config,
             const SimulatorConfig& config = {}, const std::vector<Disturbance>& disturbances = {},
             const std::optional<VehicleParams>& true_vehicle = std::nullopt);
+  // The same with the outer controller given: many flights of one maneuver copy one
+  // controller instead of building its projection tables again.
+  explicit Simulator(Controller controller, const SimulatorConfig& config = {},
+                     const std::vector<Disturbance>& disturbances = {},
+                     const std::optional<VehicleParams>& true_vehicle = std::nullopt);
 
   // Back to t = 0 from `initial` (default: at rest, level, at p_d(0) with yaw psi_d(0)), motors
   // at the true trim thrust, every loop and disturbance restarted, noise reseeded.
@@ -156,6 +161,7 @@ class Simulator {
   long step_count() const noexcept { return step_count_; }
   RigidBodyState state() const noexcept;
   const Vec4& motor_forces() const noexcept { return motor_force_; }  // N, after thrust_scale
+  bool motor_saturated() const noexcept { return motor_saturated_; }  // a motor at its limit
   const ControlOutput& control_output() const noexcept { return control_; }
   const AttitudeCommand& command() const noexcept { return control_.command; }
   bool crashed() const noexcept { return crash_reason_ != CrashReason::none; }
