@@ -54,7 +54,9 @@ void bind_basics(py::module_& m) {
       .value("reference_at_rest", Status::reference_at_rest)
       .value("rewind_held", Status::rewind_held)
       .value("arrived", Status::arrived)
+      .value("non_finite_output", Status::non_finite_output)
       .finalize();
+  m.attr("FAILURE_STATUS") = py::int_(static_cast<std::uint32_t>(kFailureStatus));
 
   m.def("wrap_angle", &wrap_angle, py::arg("angle"), "Wrap an angle to (-pi, pi].");
 

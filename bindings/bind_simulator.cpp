@@ -248,7 +248,7 @@ void bind_simulator(py::module_& m) {
                               "Checked at construction (ValueError naming the field).")
       .def(py::init([](double physics_rate, double attitude_rate, double controller_rate,
                        double motor_time_constant, double floor_altitude, double max_tilt_crash,
-                       double position_noise, double velocity_noise, double attitude_noise, double latency,
+                       double max_distance, double max_speed, double position_noise, double velocity_noise, double attitude_noise, double latency,
                        std::uint64_t seed, int log_decimation, bool stop_on_crash, double controller_start,
                        const AttitudeGains& attitude_gains) {
              SimulatorConfig c;
@@ -258,6 +258,8 @@ void bind_simulator(py::module_& m) {
              c.motor_time_constant = motor_time_constant;
              c.floor_altitude = floor_altitude;
              c.max_tilt_crash = max_tilt_crash;
+             c.max_distance = max_distance;
+             c.max_speed = max_speed;
              c.position_noise = position_noise;
              c.velocity_noise = velocity_noise;
              c.attitude_noise = attitude_noise;
@@ -273,6 +275,7 @@ void bind_simulator(py::module_& m) {
            py::arg("controller_rate") = dc.controller_rate,
            py::arg("motor_time_constant") = dc.motor_time_constant,
            py::arg("floor_altitude") = dc.floor_altitude, py::arg("max_tilt_crash") = dc.max_tilt_crash,
+           py::arg("max_distance") = dc.max_distance, py::arg("max_speed") = dc.max_speed,
            py::arg("position_noise") = dc.position_noise, py::arg("velocity_noise") = dc.velocity_noise,
            py::arg("attitude_noise") = dc.attitude_noise, py::arg("latency") = dc.latency,
            py::arg("seed") = dc.seed, py::arg("log_decimation") = dc.log_decimation,
@@ -284,6 +287,8 @@ void bind_simulator(py::module_& m) {
       .def_readwrite("motor_time_constant", &SimulatorConfig::motor_time_constant, "s, 0 = no lag")
       .def_readwrite("floor_altitude", &SimulatorConfig::floor_altitude, "m; crash when -p3 < it")
       .def_readwrite("max_tilt_crash", &SimulatorConfig::max_tilt_crash, "rad; crash beyond this tilt")
+      .def_readwrite("max_distance", &SimulatorConfig::max_distance, "m; crash (out_of_bounds) when |p| is beyond it")
+      .def_readwrite("max_speed", &SimulatorConfig::max_speed, "m/s; crash (out_of_bounds) when |v| is beyond it")
       .def_readwrite("position_noise", &SimulatorConfig::position_noise, "m, std")
       .def_readwrite("velocity_noise", &SimulatorConfig::velocity_noise, "m/s, std")
       .def_readwrite("attitude_noise", &SimulatorConfig::attitude_noise, "rad, std of the mocap yaw")
@@ -300,6 +305,7 @@ void bind_simulator(py::module_& m) {
         s << "SimulatorConfig(physics_rate=" << c.physics_rate << ", attitude_rate=" << c.attitude_rate
           << ", controller_rate=" << c.controller_rate << ", motor_time_constant=" << c.motor_time_constant
           << ", floor_altitude=" << c.floor_altitude << ", max_tilt_crash=" << c.max_tilt_crash
+          << ", max_distance=" << c.max_distance << ", max_speed=" << c.max_speed
           << ", position_noise=" << c.position_noise << ", velocity_noise=" << c.velocity_noise
           << ", attitude_noise=" << c.attitude_noise << ", latency=" << c.latency << ", seed=" << c.seed
           << ", log_decimation=" << c.log_decimation << ", stop_on_crash=" << (c.stop_on_crash ? "True" : "False")
@@ -423,7 +429,7 @@ void bind_simulator(py::module_& m) {
       .def_readonly("crashed", &SimLog::crashed)
       .def_readonly("crash_time", &SimLog::crash_time, "s, nan if none")
       .def_property_readonly("crash_reason", [](const SimLog& l) { return std::string(to_string(l.crash_reason)); },
-                             "'', 'floor' or 'tilt'")
+                             "'', 'floor', 'tilt', 'non_finite' or 'out_of_bounds'")
       .def(
           "to_npz",
           [](const SimLog& log, const py::object& path) {

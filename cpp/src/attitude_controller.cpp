@@ -69,15 +69,20 @@ void AttitudeController::reset() noexcept {
 
 void AttitudeController::step(const Vec3& rpy, const Vec3& omega, const AttitudeCommand& command,
                               AttitudeOutput& out) noexcept {
-  const bool finite = rpy.allFinite() && omega.allFinite() && std::isfinite(command.thrust) &&
-                      std::isfinite(command.roll) && std::isfinite(command.pitch) &&
-                      std::isfinite(command.yaw_rate);
-  if (!finite) {
+  const bool command_finite = std::isfinite(command.thrust) && std::isfinite(command.roll) &&
+                              std::isfinite(command.pitch) && std::isfinite(command.yaw_rate);
+  out.command_fault = !command_finite;
+  if (!rpy.allFinite() || !omega.allFinite()) {
     out.thrust = std::isfinite(command.thrust) ? command.thrust : vehicle_.hover_thrust();
     out.torque.setZero();
     out.rate_setpoint.setZero();
     out.angular_acceleration.setZero();
     out.valid = false;
+    return;
+  }
+  if (!command_finite) {
+    step(rpy, omega, AttitudeCommand{vehicle_.hover_thrust(), 0.0, 0.0, 0.0}, out);
+    out.command_fault = true;
     return;
   }
 

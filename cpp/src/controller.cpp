@@ -1,5 +1,6 @@
 #include "manreg/controller.hpp"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <sstream>
 #include <stdexcept>
@@ -49,6 +50,20 @@ ProjectorOptions with_branch_hysteresis(const ControllerConfig& config, const Ly
 void ControllerConfig::validate() const {
   vehicle.validate();
   gains.validate();
+  {
+    // Gains that pass validate() can still be so extreme (1e300) that P overflows.
+    const LyapunovMetric metric = lyapunov_metric(gains);
+    if (!metric.P_full.allFinite() || !metric.P_z.allFinite() || !metric.W.allFinite() ||
+        !metric.integral_shift.allFinite() ||
+        Eigen::LLT<Mat7>(metric.P_z).info() != Eigen::Success) {
+      std::ostringstream msg;
+      msg << "ControllerConfig.gains: the Lyapunov metric P of kp = [" << gains.kp.transpose()
+          << "], kd = [" << gains.kd.transpose() << "], ki = [" << gains.ki.transpose()
+          << "], kpsi = " << gains.kpsi
+          << " is not finite or not positive definite in floating point (gains too extreme)";
+      throw std::invalid_argument(msg.str());
+    }
+  }
   projector.validate();
   for (int i = 0; i < 3; ++i) {
     if (!std::isfinite(integral_limit[i]) || integral_limit[i] <= 0.0) {
@@ -130,30 +145,47 @@ void Controller::reset(double t_start) noexcept {
   eta_.setZero();
 }
 
+bool Controller::output_finite(const ControlOutput& out) noexcept {
+  return std::isfinite(out.command.thrust) && std::isfinite(out.command.roll) &&
+         std::isfinite(out.command.pitch) && std::isfinite(out.command.yaw_rate) &&
+         std::isfinite(out.tau) && out.z_ref.allFinite() && out.mu.allFinite() &&
+         out.mu_applied.allFinite() && out.integral.allFinite() && std::isfinite(out.lyapunov) &&
+         std::isfinite(out.projection.tau) && std::isfinite(out.projection.cost) &&
+         std::isfinite(out.projection.gradient);
+}
+
+void Controller::write_safe_hover(ControlOutput& out, Status status) const noexcept {
+  out.command = AttitudeCommand{command_vehicle_.hover_thrust(), 0.0, 0.0, 0.0};
+  out.tau = tau_prev_;
+  out.z_ref = projector_.trajectory().state(tau_prev_);
+  out.mu.setZero();
+  out.mu_applied.setZero();
+  out.integral = eta_;
+  out.lyapunov = 0.0;
+  out.projection = ProjectionResult{};
+  out.projection.tau = tau_prev_;
+  out.projection.status = ProjectionStatus::invalid_input;
+  out.status = status;
+}
+
 void Controller::set_time_source(TimeSource source) noexcept {
   if (source != config_.time_source) warm_valid_ = false;  // re-project globally next step
   config_.time_source = source;
 }
 
 Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
-  const VehicleParams& vehicle = command_vehicle_;
   const Gains& k = config_.gains;
   const Trajectory& trajectory = projector_.trajectory();
 
-  if (!std::isfinite(t) || !z.allFinite()) {
-    out.command = AttitudeCommand{vehicle.hover_thrust(), 0.0, 0.0, 0.0};
-    out.tau = tau_prev_;
-    out.z_ref = trajectory.state(tau_prev_);
-    out.mu.setZero();
-    out.mu_applied.setZero();
-    out.integral = eta_;
-    out.lyapunov = 0.0;
-    out.projection = ProjectionResult{};
-    out.projection.tau = tau_prev_;
-    out.projection.status = ProjectionStatus::invalid_input;
-    out.status = Status::invalid_input;
+  // Non-finite input, or a time whose distance to the start or to the previous step
+  // overflows (t = -1e308 then 1e308): the safe hover, nothing of the state changed.
+  const bool time_ok = std::isfinite(t) && std::isfinite(t - t_start_) &&
+                       (!started_ || std::isfinite(t - t_prev_));
+  if (!time_ok || !z.allFinite()) {
+    write_safe_hover(out, Status::invalid_input);
     return out.status;
   }
+  const Vec3 eta_before = eta_;  // the final guard restores it
 
   const bool integral = k.has_integral();
   Status status = Status::ok;
@@ -249,6 +281,13 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   out.z_ref << ref.p, ref.v, ref.yaw;
   out.integral = eta_;
   out.status = status;
+  // Last line: no non-finite value leaves with a success status (a cost or a command that
+  // overflowed for z near 1e154, extreme gains). The state stays that of the last good step.
+  if (!output_finite(out)) {
+    eta_ = eta_before;
+    write_safe_hover(out, Status::non_finite_output | (status & Status::invalid_input));
+    return out.status;
+  }
   t_prev_ = t;
   tau_prev_ = tau;
   started_ = true;

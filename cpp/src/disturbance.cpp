@@ -16,6 +16,12 @@ using detail::require;
 bool finite_non_negative(double x) { return std::isfinite(x) && x >= 0.0; }
 bool finite_positive(double x) { return std::isfinite(x) && x > 0.0; }
 
+// Bounds on what a disturbance can be, so that a run stays in floating-point range (a
+// 1e300 m/s wind, a thrust scaled by 1e300 are unit errors): see the validate() messages.
+constexpr double kMaxWindSpeed = 100.0;      // m/s
+constexpr double kMaxDragCoefficient = 10.0;  // N s/m
+constexpr double kMaxModelScale = 100.0;     // mass_scale in [1/100, 100], thrust_scale <= 100
+
 // Largest |eigenvalue| of m x'' + c x' + k x = 0.
 double spring_damper_speed(double k, double c, double m) {
   const double a = c / m, b = k / m;
@@ -69,17 +75,30 @@ void Wind::validate() const {
   for (int i = 0; i < 3; ++i) require(std::isfinite(mean[i]), "Wind.mean", mean[i], "must be finite");
   require(finite_non_negative(gust_intensity), "Wind.gust_intensity", gust_intensity,
           "must be finite and >= 0");
+  require(mean.norm() <= kMaxWindSpeed, "Wind.mean (|mean|)", mean.norm(),
+          "must be at most 100 m/s (a wind faster than any storm is a wrong unit, not a test)");
+  require(gust_intensity <= kMaxWindSpeed, "Wind.gust_intensity", gust_intensity,
+          "must be at most 100 m/s");
   require(finite_positive(length_scale), "Wind.length_scale", length_scale, "must be positive and finite");
   require(finite_non_negative(drag_coefficient), "Wind.drag_coefficient", drag_coefficient,
           "must be finite and >= 0");
+  require(drag_coefficient <= kMaxDragCoefficient, "Wind.drag_coefficient", drag_coefficient,
+          "must be at most 10 N s/m (a Crazyflie's is 7.7e-3)");
 }
 
 void ModelMismatch::validate() const {
   require(finite_positive(mass_scale), "ModelMismatch.mass_scale", mass_scale, "must be positive and finite");
+  require(mass_scale >= 1.0 / kMaxModelScale && mass_scale <= kMaxModelScale, "ModelMismatch.mass_scale",
+          mass_scale, "must be in [0.01, 100]");
   require(finite_positive(thrust_scale), "ModelMismatch.thrust_scale", thrust_scale,
           "must be positive and finite");
-  for (int i = 0; i < 3; ++i)
+  require(thrust_scale <= kMaxModelScale, "ModelMismatch.thrust_scale", thrust_scale,
+          "must be at most 100 (0 < thrust_scale: weak motors are allowed)");
+  for (int i = 0; i < 3; ++i) {
     require(std::isfinite(attitude_bias[i]), "ModelMismatch.attitude_bias", attitude_bias[i], "must be finite");
+    require(std::abs(attitude_bias[i]) <= kPi, "ModelMismatch.attitude_bias", attitude_bias[i],
+            "must be within [-pi, pi] rad");
+  }
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -2,9 +2,16 @@
 
 #include "manreg/model.hpp"
 
+#include <algorithm>
+#include <cmath>
+
 namespace manreg {
 
 namespace {
+
+// m/s^2. Below it the tilt of the specific force is not computed (a level command instead):
+// 1e-9 g, far below what a motor resolves, well above where fx / fz could overflow.
+constexpr double kMinSpecificForce = 1e-8;
 
 // Paper eqs. 8-10: theta first, then phi from c(theta).
 void angles_from_specific_force(double yaw, double fx, double fy, double fz,
@@ -45,6 +52,15 @@ Status feedback_linearize(const CommandLimits& limits, double yaw, const Vec4& m
   if (fz < limits.specific_force_min) {  // includes free fall and upward acceleration beyond g
     fz = limits.specific_force_min;
     status |= Status::thrust_saturated_low;
+  }
+  // No upward thrust at all (thrust_min = 0 and a free fall or more asked for): the thrust
+  // direction is free, so the command is level at zero thrust (the tilt of a zero force is
+  // 0 / 0). The same for a positive fz too small to divide by.
+  if (!(fz >= kMinSpecificForce)) {
+    out = AttitudeCommand{limits.mass * std::max(fz, 0.0), 0.0, 0.0, mu[3]};
+    if (fx != 0.0 || fy != 0.0) status |= Status::tilt_saturated;
+    if (mu_applied) *mu_applied << 0.0, 0.0, g - std::max(fz, 0.0), mu[3];
+    return status | Status::thrust_saturated_low;
   }
   // An overflow to inf (|mu| beyond 1e154) scales the horizontal part to zero, never NaN.
   const double horizontal = std::sqrt(fx * fx + fy * fy);

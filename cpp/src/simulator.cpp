@@ -170,6 +170,8 @@ const char* to_string(CrashReason reason) noexcept {
     case CrashReason::none: return "";
     case CrashReason::floor: return "floor";
     case CrashReason::tilt: return "tilt";
+    case CrashReason::non_finite: return "non_finite";
+    case CrashReason::out_of_bounds: return "out_of_bounds";
   }
   return "";
 }
@@ -190,6 +192,10 @@ void SimulatorConfig::validate() const {
   require(std::isfinite(floor_altitude), s + "floor_altitude", floor_altitude, "must be finite");
   require(std::isfinite(max_tilt_crash) && max_tilt_crash > 0.0 && max_tilt_crash <= kPi,
           s + "max_tilt_crash", max_tilt_crash, "must be in (0, pi]");
+  require(std::isfinite(max_distance) && max_distance > 0.0, s + "max_distance", max_distance,
+          "must be positive and finite");
+  require(std::isfinite(max_speed) && max_speed > 0.0, s + "max_speed", max_speed,
+          "must be positive and finite");
   require(std::isfinite(position_noise) && position_noise >= 0.0, s + "position_noise", position_noise,
           "must be finite and >= 0");
   require(std::isfinite(velocity_noise) && velocity_noise >= 0.0, s + "velocity_noise", velocity_noise,
@@ -589,7 +595,8 @@ void Simulator::write_sample(SimLog& log, const Vec3& rpy) noexcept {
   log.thrust[k] = motor_force_.sum();
   for (int i = 0; i < 4; ++i) log.motor_forces[4 * k + i] = motor_force_[i];
   log.motor_saturated[k] = motor_saturated_ ? 1 : 0;
-  log.status[k] = static_cast<std::uint32_t>(control_.status);
+  log.status[k] = static_cast<std::uint32_t>(
+      attitude_out_.command_fault ? control_.status | Status::non_finite_output : control_.status);
   log.projection_status[k] = static_cast<std::uint8_t>(control_.projection.status);
   log.lyapunov[k] = control_.lyapunov;
   put3(log.disturbance_force, disturbance_force);
@@ -622,7 +629,13 @@ bool Simulator::advance(SimLog* log) noexcept {
 
   if (crash_reason_ == CrashReason::none) {
     const double tilt_cos = 1.0 - 2.0 * (body_.q[1] * body_.q[1] + body_.q[2] * body_.q[2]);  // R33
-    if (-body_.p.z() < config_.floor_altitude) {
+    const bool finite = body_.p.allFinite() && body_.v.allFinite() && body_.q.allFinite() &&
+                        body_.omega.allFinite();
+    if (!finite) {
+      crash_reason_ = CrashReason::non_finite;
+    } else if (!(body_.p.norm() <= config_.max_distance) || !(body_.v.norm() <= config_.max_speed)) {
+      crash_reason_ = CrashReason::out_of_bounds;
+    } else if (-body_.p.z() < config_.floor_altitude) {
       crash_reason_ = CrashReason::floor;
     } else if (tilt_cos < cos_max_tilt_) {
       crash_reason_ = CrashReason::tilt;

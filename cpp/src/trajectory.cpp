@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <charconv>
 #include <cmath>
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 #include <stdexcept>
@@ -20,11 +21,11 @@ namespace {
 constexpr int kC = Trajectory::kCoefficients;
 constexpr int kCh = Trajectory::kChannels;
 
+// Shortest text that reads back as x (1e+200, not 9.9999999999999997e+199).
 std::string num(double x) {
-  std::ostringstream s;
-  s.precision(17);
-  s << x;
-  return s.str();
+  char buf[64];
+  const auto r = std::to_chars(buf, buf + sizeof buf, x);
+  return std::string(buf, r.ptr);
 }
 
 [[noreturn]] void fail(const std::string& where, const std::string& what) {
@@ -234,7 +235,88 @@ void add_straight_piece(PieceList& list, const Vec3& from, const Vec3& velocity,
   piece[3 * kC] = yaw;
 }
 
+// The largest |d^k/dt^k| of sum_i c[i] t^i over t in [0, T], k = 0..4, can be at most
+// sum_{i>=k} |c_i| i!/(i-k)! T^(i-k). Returns the largest of those bounds over k (inf when
+// it overflows) and the order k where it is reached.
+double channel_bound(const double* c, double T, int& order) {
+  double worst = 0.0;
+  order = 0;
+  for (int k = 0; k <= 4; ++k) {
+    double bound = 0.0;
+    for (int i = k; i < kC; ++i) {
+      double falling = 1.0;
+      for (int m = 0; m < k; ++m) falling *= (i - m);
+      bound += std::abs(c[i]) * falling * std::pow(T, i - k);
+    }
+    if (!(bound <= worst)) {
+      worst = bound;
+      order = k;
+    }
+  }
+  return worst;
+}
+
+const char* kChannelNames[kCh] = {"x", "y", "z", "yaw"};
+const char* kOrderNames[5] = {"value", "first derivative", "second derivative",
+                              "third derivative", "fourth derivative"};
+
+// One polynomial piece: its duration within the bounds and each channel's jet within
+// kMaxMagnitude. `what` names the piece in the message ("piece 3", "file.csv:7").
+void check_piece(const std::string& where, const std::string& what, const double* piece,
+                 double T) {
+  if (!(T <= Trajectory::kMaxDuration))
+    fail(where, what + ": duration " + num(T) + " s is beyond the bound " +
+                    num(Trajectory::kMaxDuration) + " s");
+  for (int ch = 0; ch < kCh; ++ch) {
+    int order = 0;
+    const double bound = channel_bound(piece + ch * kC, T, order);
+    if (!(bound <= Trajectory::kMaxMagnitude)) {
+      double largest = 0.0;
+      for (int i = 0; i < kC; ++i) largest = std::max(largest, std::abs(piece[ch * kC + i]));
+      fail(where, what + ", channel " + kChannelNames[ch] + ": its " + kOrderNames[order] +
+                      " can reach " + num(bound) + " over the piece's " + num(T) +
+                      " s (largest |coefficient| " + num(largest) +
+                      "), beyond the bound " + num(Trajectory::kMaxMagnitude) +
+                      " that keeps evaluation finite");
+    }
+  }
+}
+
 }  // namespace
+
+void Trajectory::check_evaluable(const std::string& where) const {
+  if (!(duration_ >= kMinDuration && duration_ <= kMaxDuration))
+    fail(where, "duration " + num(duration_) + " s must be in [" + num(kMinDuration) + ", " +
+                    num(kMaxDuration) + "] s");
+  auto bounded = [&](const char* name, double value) {
+    if (!(value <= kMaxMagnitude))
+      fail(where, std::string(name) + " can reach " + num(value) + ", beyond the bound " +
+                      num(kMaxMagnitude) + " that keeps evaluation finite");
+  };
+  bounded("|yaw|", std::abs(yaw_));
+  const double w = std::abs(rate_);
+  switch (kind_) {
+    case Kind::circle:
+      bounded("|position|", origin_.norm() + radius_);
+      for (int k = 1; k <= 4; ++k) bounded(kOrderNames[k], radius_ * std::pow(w, k));
+      break;
+    case Kind::lemniscate:
+      bounded("|position|", origin_.norm() + ax_ + ay_);
+      for (int k = 1; k <= 4; ++k)
+        bounded(kOrderNames[k], ax_ * std::pow(w, k) + 0.5 * ay_ * std::pow(2.0 * w, k));
+      break;
+    case Kind::line:
+      bounded("|position|", origin_.norm() + w * duration_);
+      bounded("speed", w);
+      break;
+    case Kind::piecewise_polynomial:
+    default:
+      for (std::size_t i = 0; i < durations_.size(); ++i)
+        check_piece(where, "piece " + std::to_string(i),
+                    coefficients_.data() + i * kCh * kC, durations_[i]);
+      break;
+  }
+}
 
 // ---------------------------------------------------------------- analytic factories
 
@@ -257,6 +339,7 @@ Trajectory Trajectory::circle(const Vec3& center, double radius, double speed, d
   t.phase_ = phase;
   t.yaw_ = yaw;
   t.duration_ = 2.0 * kPi * radius / speed;
+  t.check_evaluable(w);
   return t;
 }
 
@@ -277,6 +360,7 @@ Trajectory Trajectory::line(const Vec3& start, const Vec3& end, double speed, do
   t.rate_ = speed;
   t.yaw_ = yaw;
   t.duration_ = length / speed;
+  t.check_evaluable(w);
   return t;
 }
 
@@ -297,6 +381,7 @@ Trajectory Trajectory::lemniscate(const Vec3& center, double half_length_x, doub
   t.rate_ = 2.0 * kPi / period;
   t.yaw_ = yaw;
   t.duration_ = period;
+  t.check_evaluable(w);
   return t;
 }
 
@@ -332,6 +417,7 @@ Trajectory Trajectory::piecewise_polynomial(const std::vector<double>& durations
     t.breaks_[i + 1] = t.breaks_[i] + durations[i];
   t.duration_ = t.breaks_.back();
   if (!std::isfinite(t.duration_)) fail(w, "the total duration must be finite");
+  t.check_evaluable(w);
 
   if (periodic) {
     // The state must close: p, v, a at the end equal those at the start; yaw modulo 2 pi.
@@ -437,6 +523,9 @@ Trajectory Trajectory::turn(const Vec3& start, double heading, double turn_angle
 
 namespace {
 
+// Bytes: a Crazyswarm file of a million pieces (a few hundred times the largest known) fits.
+constexpr std::uintmax_t kMaxCsvBytes = std::uintmax_t{256} << 20;
+
 void require_gap(const std::string& w, double max_gap) {
   if (std::isnan(max_gap) || max_gap < 0.0)
     fail(w, "max_gap = " + num(max_gap) + ": must be >= 0 (inf: no check)");
@@ -518,6 +607,7 @@ Trajectory parse_crazyswarm(const std::string& text, const std::string& source,
     for (int ch = 0; ch < 4; ++ch)
       for (int k = 0; k < 8; ++k) coefficients[base + ch * kC + k] = sign[ch] * row[1 + ch * 8 + k];
     for (int ch = 0; ch < 3; ++ch) coefficients[base + ch * kC] += offset(ch);
+    check_piece(w, where(line_number), coefficients.data() + base, row[0]);
   }
   if (durations.empty()) fail(w, source + ": no trajectory pieces found");
   // Each piece must start where the previous one ended (files round to 1e-5 m or so):
@@ -551,11 +641,26 @@ Trajectory Trajectory::from_crazyswarm_csv(const std::string& path, const Vec3& 
                                            double max_gap) {
   require_finite("from_crazyswarm_csv", "offset_ned", offset_ned);
   require_gap("from_crazyswarm_csv", max_gap);
+  const std::string w = "from_crazyswarm_csv";
+  // Only a regular file of bounded size: a FIFO would block, /dev/zero never ends.
+  std::error_code error;
+  const auto status = std::filesystem::status(path, error);
+  if (error || !std::filesystem::exists(status))
+    fail(w, "cannot open file '" + path + "'" + (error ? ": " + error.message() : ""));
+  if (std::filesystem::is_directory(status)) fail(w, "'" + path + "' is a directory, not a file");
+  if (!std::filesystem::is_regular_file(status))
+    fail(w, "'" + path + "' is not a regular file (a FIFO, socket or device is not read)");
+  const auto size = std::filesystem::file_size(path, error);
+  if (error) fail(w, "cannot read the size of '" + path + "': " + error.message());
+  if (size > kMaxCsvBytes)
+    fail(w, "'" + path + "' has " + std::to_string(size) + " bytes, more than the " +
+                std::to_string(kMaxCsvBytes) + " a trajectory file may have");
   std::ifstream file(path, std::ios::binary);
-  if (!file) fail("from_crazyswarm_csv", "cannot open file '" + path + "'");
-  std::ostringstream buffer;
-  buffer << file.rdbuf();
-  return parse_crazyswarm(buffer.str(), path, offset_ned, max_gap, "from_crazyswarm_csv");
+  if (!file) fail(w, "cannot open file '" + path + "'");
+  std::string text(static_cast<std::size_t>(size), '\0');
+  file.read(text.data(), static_cast<std::streamsize>(size));
+  text.resize(static_cast<std::size_t>(file.gcount()));
+  return parse_crazyswarm(text, path, offset_ned, max_gap, w);
 }
 
 Trajectory Trajectory::from_crazyswarm_text(const std::string& text, const Vec3& offset_ned,

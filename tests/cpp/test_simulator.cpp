@@ -215,7 +215,9 @@ TEST_CASE("mixer: clipping keeps roll/pitch first, then yaw, then moves thrust")
         }
         // Thrust: the one nearest to the request within the range the torques leave.
         const Vec4 delta = out.forces - Vec4::Constant(out.wrench[0] / 4);
-        const double t = std::clamp(thrust / 4, lo - delta.minCoeff(), hi - delta.maxCoeff());
+        // The two bounds can cross by an ulp (the range left is zero): std::clamp needs lo <= hi.
+        const double low = lo - delta.minCoeff(), high = hi - delta.maxCoeff();
+        const double t = std::clamp(thrust / 4, std::min(low, high), std::max(low, high));
         CHECK(out.wrench[0] == doctest::Approx(4 * t).epsilon(1e-12));
       } else {
         CHECK(out.wrench[1] * torque.y() == doctest::Approx(out.wrench[2] * torque.x()).epsilon(1e-9));

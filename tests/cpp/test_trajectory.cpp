@@ -569,17 +569,20 @@ TEST_CASE("trajectory: turn geometry, corner speed and C^4 joints") {
 
 TEST_CASE("trajectory: sampled spline interpolates and reproduces quintics") {
   // A random quintic (with yaw) on non-uniform times: not-a-knot reproduces it exactly.
+  // Its own seeded engine: the draw does not depend on which tests ran before.
+  std::mt19937_64 engine(570);
+  auto uniform = [&](double lo, double hi) {
+    return std::uniform_real_distribution<double>(lo, hi)(engine);
+  };
   std::vector<double> times;
   double t = -1.5;
   for (int i = 0; i < 23; ++i) {
     times.push_back(t);
-    t += manreg_test::uniform(0.05, 0.4);
+    t += uniform(0.05, 0.4);
   }
   double c[4][6];
   for (auto& ch : c)
-    for (double& x : ch) x = manreg_test::uniform(-1.0, 1.0);
-  // Yaw moves less than pi between samples, so that unwrapping leaves it alone.
-  for (double& x : c[3]) x *= 0.02;
+    for (double& x : ch) x = uniform(-1.0, 1.0);
   auto poly = [&](int ch, double x, int k) {
     double sum = 0.0;
     for (int i = k; i < 6; ++i) {
@@ -589,12 +592,19 @@ TEST_CASE("trajectory: sampled spline interpolates and reproduces quintics") {
     }
     return sum;
   };
+  // Yaw moves less than pi between samples, so that unwrapping leaves it alone: scaled so
+  // that its largest step is 1 rad, whatever the draw.
+  double largest_step = 0.0;
+  for (std::size_t i = 1; i < times.size(); ++i)
+    largest_step = std::max(largest_step, std::abs(poly(3, times[i], 0) - poly(3, times[i - 1], 0)));
+  for (double& x : c[3]) x /= std::max(largest_step, 1.0);
   std::vector<Vec3> positions;
   std::vector<double> yaw;
   for (double x : times) {
     positions.emplace_back(poly(0, x, 0), poly(1, x, 0), poly(2, x, 0));
     yaw.push_back(poly(3, x, 0));
   }
+  for (std::size_t i = 1; i < yaw.size(); ++i) REQUIRE(std::abs(yaw[i] - yaw[i - 1]) <= 1.0 + 1e-12);
   const Trajectory s = Trajectory::from_samples(times, positions, yaw);
   CHECK(s.kind() == Trajectory::Kind::piecewise_polynomial);
   CHECK(s.piece_count() == 23 - 5);

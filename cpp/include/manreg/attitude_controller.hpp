@@ -45,7 +45,10 @@ struct AttitudeOutput {
   Vec3 torque = Vec3::Zero();              // N m, body frame
   Vec3 rate_setpoint = Vec3::Zero();       // rad/s, body frame
   Vec3 angular_acceleration = Vec3::Zero();  // rad/s^2 asked for
-  bool valid = true;                       // false: non-finite input, zero torque written
+  bool valid = true;                       // false: non-finite measurement, zero torque written
+  // The command was not finite: the loop flew the level hover command instead (a fault, never
+  // hidden as zero torque).
+  bool command_fault = false;
 };
 
 class AttitudeController {
@@ -58,9 +61,11 @@ class AttitudeController {
   void reset() noexcept;
 
   // One loop at the fixed rate. `rpy` = measured [roll, pitch, yaw] (rad), `omega` = gyro
-  // (rad/s, body). Allocation-free. Non-finite input writes zero torque and the command's
-  // thrust (hover thrust if that is not finite either), valid = false, and leaves the
-  // integrators untouched.
+  // (rad/s, body). Allocation-free. A non-finite measurement writes zero torque and the
+  // command's thrust (hover thrust if that is not finite either), valid = false, and leaves
+  // the integrators untouched. A non-finite command (any field) is replaced by the level
+  // hover command (m g, roll = pitch = yaw rate = 0), which the loop then flies, with
+  // command_fault = true.
   void step(const Vec3& rpy, const Vec3& omega, const AttitudeCommand& command,
             AttitudeOutput& out) noexcept;
 

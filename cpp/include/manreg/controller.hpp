@@ -80,7 +80,11 @@ class Controller {
   void reset(double t_start = 0.0) noexcept;
 
   // One control step at time t from the measured z = [p; v; psi]. Allocation-free.
-  // Non-finite z or t writes a level hover command with Status::invalid_input.
+  // Non-finite z or t (or t so far from the start or the last step that the difference
+  // overflows) writes a level hover command with Status::invalid_input. A step whose
+  // outputs would not all be finite (overflow) writes the same hover with
+  // Status::non_finite_output. Either way the state is left as it was: the next valid step
+  // is a normal one. Invariant: every output is finite, whatever the status.
   Status step(double t, const Vec7& z, ControlOutput& out) noexcept;
 
   const ControllerConfig& config() const noexcept { return config_; }
@@ -92,7 +96,13 @@ class Controller {
   // Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
   double remaining_length(double tau) const noexcept;
 
+  // Every number in `out` is finite (the final guard of step).
+  static bool output_finite(const ControlOutput& out) noexcept;
+
  private:
+  // The level hover at m g with tau and z_ref of the last good step, and `status`.
+  void write_safe_hover(ControlOutput& out, Status status) const noexcept;
+
   ControllerConfig config_;
   VehicleParams command_vehicle_;  // config_.vehicle with max_thrust applied
   CommandLimits command_limits_;   // of command_vehicle_

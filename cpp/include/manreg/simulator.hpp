@@ -12,9 +12,12 @@
 //   4. motors       targets clipped to the true motor limits; with a lag the force relaxes
 //                   toward them (exactly, inside the RK4 stages); times ModelMismatch thrust_scale
 //   5. RK4          vehicle and payload boxes together, disturbance forces at every stage
-//   6. crash check  altitude below floor_altitude, or tilt beyond max_tilt_crash
+//   6. crash check  a non-finite state, |p| or |v| beyond max_distance / max_speed, altitude
+//                   below floor_altitude, or tilt beyond max_tilt_crash
 //   7. log          row k holds the state at t_k and what was applied over [t_k, t_k+1); a crash
-//                   adds one last row with the state where it was detected.
+//                   adds one last row with the state where it was detected. A step whose
+//                   attitude loop got a non-finite command (and flew the level hover) logs
+//                   Status::non_finite_output in its status.
 #pragma once
 
 #include <array>
@@ -42,6 +45,8 @@ struct SimulatorConfig {
   double motor_time_constant = 0.0;  // s, first-order motor lag; 0 = none
   double floor_altitude = 0.0;     // m; crash when the altitude -p3 is below it
   double max_tilt_crash = 0.5 * kPi;  // rad; crash when the body z axis tilts beyond it
+  double max_distance = 1e4;       // m; crash (out_of_bounds) when |p| is beyond it
+  double max_speed = 1e3;          // m/s; crash (out_of_bounds) when |v| is beyond it
   double position_noise = 0.0;     // m, std of the mocap position
   double velocity_noise = 0.0;     // m/s, std of the mocap velocity
   double attitude_noise = 0.0;     // rad, std of the mocap yaw used by the outer loop
@@ -61,8 +66,11 @@ struct SimulatorConfig {
   int latency_steps() const noexcept;
 };
 
-enum class CrashReason : std::uint8_t { none, floor, tilt };
-const char* to_string(CrashReason reason) noexcept;  // "", "floor", "tilt"
+// non_finite: a state component (p, v, attitude, omega) is not finite; out_of_bounds: |p| or
+// |v| beyond max_distance or max_speed. Both are checked before the floor and the tilt.
+enum class CrashReason : std::uint8_t { none, floor, tilt, non_finite, out_of_bounds };
+// "", "floor", "tilt", "non_finite", "out_of_bounds"
+const char* to_string(CrashReason reason) noexcept;
 
 // The rigid body alone, integrated with RK4 on a unit quaternion (body to NED) and
 // renormalized after each step. Why a quaternion rather than R: 4 numbers instead of 9, its

@@ -19,6 +19,9 @@ enum class Status : std::uint32_t {
   reference_at_rest = 1u << 9,  // maneuver at rest at pi(z): tau advanced with the clock
   rewind_held = 1u << 10,  // pi(z) lay further back than max_rewind: tau kept after it
   arrived = 1u << 11,      // near the end of a finite maneuver (arrival_radius): tau with the clock
+  // Faults from bit 16 on. The command is then the safe level hover (thrust = m g, roll =
+  // pitch = yaw rate = 0) and the controller state is what it was before the step.
+  non_finite_output = 1u << 16,  // the control law produced a non-finite value (overflow)
 };
 
 constexpr Status operator|(Status a, Status b) noexcept {
@@ -30,5 +33,10 @@ constexpr Status operator&(Status a, Status b) noexcept {
 inline Status& operator|=(Status& a, Status b) noexcept { return a = a | b; }
 constexpr bool any(Status s) noexcept { return static_cast<std::uint32_t>(s) != 0; }
 constexpr bool has(Status s, Status flag) noexcept { return any(s & flag); }
+
+// The statuses that say the output is not the control law's: the safe hover was written.
+// Every other status comes with finite outputs (invariant of Controller::step).
+constexpr Status kFailureStatus = Status::invalid_input | Status::non_finite_output;
+constexpr bool failed(Status s) noexcept { return has(s, kFailureStatus); }
 
 }  // namespace manreg

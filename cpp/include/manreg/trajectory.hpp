@@ -38,6 +38,13 @@ class Trajectory {
   static constexpr int kChannels = 4;  // x, y, z, yaw
 
   // All factories validate their arguments and throw std::invalid_argument naming the bad one.
+  // Every trajectory can be evaluated everywhere: each factory refuses a curve whose
+  // position, yaw or any derivative up to snap can exceed kMaxMagnitude (SI units) anywhere
+  // in its domain (for polynomials the bound sum_i |c_i| i!/(i-k)! T^(i-k) of each piece),
+  // or whose duration is outside [kMinDuration, kMaxDuration].
+  static constexpr double kMaxMagnitude = 1e12;
+  static constexpr double kMinDuration = 1e-6;  // s
+  static constexpr double kMaxDuration = 1e7;   // s, about 116 days
 
   // Horizontal circle at constant speed, periodic. p(tau) = center + r [cos a, sin a, 0]
   // with a = phase + direction * (speed / r) tau; direction +1 turns from north to east
@@ -97,6 +104,8 @@ class Trajectory {
 
  private:
   Trajectory() = default;
+  // Throws std::invalid_argument (prefixed with `where`) unless the bounds above hold.
+  void check_evaluable(const std::string& where) const;
   // Position and yaw jets at tau already mapped into [0, T].
   void evaluate_inside(double tau, FlatOutput& out) const noexcept;
   template <int Order>
