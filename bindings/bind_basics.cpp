@@ -4,6 +4,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "strict_arrays.hpp"  // before any use of the Eigen casters
+
 #include <sstream>
 
 #include "manreg/feedback_linearization.hpp"
@@ -56,7 +58,9 @@ void bind_basics(py::module_& m) {
       .value("arrived", Status::arrived)
       .value("non_finite_output", Status::non_finite_output)
       .finalize();
-  m.attr("FAILURE_STATUS") = py::int_(static_cast<std::uint32_t>(kFailureStatus));
+  m.def("failed", [](Status s) { return failed(s); }, py::arg("status"),
+        "True when the status is a failure (invalid_input or non_finite_output): the output is "
+        "the safe level hover, not the control law's.");
 
   m.def("wrap_angle", &wrap_angle, py::arg("angle"), "Wrap an angle to (-pi, pi].");
 

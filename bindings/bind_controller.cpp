@@ -5,6 +5,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "strict_arrays.hpp"  // before any use of the Eigen casters
+
 #include <sstream>
 
 #include "manreg/controller.hpp"
@@ -114,9 +116,17 @@ void bind_controller(py::module_& m) {
            "Restart the maneuver at t_start (clears the integrator; next projection global).")
       .def(
           "step",
-          [](Controller& c, double t, const Eigen::Ref<const Eigen::VectorXd>& z) {
+          [](Controller& c, double t, const py::object& z) {
+            manreg_bind::require_real_array(z);  // no strings, bools, datetimes or complex
+            Eigen::VectorXd values;
+            try {
+              values = z.cast<Eigen::VectorXd>();
+            } catch (const py::cast_error&) {
+              throw py::type_error("z must be 7 numbers [p (3), v (3), psi], got " +
+                                   std::string(py::str(py::type::of(z).attr("__name__"))));
+            }
             ControlOutput out;
-            c.step(t, as_state(z), out);
+            c.step(t, as_state(values), out);
             return out;
           },
           py::arg("t"), py::arg("z"),

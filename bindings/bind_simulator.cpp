@@ -5,9 +5,12 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "strict_arrays.hpp"  // before any use of the Eigen casters
+
 #include <cstring>
 #include <optional>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -97,9 +100,29 @@ std::string fspath(const py::object& path) {
   return py::str(py::module_::import("os").attr("fspath")(path)).cast<std::string>();
 }
 
+// d[key] as T, or a ValueError naming the key and what was given (not pybind11's
+// "Unable to cast ... to C++ type '?'").
+template <typename T>
+T dict_field(const py::dict& d, const char* key, const char* expected) {
+  const py::object value = d[key];
+  try {
+    return value.cast<T>();
+  } catch (const py::cast_error&) {
+  }
+  std::string given;
+  try {
+    given = py::str(py::repr(value)).cast<std::string>();
+  } catch (const py::error_already_set&) {
+    given = "?";
+  }
+  if (given.size() > 80) given = given.substr(0, 77) + "...";
+  throw py::value_error(std::string("initial_state['") + key + "'] must be " + expected + ", got " +
+                        given + " (" + std::string(py::str(py::type::of(value).attr("__name__"))) + ")");
+}
+
 Vec3 dict_vec3(const py::dict& d, const char* key, const Vec3& fallback) {
   if (!d.contains(key)) return fallback;
-  return d[key].cast<Vec3>();
+  return dict_field<Vec3>(d, key, "3 numbers");
 }
 
 // A RigidBodyState, or a dict with p, v, omega and either R (3x3) or rpy.
@@ -118,13 +141,35 @@ RigidBodyState state_from(const py::object& obj) {
   x.p = dict_vec3(d, "p", x.p);
   x.v = dict_vec3(d, "v", x.v);
   x.omega = dict_vec3(d, "omega", x.omega);
-  if (d.contains("R")) x.R = d["R"].cast<Mat3>();
+  if (d.contains("R")) x.R = dict_field<Mat3>(d, "R", "a 3x3 rotation matrix");
   if (d.contains("rpy")) {
-    const Vec3 rpy = d["rpy"].cast<Vec3>();
+    const Vec3 rpy = dict_field<Vec3>(d, "rpy", "3 angles [roll, pitch, yaw] in rad");
     x.R = rotation_from_rpy(rpy[0], rpy[1], rpy[2]);
   }
   return x;
 }
+
+// The Simulator as Python holds it: `busy` while run() has released the GIL. Every access
+// to it checks the flag with the GIL held, so two threads never touch its state at once.
+struct PySimulator : Simulator {
+  explicit PySimulator(Simulator&& s) : Simulator(std::move(s)) {}
+  bool busy = false;
+  void require_idle() const {
+    if (busy) throw std::runtime_error("Simulator is in use by another thread");
+  }
+};
+
+// Marks the simulator busy for the scope; RuntimeError if it already is.
+struct InUse {
+  explicit InUse(PySimulator& s) : sim(s) {
+    sim.require_idle();
+    sim.busy = true;
+  }
+  ~InUse() { sim.busy = false; }
+  InUse(const InUse&) = delete;
+  InUse& operator=(const InUse&) = delete;
+  PySimulator& sim;
+};
 
 }  // namespace
 
@@ -433,11 +478,19 @@ void bind_simulator(py::module_& m) {
       .def(
           "to_npz",
           [](const SimLog& log, const py::object& path) {
+            const std::string target = fspath(path);
+            // numpy.savez writes <dir>.npz beside a directory: refuse it instead.
+            if (py::module_::import("os").attr("path").attr("isdir")(target).cast<bool>())
+            {
+              const std::string msg = "SimLog.to_npz: '" + target + "' is a directory; give a file name";
+              PyErr_SetString(PyExc_IsADirectoryError, msg.c_str());
+              throw py::error_already_set();
+            }
             py::dict d = log_dict(log);
             d["crashed"] = py::bool_(log.crashed);
             d["crash_time"] = py::float_(log.crash_time);
             d["crash_reason"] = py::str(to_string(log.crash_reason));
-            py::module_::import("numpy").attr("savez")(fspath(path), **d);
+            py::module_::import("numpy").attr("savez")(target, **d);
           },
           py::arg("path"), "Save the columns (and crashed, crash_time, crash_reason) with numpy.savez.")
       .def(
@@ -447,15 +500,18 @@ void bind_simulator(py::module_& m) {
       .def_static("csv_columns", &SimLog::csv_columns, "The CSV header, in order.");
 
   // ---- simulator -------------------------------------------------------------------------
-  py::class_<Simulator>(m, "Simulator",
+  py::class_<PySimulator>(m, "Simulator",
                         "Closed-loop Crazyflie simulation: RK4 rigid body at physics_rate, motors, the "
                         "onboard attitude loop at attitude_rate, the outer Controller at controller_rate "
-                        "(zero-order hold), mocap measurements, disturbances, crash detection.")
+                        "(zero-order hold), mocap measurements, disturbances, crash detection.\n"
+                        "Not thread-safe: run() releases the GIL, and while it runs any other call on "
+                        "the same Simulator (from another thread) raises RuntimeError. Use one "
+                        "Simulator per thread.")
       .def(py::init([](const Trajectory& trajectory, const ControllerConfig& controller_config,
                        SimulatorConfig config, const std::vector<Disturbance>& disturbances,
                        const std::optional<VehicleParams>& vehicle, const std::optional<double>& controller_start) {
              if (controller_start) config.controller_start = *controller_start;
-             return Simulator(trajectory, controller_config, config, disturbances, vehicle);
+             return PySimulator(Simulator(trajectory, controller_config, config, disturbances, vehicle));
            }),
            py::arg("trajectory"),
            py::arg_v("controller_config", ControllerConfig{}, "ControllerConfig()"),
@@ -467,7 +523,8 @@ void bind_simulator(py::module_& m) {
            "ValueError for any bad configuration, naming it.")
       .def(
           "reset",
-          [](Simulator& sim, const py::object& initial_state) {
+          [](PySimulator& sim, const py::object& initial_state) {
+            const InUse guard(sim);
             if (initial_state.is_none()) {
               sim.reset();
             } else {
@@ -477,19 +534,41 @@ void bind_simulator(py::module_& m) {
           py::arg("initial_state") = py::none(),
           "Back to t = 0. initial_state: a RigidBodyState or a dict with p, v, omega and R or rpy "
           "(missing keys: zero, identity); None: at rest, level, at p_d(0) with yaw psi_d(0).")
-      .def("run", py::overload_cast<double>(&Simulator::run), py::arg("duration"),
-           py::call_guard<py::gil_scoped_release>(),
-           "Advance `duration` seconds (or until a crash stops it) from where it is -> SimLog.")
-      .def("step", &Simulator::step, "One physics step, not logged; False once a crash stopped the run.")
-      .def_property_readonly("time", &Simulator::time, "s")
-      .def_property_readonly("state", &Simulator::state, "RigidBodyState now")
-      .def_property_readonly("motor_forces", &Simulator::motor_forces, "N per motor, now")
-      .def_property_readonly("control_output", &Simulator::control_output, "the outer loop's last output")
-      .def_property_readonly("crashed", &Simulator::crashed)
-      .def_property_readonly("crash_time", &Simulator::crash_time)
-      .def_property_readonly("crash_reason", [](const Simulator& s) { return std::string(to_string(s.crash_reason())); })
-      .def_property_readonly("stopped", &Simulator::stopped)
-      .def_property_readonly("config", &Simulator::config)
-      .def_property_readonly("true_vehicle", &Simulator::true_vehicle, "the physics (mass scaled)")
-      .def_property_readonly("controller", &Simulator::controller, py::return_value_policy::reference_internal);
+      .def(
+          "run",
+          [](PySimulator& sim, double duration) {
+            const InUse guard(sim);  // taken with the GIL held, released after it is back
+            SimLog log;
+            {
+              py::gil_scoped_release release;
+              sim.run(duration, log);
+            }
+            return log;
+          },
+          py::arg("duration"),
+          "Advance `duration` seconds (or until a crash stops it) from where it is -> SimLog. "
+          "Releases the GIL; RuntimeError if the Simulator is already in use by another thread.")
+      .def("step", [](PySimulator& s) { const InUse guard(s); return s.step(); },
+           "One physics step, not logged; False once a crash stopped the run.")
+      .def_property_readonly("time", [](const PySimulator& s) { s.require_idle(); return s.time(); }, "s")
+      .def_property_readonly("state", [](const PySimulator& s) { s.require_idle(); return s.state(); },
+                             "RigidBodyState now")
+      .def_property_readonly("motor_forces", [](const PySimulator& s) { s.require_idle(); return Vec4(s.motor_forces()); },
+                             "N per motor, now")
+      .def_property_readonly("control_output", [](const PySimulator& s) { s.require_idle(); return s.control_output(); },
+                             "the outer loop's last output")
+      .def_property_readonly("crashed", [](const PySimulator& s) { s.require_idle(); return s.crashed(); })
+      .def_property_readonly("crash_time", [](const PySimulator& s) { s.require_idle(); return s.crash_time(); })
+      .def_property_readonly("crash_reason", [](const PySimulator& s) {
+        s.require_idle();
+        return std::string(to_string(s.crash_reason()));
+      })
+      .def_property_readonly("stopped", [](const PySimulator& s) { s.require_idle(); return s.stopped(); })
+      .def_property_readonly("config", [](const PySimulator& s) { return s.config(); })
+      .def_property_readonly("true_vehicle", [](const PySimulator& s) { return s.true_vehicle(); },
+                             "the physics (mass scaled)")
+      .def_property_readonly("controller", [](const PySimulator& s) -> const Controller& {
+        s.require_idle();
+        return s.controller();
+      }, py::return_value_policy::reference_internal);
 }

@@ -5,6 +5,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "strict_arrays.hpp"  // before any use of the Eigen casters
+
 #include <optional>
 #include <sstream>
 #include <string>
@@ -20,7 +22,7 @@ using manreg::Vec3;
 
 namespace {
 
-using DoubleArray = py::array_t<double, py::array::c_style | py::array::forcecast>;
+using manreg_bind::DoubleArray;  // real numbers only (strict_arrays.hpp)
 
 // A 1-D array of taus (a scalar is refused: the vectorized calls return (N, ...) arrays).
 DoubleArray as_taus(const DoubleArray& taus, const char* name) {

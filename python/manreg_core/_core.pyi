@@ -7,7 +7,7 @@ import enum
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AttitudeCommand', 'AttitudeController', 'AttitudeGains', 'AttitudeOutput', 'ControlOutput', 'Controller', 'ControllerConfig', 'FlatOutput', 'Gains', 'Hold', 'LyapunovMetric', 'Mixer', 'MixerOutput', 'MixerStatus', 'ModelMismatch', 'Payload', 'ProjectionResult', 'ProjectionStatus', 'Projector', 'ProjectorOptions', 'RigidBody', 'RigidBodyState', 'SimLog', 'Simulator', 'SimulatorConfig', 'Status', 'TimeSource', 'Trajectory', 'TrajectoryKind', 'UniquenessTube', 'VehicleParams', 'Wind', 'achieved_virtual_input', 'body_z_axis', 'feedback_linearize', 'feedback_linearize_exact', 'lyapunov_metric', 'pd_axis_metric', 'pid_axis_metric', 'reduced_dynamics', 'rigid_body_dynamics', 'rotation_from_rpy', 'rpy_from_rotation', 'wrap_angle']
+__all__: list[str] = ['AttitudeCommand', 'AttitudeController', 'AttitudeGains', 'AttitudeOutput', 'ControlOutput', 'Controller', 'ControllerConfig', 'FlatOutput', 'Gains', 'Hold', 'LyapunovMetric', 'Mixer', 'MixerOutput', 'MixerStatus', 'ModelMismatch', 'Payload', 'ProjectionResult', 'ProjectionStatus', 'Projector', 'ProjectorOptions', 'RigidBody', 'RigidBodyState', 'SimLog', 'Simulator', 'SimulatorConfig', 'Status', 'TimeSource', 'Trajectory', 'TrajectoryKind', 'UniquenessTube', 'VehicleParams', 'Wind', 'achieved_virtual_input', 'body_z_axis', 'failed', 'feedback_linearize', 'feedback_linearize_exact', 'lyapunov_metric', 'pd_axis_metric', 'pid_axis_metric', 'reduced_dynamics', 'rigid_body_dynamics', 'rotation_from_rpy', 'rpy_from_rotation', 'wrap_angle']
 class Status(enum.IntFlag):
     """
     Flags returned by the real-time calls; several can be set at once.
@@ -15,6 +15,7 @@ class Status(enum.IntFlag):
     arrived: typing.ClassVar[Status]
     integrator_saturated: typing.ClassVar[Status]
     invalid_input: typing.ClassVar[Status]
+    non_finite_output: typing.ClassVar[Status]
     ok: typing.ClassVar[Status]
     projection_clamped: typing.ClassVar[Status]
     projection_degenerate: typing.ClassVar[Status]
@@ -791,7 +792,7 @@ class Controller:
         """
         Restart the maneuver at t_start (clears the integrator; next projection global).
         """
-    def step(self, t: typing.SupportsFloat | typing.SupportsIndex, z: typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 1]"]) -> ControlOutput:
+    def step(self, t: typing.SupportsFloat | typing.SupportsIndex, z: typing.Any) -> ControlOutput:
         """
         One control step from the measured z = [p; v; psi] at time t -> ControlOutput.
         """
@@ -1037,7 +1038,7 @@ class SimulatorConfig:
     """
     attitude_gains: AttitudeGains
     stop_on_crash: bool
-    def __init__(self, *, physics_rate: typing.SupportsFloat | typing.SupportsIndex = 1000.0, attitude_rate: typing.SupportsFloat | typing.SupportsIndex = 500.0, controller_rate: typing.SupportsFloat | typing.SupportsIndex = 100.0, motor_time_constant: typing.SupportsFloat | typing.SupportsIndex = 0.0, floor_altitude: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_tilt_crash: typing.SupportsFloat | typing.SupportsIndex = 1.5707963267948966, position_noise: typing.SupportsFloat | typing.SupportsIndex = 0.0, velocity_noise: typing.SupportsFloat | typing.SupportsIndex = 0.0, attitude_noise: typing.SupportsFloat | typing.SupportsIndex = 0.0, latency: typing.SupportsFloat | typing.SupportsIndex = 0.0, seed: typing.SupportsInt | typing.SupportsIndex = 0, log_decimation: typing.SupportsInt | typing.SupportsIndex = 1, stop_on_crash: bool = True, controller_start: typing.SupportsFloat | typing.SupportsIndex = 0.0, attitude_gains: AttitudeGains = ...) -> None:
+    def __init__(self, *, physics_rate: typing.SupportsFloat | typing.SupportsIndex = 1000.0, attitude_rate: typing.SupportsFloat | typing.SupportsIndex = 500.0, controller_rate: typing.SupportsFloat | typing.SupportsIndex = 100.0, motor_time_constant: typing.SupportsFloat | typing.SupportsIndex = 0.0, floor_altitude: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_tilt_crash: typing.SupportsFloat | typing.SupportsIndex = 1.5707963267948966, max_distance: typing.SupportsFloat | typing.SupportsIndex = 10000.0, max_speed: typing.SupportsFloat | typing.SupportsIndex = 1000.0, position_noise: typing.SupportsFloat | typing.SupportsIndex = 0.0, velocity_noise: typing.SupportsFloat | typing.SupportsIndex = 0.0, attitude_noise: typing.SupportsFloat | typing.SupportsIndex = 0.0, latency: typing.SupportsFloat | typing.SupportsIndex = 0.0, seed: typing.SupportsInt | typing.SupportsIndex = 0, log_decimation: typing.SupportsInt | typing.SupportsIndex = 1, stop_on_crash: bool = True, controller_start: typing.SupportsFloat | typing.SupportsIndex = 0.0, attitude_gains: AttitudeGains = ...) -> None:
         ...
     def __repr__(self) -> str:
         ...
@@ -1100,6 +1101,22 @@ class SimulatorConfig:
         """
     @log_decimation.setter
     def log_decimation(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def max_distance(self) -> float:
+        """
+        m; crash (out_of_bounds) when |p| is beyond it
+        """
+    @max_distance.setter
+    def max_distance(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def max_speed(self) -> float:
+        """
+        m/s; crash (out_of_bounds) when |v| is beyond it
+        """
+    @max_speed.setter
+    def max_speed(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def max_tilt_crash(self) -> float:
@@ -1389,7 +1406,7 @@ class SimLog:
     @property
     def crash_reason(self) -> str:
         """
-        '', 'floor' or 'tilt'
+        '', 'floor', 'tilt', 'non_finite' or 'out_of_bounds'
         """
     @property
     def crash_time(self) -> float:
@@ -1402,6 +1419,7 @@ class SimLog:
 class Simulator:
     """
     Closed-loop Crazyflie simulation: RK4 rigid body at physics_rate, motors, the onboard attitude loop at attitude_rate, the outer Controller at controller_rate (zero-order hold), mocap measurements, disturbances, crash detection.
+    Not thread-safe: run() releases the GIL, and while it runs any other call on the same Simulator (from another thread) raises RuntimeError. Use one Simulator per thread.
     """
     def __init__(self, trajectory: Trajectory, controller_config: ControllerConfig = ..., config: SimulatorConfig = ..., disturbances: collections.abc.Sequence[Hold | Payload | Wind | ModelMismatch] = [], vehicle: VehicleParams | None = None, *, controller_start: typing.SupportsFloat | typing.SupportsIndex | None = None) -> None:
         """
@@ -1413,7 +1431,7 @@ class Simulator:
         """
     def run(self, duration: typing.SupportsFloat | typing.SupportsIndex) -> SimLog:
         """
-        Advance `duration` seconds (or until a crash stops it) from where it is -> SimLog.
+        Advance `duration` seconds (or until a crash stops it) from where it is -> SimLog. Releases the GIL; RuntimeError if the Simulator is already in use by another thread.
         """
     def step(self) -> bool:
         """
@@ -1470,6 +1488,10 @@ def body_z_axis(roll: typing.SupportsFloat | typing.SupportsIndex, pitch: typing
     """
     R e3 (paper eq. 6); thrust acts along -R e3.
     """
+def failed(status: Status) -> bool:
+    """
+    True when the status is a failure (invalid_input or non_finite_output): the output is the safe level hover, not the control law's.
+    """
 def feedback_linearize(vehicle: VehicleParams, yaw: typing.SupportsFloat | typing.SupportsIndex, mu: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[4, 1]"]) -> tuple[AttitudeCommand, Status, typing.Annotated[numpy.typing.NDArray[numpy.float64], "[4, 1]"]]:
     """
     Virtual input mu = [mu_p (3); mu_psi] -> (AttitudeCommand, Status, mu_applied).
@@ -1511,3 +1533,4 @@ def wrap_angle(angle: typing.SupportsFloat | typing.SupportsIndex) -> float:
     """
     Wrap an angle to (-pi, pi].
     """
+__version__: str = '0.1.0'

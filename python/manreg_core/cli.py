@@ -526,7 +526,12 @@ def cmd_paper(args) -> int:
     out = _make_out(args.out)
     results: Dict[str, Dict[str, Any]] = {}
     for name, p in params.items():
-        results[name] = scenarios.run_both(name, **p)
+        try:
+            results[name] = scenarios.run_both(name, **p)
+        except ValueError as e:  # a setting the run cannot take (too long for memory, ...)
+            if args.hold_time is not None and name == "hold-circle":
+                raise UsageError(f"argument --hold-time {args.hold_time:g}: {e}") from None
+            raise
     rows = [r.row() for res in results.values() for r in res.values()]
     files = _write_metrics(rows, out, _setup_info(results))
     if args.save_logs:
@@ -588,7 +593,8 @@ def cmd_simulate(args) -> int:
         if args.start_time > 0.0:
             raise UsageError("argument --start-time: only with --trajectory")
         try:
-            scenario = scenarios.get_scenario(args.scenario or "hold-circle")
+            scenario = scenarios.get_scenario("hold-circle" if args.scenario is None
+                                              else args.scenario)
         except ValueError as e:
             raise UsageError(f"argument --scenario: {e}") from None
     params, sim_cfg, vehicle, options = _split_settings(scenario, args.settings)

@@ -49,6 +49,33 @@ _CONTROLLER_ALIASES = {
 
 DEFAULT_LOG_DECIMATION = 2  # of the 1 kHz physics steps
 
+# Bytes one logged sample takes in memory: 38 doubles and 6 bytes of flags in the C++ log,
+# about three times that once copied into numpy arrays and the metrics' derived columns.
+LOG_BYTES_PER_SAMPLE = 3 * (38 * 8 + 6)
+# A run whose log would need more than this is refused before it starts (MemoryError
+# otherwise, after minutes). MANREG_MAX_LOG_BYTES overrides it.
+MAX_LOG_BYTES = 2 * 2**30
+
+
+class RunTooLarge(ValueError):
+    """A run whose log would not fit in memory: refused before it starts."""
+
+
+def check_log_size(duration: float, sim_config: Any) -> int:
+    """The number of samples a run of `duration` s logs; RunTooLarge when the log would take
+    more than MAX_LOG_BYTES (or MANREG_MAX_LOG_BYTES) of memory."""
+    limit = float(os.environ.get("MANREG_MAX_LOG_BYTES", MAX_LOG_BYTES))
+    steps = float(duration) * float(sim_config.physics_rate)
+    samples = steps / max(1, int(sim_config.log_decimation)) + 2
+    size = samples * LOG_BYTES_PER_SAMPLE
+    if not (math.isfinite(size) and size <= limit):
+        raise RunTooLarge(
+            f"a run of duration {duration:g} s at physics_rate {sim_config.physics_rate:g} Hz, "
+            f"logged every {sim_config.log_decimation} steps, would log {samples:.3g} samples "
+            f"(about {size / 2**30:.3g} GiB), more than the {limit / 2**30:.3g} GiB allowed "
+            f"(MANREG_MAX_LOG_BYTES); shorten it, lower physics_rate or raise log_decimation")
+    return int(samples)
+
 DATA_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
 
 
@@ -574,6 +601,7 @@ def run_scenario(scenario: Union[str, Scenario], controller: str = "maneuver-reg
     setup.initial_state = state
 
     sim_config = _sim_config(sim, setup.controller_start)
+    check_log_size(setup.duration, sim_config)
     simulator = _core.Simulator(setup.trajectory, config, sim_config, list(setup.disturbances),
                                 true_vehicle)
     if state is None:
