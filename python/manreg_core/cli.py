@@ -673,6 +673,10 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except (RuntimeError, OSError, ValueError) as e:
         print(f"{sub.prog}: error: {e}", file=sys.stderr)
         return EXIT_FAILURE
+    except MemoryError:  # the size estimate missed: still no traceback
+        print(f"{sub.prog}: error: out of memory; shorten the run or log less often "
+              f"(--set sim.log_decimation=N)", file=sys.stderr)
+        return EXIT_FAILURE
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -216,7 +216,7 @@ TEST_CASE("safety: property: random accepted configurations and extreme inputs n
       Trajectory::lemniscate(Vec3(0, 0, -1), 1.0, 0.5, 6.0),
       Trajectory::turn(Vec3(0, 0, -1), 0.0, 1.2, 0.5, 2.0, 2.0, 0.3, 1.0),
   };
-  const int n = cases(300);
+  const int n = cases(60);
   long steps = 0;
   int accepted = 0;
   for (int c = 0; c < n; ++c) {

@@ -292,3 +292,12 @@ def test_log_size_estimate_matches_the_log():
     assert samples <= scenarios.check_log_size(3.0, cfg) <= samples + 2
     with pytest.raises(scenarios.RunTooLarge, match="duration 1e\\+06 s"):
         scenarios.check_log_size(1e6, cfg)
+
+
+def test_out_of_memory_is_an_error_message_not_a_traceback(capsys, monkeypatch, tmp_path):
+    def no_memory(*args, **kwargs):
+        raise MemoryError
+
+    monkeypatch.setattr(scenarios, "run_scenario", no_memory)
+    code, _, err = run(capsys, "simulate", "--out", str(tmp_path), "--quiet", "--no-figures")
+    assert code == 1 and "out of memory" in err and "Traceback" not in err
