@@ -151,6 +151,11 @@ DisturbanceSet::DisturbanceSet(const std::vector<Disturbance>& list, const Vehic
       attitude_bias_ += m->attitude_bias;
     }
   }
+  // Several mismatches multiply: the product obeys the bounds of one.
+  require(mass_scale_ >= 1.0 / kMaxModelScale && mass_scale_ <= kMaxModelScale,
+          "disturbances: the combined ModelMismatch.mass_scale", mass_scale_, "must be in [0.01, 100]");
+  require(thrust_scale_ <= kMaxModelScale, "disturbances: the combined ModelMismatch.thrust_scale",
+          thrust_scale_, "must be at most 100");
   const double mass = vehicle.mass * mass_scale_;
   const double inertia_min = vehicle.inertia.minCoeff();
 

@@ -400,6 +400,9 @@ TEST_CASE("safety: absurd disturbances are refused at construction") {
   gusts.gust_intensity = 1e300;
   CHECK_THROWS_WITH_AS(build(gusts), doctest::Contains("gust_intensity"), std::invalid_argument);
   CHECK_NOTHROW(build(ModelMismatch{2.5, 0.5, Vec3::Zero()}));
+  const ModelMismatch strong{1.0, 50.0, Vec3::Zero()};
+  CHECK_THROWS_WITH_AS(Simulator(circle, cc, SimulatorConfig{}, {strong, strong}),
+                       doctest::Contains("combined ModelMismatch.thrust_scale"), std::invalid_argument);
   SimulatorConfig bad;
   bad.max_speed = kInf;
   CHECK_THROWS_WITH_AS(Simulator(circle, cc, bad), doctest::Contains("max_speed"),
