@@ -36,6 +36,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   if (in.ConsumeBool()) config.arrival_radius = std::abs(manreg_fuzz::moderate(in, 0.1));
   if (in.ConsumeBool()) config.integral_limit = Vec3::Constant(positive(in, 1.0));
   config.project_with_integral = in.ConsumeBool();
+  // Mostly small projection tables (0 = the default size, slow to build under sanitizers).
+  config.projector.table_size =
+      in.ConsumeIntegralInRange<int>(0, 15) == 0 ? 0 : in.ConsumeIntegralInRange<int>(8, 128);
   try {
     config.validate();
   } catch (const std::invalid_argument&) {
