@@ -4,6 +4,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "strict_arrays.hpp"  // before any use of the Eigen casters
+
 #include <sstream>
 
 #include "manreg/feedback_linearization.hpp"
@@ -54,7 +56,11 @@ void bind_basics(py::module_& m) {
       .value("reference_at_rest", Status::reference_at_rest)
       .value("rewind_held", Status::rewind_held)
       .value("arrived", Status::arrived)
+      .value("non_finite_output", Status::non_finite_output)
       .finalize();
+  m.def("failed", [](Status s) { return failed(s); }, py::arg("status"),
+        "True when the status is a failure (invalid_input or non_finite_output): the output is "
+        "the safe level hover, not the control law's.");
 
   m.def("wrap_angle", &wrap_angle, py::arg("angle"), "Wrap an angle to (-pi, pi].");
 

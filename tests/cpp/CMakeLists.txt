@@ -8,6 +8,7 @@ add_executable(manreg_tests
   test_gains.cpp
   test_projection.cpp
   test_reference_time.cpp
+  test_safety.cpp
   test_simulator.cpp
   test_trajectory.cpp)
 target_link_libraries(manreg_tests PRIVATE manreg::core doctest::doctest)

@@ -72,6 +72,22 @@ class ReferenceTime {
   double remaining_length(double tau) const noexcept;
   const ReferenceTimeRules& rules() const noexcept { return rules_; }
 
+  // The state a step changes, so that a step whose output is refused can be undone.
+  struct Progress {
+    double t_start, t_prev, tau_prev, tau_reached, rate, step_dt, step_dtau;
+    FlatOutput prev_ref;
+    bool arrived, warm;
+  };
+  Progress progress() const noexcept {
+    return {t_start_, t_prev_, tau_prev_, tau_reached_, rate_, step_dt_, step_dtau_, prev_ref_,
+            arrived_, warm_};
+  }
+  void restore(const Progress& p) noexcept {
+    t_start_ = p.t_start, t_prev_ = p.t_prev, tau_prev_ = p.tau_prev;
+    tau_reached_ = p.tau_reached, rate_ = p.rate, step_dt_ = p.step_dt, step_dtau_ = p.step_dtau;
+    prev_ref_ = p.prev_ref, arrived_ = p.arrived, warm_ = p.warm;
+  }
+
  private:
   // pi(z): warm from tau_prev_ (global at start-up), held after the rewind floor.
   void project(const Projector& projector, double t, const Vec7& z, const Vec3& eta,
