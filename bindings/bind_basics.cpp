@@ -94,6 +94,11 @@ void bind_basics(py::module_& m) {
       .def_readwrite("motor_thrust_min", &VehicleParams::motor_thrust_min, "N per motor")
       .def_readwrite("motor_thrust_max", &VehicleParams::motor_thrust_max, "N per motor")
       .def_readwrite("max_tilt", &VehicleParams::max_tilt, "rad, tilt limit of the commands")
+      .def_readwrite("rotor_drag", &VehicleParams::rotor_drag,
+                     "kg/rad, [k_d, k_d, k_z]: rotor drag per rad/s of rotor speed (simulator; "
+                     "rotorpy's Crazyflie values)")
+      .def_readwrite("thrust_coefficient", &VehicleParams::thrust_coefficient,
+                     "N/(rad/s)^2, rotor thrust f = k_eta w^2 (gives the rotor speed for rotor_drag)")
       .def_property_readonly("thrust_min", &VehicleParams::thrust_min, "N, four motors")
       .def_property_readonly("thrust_max", &VehicleParams::thrust_max, "N, four motors")
       .def_property_readonly("hover_thrust", &VehicleParams::hover_thrust, "N, m g")

@@ -32,6 +32,18 @@ void bind_controller(py::module_& m) {
       .value("projection", TimeSource::projection, "maneuver regulation: tau = pi(z)")
       .finalize();
 
+  py::native_enum<DisturbanceRejection>(m, "DisturbanceRejection", "enum.Enum",
+                                        "How the law rejects steady disturbances "
+                                        "(docs/disturbance-rejection.md).")
+      .value("paper", DisturbanceRejection::paper, "eqs. 13-14 as printed")
+      .value("conditional_integration", DisturbanceRejection::conditional_integration,
+             "paper + eta integrates only within integration_band and unsaturated")
+      .value("split_integrator", DisturbanceRejection::split_integrator,
+             "+ bounded along-path integral of the speed error")
+      .value("observer", DisturbanceRejection::observer,
+             "+ disturbance observer fed forward, along-path part bounded")
+      .finalize();
+
   py::class_<ControllerConfig>(m, "ControllerConfig", "Configuration of a Controller.")
       .def(py::init([](const VehicleParams& vehicle, const Gains& gains, TimeSource time_source,
                        const ProjectorOptions& projector, const Vec3& integral_limit,
@@ -83,6 +95,17 @@ void bind_controller(py::module_& m) {
       .def_readwrite("arrival_radius", &ControllerConfig::arrival_radius,
                      "m; within this of the end point, with less path left, a finite "
                      "maneuver has arrived and the clock finishes it; 0 = never")
+      .def_readwrite("disturbance_rejection", &ControllerConfig::disturbance_rejection,
+                     "DisturbanceRejection; paper = the paper's law")
+      .def_readwrite("observer_bandwidth", &ControllerConfig::observer_bandwidth,
+                     "rad/s, bandwidth of the disturbance observer")
+      .def_readwrite("along_path_limit", &ControllerConfig::along_path_limit,
+                     "m/s^2, bound on the along-path part of the disturbance feedforward")
+      .def_readwrite("feedforward_limit", &ControllerConfig::feedforward_limit,
+                     "m/s^2, per-axis bound on the observer's estimate")
+      .def_readwrite("integration_band", &ControllerConfig::integration_band,
+                     "m; except with paper, the integrators run only within it of p_d(tau) "
+                     "and unsaturated (inf: no band)")
       .def("validate", &ControllerConfig::validate);
 
   py::class_<ControlOutput>(m, "ControlOutput", "What one control step writes.")
@@ -93,6 +116,8 @@ void bind_controller(py::module_& m) {
       .def_readonly("mu", &ControlOutput::mu, "virtual input asked for")
       .def_readonly("mu_applied", &ControlOutput::mu_applied, "virtual input after limits")
       .def_readonly("integral", &ControlOutput::integral, "integrator state eta")
+      .def_readonly("feedforward", &ControlOutput::feedforward,
+                    "m/s^2, disturbance feedforward f (mu_p -= f)")
       .def_readonly("lyapunov", &ControlOutput::lyapunov, "error in the metric P")
       .def_readonly("projection", &ControlOutput::projection)
       .def_readonly("status", &ControlOutput::status)

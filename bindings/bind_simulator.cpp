@@ -291,6 +291,9 @@ void bind_simulator(py::module_& m) {
       .def_readwrite("seed", &SimulatorConfig::seed, "measurement noise seed")
       .def_readwrite("log_decimation", &SimulatorConfig::log_decimation, "log every N physics steps")
       .def_readwrite("stop_on_crash", &SimulatorConfig::stop_on_crash)
+      .def_readwrite("rotor_drag", &SimulatorConfig::rotor_drag,
+                     "rotor drag -R D R^T (v - v_air) on the vehicle (VehicleParams.rotor_drag); "
+                     "the winds act through it")
       .def_readwrite("controller_start", &SimulatorConfig::controller_start,
                      "s; hover at p_d(0) before, the maneuver controller (restarted) from it on")
       .def_readwrite("attitude_gains", &SimulatorConfig::attitude_gains)

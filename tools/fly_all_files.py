@@ -3,7 +3,11 @@
 1 m up, optionally in a wind, and say which ones maneuver regulation did not finish.
 
     PYTHONPATH=<build>/pkg python tools/fly_all_files.py [--data DIR] [--wind X,Y,Z] [--gust S]
-        [--seed N] [--arrival-radius M]
+        [--seed N] [--arrival-radius M] [--rejection NAME] [--directions N]
+
+--directions N flies the wind's speed from N headings evenly spread around the compass
+(from --wind's heading on) instead of --wind's alone. The wind acts through the simulator's
+rotor drag (SimulatorConfig.rotor_drag).
 
 A run lasts the maneuver plus twice its length plus 5 s, so a vehicle that maneuver
 regulation slows down (a headwind) still has time to finish. Files whose pieces do not join
@@ -31,9 +35,28 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=1)
     parser.add_argument("--arrival-radius", type=float, default=None,
                         help="ControllerConfig.arrival_radius, m (default: its default)")
+    parser.add_argument("--rejection", default=None,
+                        help="ControllerConfig.disturbance_rejection (default: its default)")
+    parser.add_argument("--directions", type=int, default=1)
     args = parser.parse_args()
-    wind = np.array([float(x) for x in args.wind.split(",")])
+    base = np.array([float(x) for x in args.wind.split(",")])
+    options = {} if args.arrival_radius is None else {"arrival_radius": args.arrival_radius}
+    if args.rejection is not None:
+        options["disturbance_rejection"] = getattr(mc.DisturbanceRejection, args.rejection)
+    speed, heading = float(np.hypot(base[0], base[1])), float(np.arctan2(base[1], base[0]))
+    total_unfinished = total_crashed = 0
+    for k in range(max(args.directions, 1)):
+        a = heading + 2.0 * np.pi * k / max(args.directions, 1)
+        wind = base if args.directions <= 1 else np.array([speed * np.cos(a), speed * np.sin(a), base[2]])
+        u, c = fly(args, wind, options)
+        total_unfinished += u
+        total_crashed += c
+    if args.directions > 1:
+        print(f"all {args.directions} directions: {total_unfinished} not finished, {total_crashed} with a crash")
 
+
+def fly(args, wind, options):
+    """Every file in one wind: (files maneuver regulation did not finish, runs with a crash)."""
     flown = crashed = 0
     unfinished = []
     for path in sorted(Path(args.data).glob("*.csv")):
@@ -46,7 +69,6 @@ def main() -> None:
         dist = [mc.Wind(mean=wind, gust_intensity=args.gust, seed=args.seed)] if wind.any() else []
         scen = scenarios.trajectory_scenario(traj, path.stem, settle=2.0 * T + 5.0,
                                              disturbances=dist)
-        options = {} if args.arrival_radius is None else {"arrival_radius": args.arrival_radius}
         t, m = (scenarios.run_scenario(scen, c, controller_options=options)
                 for c in scenarios.CONTROLLERS)
         flown += 1
@@ -54,12 +76,14 @@ def main() -> None:
         if m.log["tau"][-1] < T:
             to_end = float(np.linalg.norm(m.log["p"][-1] - traj.state(T)[:3]))
             unfinished.append((path.name, T, float(m.log["tau"][-1]), m.metrics["max_path_distance"], to_end))
-    air = f"wind {args.wind} m/s, gusts {args.gust} m/s" if wind.any() else "no wind"
+    air = (f"wind {np.round(wind, 3).tolist()} m/s, gusts {args.gust} m/s" if wind.any()
+           else "no wind")
     print(f"{air}: {flown} files flown, {crashed} with a crash, maneuver regulation "
           f"finished {flown - len(unfinished)}")
     for name, T, tau, d, to_end in unfinished:
         print(f"  not finished: {name} (tau {tau:.2f} of {T:.2f} s, within {d:.3f} m of the path, "
               f"{to_end:.3f} m from its end)")
+    return len(unfinished), crashed
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 #include "manreg/controller.hpp"
 
 #include <algorithm>
+#include <cmath>
 #include <sstream>
 #include <stdexcept>
 
@@ -82,6 +83,41 @@ void ControllerConfig::validate() const {
     msg << "ControllerConfig.arrival_radius = " << arrival_radius << ": must be finite and >= 0";
     throw std::invalid_argument(msg.str());
   }
+  if (!std::isfinite(observer_bandwidth) || observer_bandwidth <= 0.0 || observer_bandwidth > 50.0) {
+    std::ostringstream msg;
+    msg << "ControllerConfig.observer_bandwidth = " << observer_bandwidth << ": must be in (0, 50] rad/s";
+    throw std::invalid_argument(msg.str());
+  }
+  if (!std::isfinite(along_path_limit) || along_path_limit < 0.0) {
+    std::ostringstream msg;
+    msg << "ControllerConfig.along_path_limit = " << along_path_limit << ": must be finite and >= 0";
+    throw std::invalid_argument(msg.str());
+  }
+  for (int i = 0; i < 3; ++i) {
+    if (!std::isfinite(feedforward_limit[i]) || feedforward_limit[i] <= 0.0) {
+      std::ostringstream msg;
+      msg << "ControllerConfig.feedforward_limit[" << i << "] = " << feedforward_limit[i]
+          << ": must be positive and finite";
+      throw std::invalid_argument(msg.str());
+    }
+  }
+  if (std::isnan(integration_band) || integration_band <= 0.0) {
+    std::ostringstream msg;
+    msg << "ControllerConfig.integration_band = " << integration_band << ": must be > 0 (inf: no band)";
+    throw std::invalid_argument(msg.str());
+  }
+  switch (disturbance_rejection) {
+    case DisturbanceRejection::paper:
+    case DisturbanceRejection::conditional_integration:
+    case DisturbanceRejection::split_integrator:
+    case DisturbanceRejection::observer: break;
+    default: {
+      std::ostringstream msg;
+      msg << "ControllerConfig.disturbance_rejection = " << static_cast<int>(disturbance_rejection)
+          << ": not a DisturbanceRejection";
+      throw std::invalid_argument(msg.str());
+    }
+  }
   if (!std::isfinite(rest_speed) || rest_speed < 0.0) {
     std::ostringstream msg;
     msg << "ControllerConfig.rest_speed = " << rest_speed << ": must be finite and >= 0";
@@ -128,6 +164,11 @@ void Controller::reset(double t_start) noexcept {
   started_ = false;
   warm_valid_ = false;
   eta_.setZero();
+  estimate_.setZero();
+  v_prev_.setZero();
+  mu_applied_prev_.setZero();
+  speed_integral_ = 0.0;
+  integrate_prev_ = false;
 }
 
 void Controller::set_time_source(TimeSource source) noexcept {
@@ -155,7 +196,11 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
     return out.status;
   }
 
-  const bool integral = k.has_integral();
+  // The observer takes the integrator's place: eta stays 0, so pi projects z itself and the
+  // law is the PD part with the feedforward (P_z is a Lyapunov matrix of that PD loop too,
+  // docs/disturbance-rejection.md).
+  const bool integral =
+      k.has_integral() && config_.disturbance_rejection != DisturbanceRejection::observer;
   Status status = Status::ok;
 
   // The reference time: the only line where tracking and maneuver regulation differ.
@@ -217,10 +262,76 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   const Vec3 e_v = z.segment<3>(zi::v) - ref.v;
   const double e_psi = wrap_angle(z[zi::psi] - ref.yaw);
 
-  out.mu.head<3>() = ref.a - k.kp.cwiseProduct(e_p) - k.kd.cwiseProduct(e_v);
+  // Disturbance rejection (docs/disturbance-rejection.md): a feedforward f, mu_p -= f, whose
+  // part along the path direction t (z_d'(tau)) stays within along_path_limit.
+  const DisturbanceRejection rejection = config_.disturbance_rejection;
+  const double dt_since = started_ ? t - t_prev_ : 0.0;
+  const double speed_ref = ref.v.norm();
+  const Vec3 tangent = speed_ref > 1e-9 ? Vec3(ref.v / speed_ref) : Vec3::Zero();
+  const auto bound_along_path = [&](Vec3& f) noexcept {
+    const double along = tangent.dot(f);
+    const double lim = config_.along_path_limit;
+    if (along > lim || along < -lim) {
+      f.noalias() += ((along > lim ? lim : -lim) - along) * tangent;
+      status |= Status::integrator_saturated;
+    }
+  };
+  Vec3 feedforward = Vec3::Zero();
+  if (rejection == DisturbanceRejection::observer) {
+    // d_hat' = L (v' - mu_applied - d_hat), one Euler step over the interval just flown.
+    if (started_ && dt_since > 0.0 && integrate_prev_) {
+      const double L = config_.observer_bandwidth;
+      const Vec3 v = z.segment<3>(zi::v);
+      estimate_.noalias() += L * ((v - v_prev_) - dt_since * (mu_applied_prev_ + estimate_));
+    }
+    // Anti-windup: the per-axis box, the along-path bound, and if moving along the path left
+    // the box (a tangent with components of both signs), a uniform scale back into it (which
+    // keeps the along-path bound).
+    for (int i = 0; i < 3; ++i) {
+      const double lim = config_.feedforward_limit[i];
+      if (estimate_[i] > lim || estimate_[i] < -lim) {
+        estimate_[i] = estimate_[i] > lim ? lim : -lim;
+        status |= Status::integrator_saturated;
+      }
+    }
+    bound_along_path(estimate_);
+    double scale = 1.0;
+    for (int i = 0; i < 3; ++i) {
+      const double size = std::abs(estimate_[i]);
+      if (size > config_.feedforward_limit[i]) scale = std::min(scale, config_.feedforward_limit[i] / size);
+    }
+    if (scale < 1.0) {
+      estimate_ *= scale;
+      status |= Status::integrator_saturated;
+    }
+    feedforward = estimate_;
+  } else if (rejection == DisturbanceRejection::split_integrator) {
+    // Along the path the projection removes the position error; the speed error's integral
+    // takes its place with tracking's position gain (a PI speed loop), bounded.
+    const double gain = k.kp.head<2>().minCoeff();
+    if (started_ && dt_since > 0.0 && integrate_prev_) speed_integral_ += dt_since * tangent.dot(e_v);
+    const double lim = config_.along_path_limit / gain;
+    if (speed_integral_ > lim || speed_integral_ < -lim) {
+      speed_integral_ = speed_integral_ > lim ? lim : -lim;
+      status |= Status::integrator_saturated;
+    }
+    feedforward = gain * speed_integral_ * tangent;
+  }
+
+  out.mu.head<3>() = ref.a - k.kp.cwiseProduct(e_p) - k.kd.cwiseProduct(e_v) - feedforward;
   if (integral) out.mu.head<3>() -= k.ki.cwiseProduct(eta_);
   out.mu[3] = ref.yaw_rate - k.kpsi * e_psi;
-  status |= feedback_linearize(command_limits_, z[zi::psi], out.mu, out.command, &out.mu_applied);
+  const Status command_status =
+      feedback_linearize(command_limits_, z[zi::psi], out.mu, out.command, &out.mu_applied);
+  status |= command_status;
+  // Conditional integration: near the path and with the command achieved.
+  const bool saturated = has(command_status, Status::thrust_saturated_high | Status::thrust_saturated_low |
+                                                 Status::tilt_saturated);
+  const bool integrate_now = rejection == DisturbanceRejection::paper ||
+                             (!saturated && e_p.norm() <= config_.integration_band);
+  v_prev_ = z.segment<3>(zi::v);
+  mu_applied_prev_ = out.mu_applied.head<3>();
+  integrate_prev_ = integrate_now;
 
   // Lyapunov function of the error dynamics, with the integrator state when present.
   Vec7 e;
@@ -231,7 +342,7 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   }
 
   // Integrator (forward Euler over the time since the last step), clamped.
-  if (integral && started_) {
+  if (integral && started_ && integrate_now) {
     const double dt = t - t_prev_;
     if (dt > 0.0) {
       eta_ += dt * e_p;
@@ -248,6 +359,7 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   out.tau = tau;
   out.z_ref << ref.p, ref.v, ref.yaw;
   out.integral = eta_;
+  out.feedforward = feedforward;
   out.status = status;
   t_prev_ = t;
   tau_prev_ = tau;

@@ -520,10 +520,27 @@ void Simulator::integrate(bool with_disturbances) noexcept {
 
   const Vec4* wrench[4] = {start, mid, mid, end};
   Packed x = pack(body_);
-  if (!with_disturbances) {
+  const bool drag = config_.rotor_drag;
+  if (drag) {
+    // D over the step from the rotor speeds at its start (f_i = k_eta w_i^2).
+    double rotor_speed_sum = 0.0;
+    for (int i = 0; i < 4; ++i)
+      rotor_speed_sum += std::sqrt(std::max(motor_force_[i], 0.0) / true_vehicle_.thrust_coefficient);
+    rotor_drag_ = rotor_speed_sum * true_vehicle_.rotor_drag;
+    air_velocity_.setZero();
+    for (int i = 0; i < disturbances_.wind_count(); ++i) air_velocity_ += disturbances_.air_velocity(i);
+  }
+  if (!with_disturbances && !drag) {
     rk4_step(x, rk_half_, rk_full_, rk_sixth_, [&](const Packed& y, int stage, Packed& k) {
       const Vec4& w = *wrench[stage];
       packed_rate<false>(true_vehicle_, y, w[0], w.tail<3>(), Vec3::Zero(), k);
+    });
+  } else if (!with_disturbances) {
+    rk4_step(x, rk_half_, rk_full_, rk_sixth_, [&](const Packed& y, int stage, Packed& k) {
+      Vec3 force = Vec3::Zero();
+      add_rotor_drag(y, force);
+      const Vec4& w = *wrench[stage];
+      packed_rate<true>(true_vehicle_, y, w[0], w.tail<3>(), force, k);
     });
   } else {
     // The boxes ride along: stage point boxes_ + c k_{stage-1}, rates into box_stages_[stage].
@@ -543,6 +560,7 @@ void Simulator::integrate(bool with_disturbances) noexcept {
       const Vec3 p = y.segment<3>(pk::p), v = y.segment<3>(pk::v), omega = y.segment<3>(pk::w);
       DisturbanceWrench d;
       disturbances_.evaluate(p, v, omega, *at, d, box_stages_[stage]);
+      if (drag) add_rotor_drag(y, d.force);
       const Vec4& w = *wrench[stage];
       packed_rate<true>(true_vehicle_, y, w[0], w.tail<3>() + d.torque, d.force, k);
     });
@@ -557,6 +575,12 @@ void Simulator::integrate(bool with_disturbances) noexcept {
     }
   }
   unpack(x, body_);
+}
+
+void Simulator::add_rotor_drag(const Packed& y, Vec3& force) const noexcept {
+  const Mat3 R = rotation_of(y.segment<4>(pk::q));
+  const Vec3 body_air = R.transpose() * (y.segment<3>(pk::v) - air_velocity_);
+  force.noalias() -= R * rotor_drag_.cwiseProduct(body_air);
 }
 
 void Simulator::write_sample(SimLog& log, const Vec3& rpy) noexcept {

@@ -37,6 +37,13 @@ void VehicleParams::validate() const {
           "four idle motors already lift more than mass * gravity");
   require(std::isfinite(max_tilt) && max_tilt > 0.0 && max_tilt < 0.5 * kPi, "max_tilt", max_tilt,
           "must be in (0, pi/2) rad");
+  for (int i = 0; i < 3; ++i) {
+    const char* names[] = {"rotor_drag[0]", "rotor_drag[1]", "rotor_drag[2]"};
+    require(std::isfinite(rotor_drag[i]) && rotor_drag[i] >= 0.0, names[i], rotor_drag[i],
+            "must be finite and >= 0");
+  }
+  require(positive(thrust_coefficient), "thrust_coefficient", thrust_coefficient,
+          "must be positive and finite");
 }
 
 }  // namespace manreg

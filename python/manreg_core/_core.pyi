@@ -7,7 +7,7 @@ import enum
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AttitudeCommand', 'AttitudeController', 'AttitudeGains', 'AttitudeOutput', 'ControlOutput', 'Controller', 'ControllerConfig', 'FlatOutput', 'Gains', 'Hold', 'LyapunovMetric', 'Mixer', 'MixerOutput', 'MixerStatus', 'ModelMismatch', 'Payload', 'ProjectionResult', 'ProjectionStatus', 'Projector', 'ProjectorOptions', 'RigidBody', 'RigidBodyState', 'SimLog', 'Simulator', 'SimulatorConfig', 'Status', 'TimeSource', 'Trajectory', 'TrajectoryKind', 'UniquenessTube', 'VehicleParams', 'Wind', 'achieved_virtual_input', 'body_z_axis', 'feedback_linearize', 'feedback_linearize_exact', 'lyapunov_metric', 'pd_axis_metric', 'pid_axis_metric', 'reduced_dynamics', 'rigid_body_dynamics', 'rotation_from_rpy', 'rpy_from_rotation', 'wrap_angle']
+__all__: list[str] = ['AttitudeCommand', 'AttitudeController', 'AttitudeGains', 'AttitudeOutput', 'ControlOutput', 'Controller', 'ControllerConfig', 'DisturbanceRejection', 'FlatOutput', 'Gains', 'Hold', 'LyapunovMetric', 'Mixer', 'MixerOutput', 'MixerStatus', 'ModelMismatch', 'Payload', 'ProjectionResult', 'ProjectionStatus', 'Projector', 'ProjectorOptions', 'RigidBody', 'RigidBodyState', 'SimLog', 'Simulator', 'SimulatorConfig', 'Status', 'TimeSource', 'Trajectory', 'TrajectoryKind', 'UniquenessTube', 'VehicleParams', 'Wind', 'achieved_virtual_input', 'body_z_axis', 'feedback_linearize', 'feedback_linearize_exact', 'lyapunov_metric', 'pd_axis_metric', 'pid_axis_metric', 'reduced_dynamics', 'rigid_body_dynamics', 'rotation_from_rpy', 'rpy_from_rotation', 'wrap_angle']
 class Status(enum.IntFlag):
     """
     Flags returned by the real-time calls; several can be set at once.
@@ -121,6 +121,22 @@ class VehicleParams:
         """
     @motor_thrust_min.setter
     def motor_thrust_min(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def rotor_drag(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        kg/rad, [k_d, k_d, k_z]: rotor drag per rad/s of rotor speed (simulator; rotorpy's Crazyflie values)
+        """
+    @rotor_drag.setter
+    def rotor_drag(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+        ...
+    @property
+    def thrust_coefficient(self) -> float:
+        """
+        N/(rad/s)^2, rotor thrust f = k_eta w^2 (gives the rotor speed for rotor_drag)
+        """
+    @thrust_coefficient.setter
+    def thrust_coefficient(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def thrust_max(self) -> float:
@@ -661,6 +677,17 @@ class TimeSource(enum.Enum):
     @classmethod
     def __new__(cls, value):
         ...
+class DisturbanceRejection(enum.Enum):
+    """
+    How the law rejects steady disturbances (docs/disturbance-rejection.md).
+    """
+    conditional_integration: typing.ClassVar[DisturbanceRejection]
+    observer: typing.ClassVar[DisturbanceRejection]
+    paper: typing.ClassVar[DisturbanceRejection]
+    split_integrator: typing.ClassVar[DisturbanceRejection]
+    @classmethod
+    def __new__(cls, value):
+        ...
 class ControllerConfig:
     """
     Configuration of a Controller.
@@ -672,6 +699,14 @@ class ControllerConfig:
     def __init__(self, *, vehicle: VehicleParams = ..., gains: Gains = ..., time_source: TimeSource = ..., projector: ProjectorOptions = ..., integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., project_with_integral: bool = True, max_thrust: typing.SupportsFloat | typing.SupportsIndex = 0.0, rest_speed: typing.SupportsFloat | typing.SupportsIndex = 0.02, branch_hysteresis: typing.SupportsFloat | typing.SupportsIndex = 0.05, max_rewind: typing.SupportsFloat | typing.SupportsIndex = 1.0, arrival_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05) -> None:
         ...
     def validate(self) -> None:
+        ...
+    @property
+    def along_path_limit(self) -> float:
+        """
+        m/s^2, bound on the along-path part of the disturbance feedforward
+        """
+    @along_path_limit.setter
+    def along_path_limit(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def arrival_radius(self) -> float:
@@ -690,12 +725,36 @@ class ControllerConfig:
     def branch_hysteresis(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
+    def disturbance_rejection(self) -> DisturbanceRejection:
+        """
+        DisturbanceRejection; paper = the paper's law
+        """
+    @disturbance_rejection.setter
+    def disturbance_rejection(self, arg0: DisturbanceRejection) -> None:
+        ...
+    @property
+    def feedforward_limit(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        m/s^2, per-axis bound on the observer's estimate
+        """
+    @feedforward_limit.setter
+    def feedforward_limit(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+        ...
+    @property
     def integral_limit(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
         """
         per-axis bound on the integrator state eta, m s
         """
     @integral_limit.setter
     def integral_limit(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+        ...
+    @property
+    def integration_band(self) -> float:
+        """
+        m; except with paper, the integrators run only within it of p_d(tau) and unsaturated (inf: no band)
+        """
+    @integration_band.setter
+    def integration_band(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def max_rewind(self) -> float:
@@ -712,6 +771,14 @@ class ControllerConfig:
         """
     @max_thrust.setter
     def max_thrust(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def observer_bandwidth(self) -> float:
+        """
+        rad/s, bandwidth of the disturbance observer
+        """
+    @observer_bandwidth.setter
+    def observer_bandwidth(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def project_with_integral(self) -> bool:
@@ -740,6 +807,11 @@ class ControlOutput:
     @property
     def command(self) -> AttitudeCommand:
         ...
+    @property
+    def feedforward(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        m/s^2, disturbance feedforward f (mu_p -= f)
+        """
     @property
     def integral(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
         """
@@ -1134,6 +1206,14 @@ class SimulatorConfig:
     def position_noise(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
+    def rotor_drag(self) -> bool:
+        """
+        rotor drag -R D R^T (v - v_air) on the vehicle (VehicleParams.rotor_drag); the winds act through it
+        """
+    @rotor_drag.setter
+    def rotor_drag(self, arg0: bool) -> None:
+        ...
+    @property
     def seed(self) -> int:
         """
         measurement noise seed
@@ -1281,7 +1361,7 @@ class Wind:
     """
     Air velocity = mean + gusts (per axis an Ornstein-Uhlenbeck process, std gust_intensity, correlation time length_scale / max(|mean|, 1 m/s), seeded); force = drag_coefficient (air velocity - vehicle velocity).
     """
-    def __init__(self, *, mean: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., gust_intensity: typing.SupportsFloat | typing.SupportsIndex = 0.0, length_scale: typing.SupportsFloat | typing.SupportsIndex = 1.0, seed: typing.SupportsInt | typing.SupportsIndex = 0, drag_coefficient: typing.SupportsFloat | typing.SupportsIndex = 0.0077) -> None:
+    def __init__(self, *, mean: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., gust_intensity: typing.SupportsFloat | typing.SupportsIndex = 0.0, length_scale: typing.SupportsFloat | typing.SupportsIndex = 1.0, seed: typing.SupportsInt | typing.SupportsIndex = 0, drag_coefficient: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
         ...
     def __repr__(self) -> str:
         ...
@@ -1511,3 +1591,4 @@ def wrap_angle(angle: typing.SupportsFloat | typing.SupportsIndex) -> float:
     """
     Wrap an angle to (-pi, pi].
     """
+__version__: str = '0.1.0'

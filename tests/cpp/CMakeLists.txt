@@ -3,6 +3,7 @@ add_executable(manreg_tests
   main.cpp
   test_allocation_counter.cpp
   test_controller.cpp
+  test_disturbance_rejection.cpp
   test_feedback_linearization.cpp
   test_gains.cpp
   test_projection.cpp

@@ -82,8 +82,11 @@ TEST_CASE("maneuver regulation converges from an offset with V non-increasing") 
 
 TEST_CASE("held still, maneuver regulation keeps its reference; tracking's runs away") {
   const Trajectory traj = paper_circle();
-  Controller tracking(traj, config_for(TimeSource::clock, Gains::crazyflie()));
-  Controller regulation(traj, config_for(TimeSource::projection, Gains::crazyflie()));
+  ControllerConfig clock = config_for(TimeSource::clock, Gains::crazyflie());
+  ControllerConfig projection = config_for(TimeSource::projection, Gains::crazyflie());
+  clock.disturbance_rejection = projection.disturbance_rejection = DisturbanceRejection::paper;
+  Controller tracking(traj, clock);
+  Controller regulation(traj, projection);
   Vec7 held = traj.state(0.0);
   held.segment<3>(3).setZero();  // held in the hand at p_d(0), not moving
   ControlOutput a, b;

@@ -450,7 +450,9 @@ TEST_CASE("payload: thread slack then taut, tension >= 0, dragged at kinetic fri
   const double g = VehicleParams{}.gravity;
   Payload payload;
   payload.friction_coefficient = 0.5;
-  Simulator sim(line, controller_config(TimeSource::projection), SimulatorConfig{}, {payload});
+  ControllerConfig paper_law = controller_config(TimeSource::projection);
+  paper_law.disturbance_rejection = DisturbanceRejection::paper;  // which the box slows down
+  Simulator sim(line, paper_law, SimulatorConfig{}, {payload});
   const SimLog log = sim.run(10.0);
   REQUIRE_FALSE(log.crashed);
   const Vec3 box0 = row3(log.payload_position, 0);
@@ -569,6 +571,7 @@ TEST_CASE("wind: linear drag force, the same seed gives the same log, another se
   wind.mean = Vec3(1.0, 0.5, 0.0);
   wind.gust_intensity = 0.5;
   wind.seed = 7;
+  wind.drag_coefficient = 7.7e-3;  // an isotropic drag on top of the rotor drag
   SimulatorConfig config;
   config.position_noise = 1e-3;
   config.seed = 3;

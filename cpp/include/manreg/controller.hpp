@@ -20,6 +20,16 @@ enum class TimeSource : std::uint8_t {
   projection,  // maneuver regulation: tau = pi(z)
 };
 
+// How the law rejects steady disturbances (docs/disturbance-rejection.md). The feedforward
+// terms enter as mu_p -= f; their part along the path (the reference velocity at tau) is
+// bounded by along_path_limit, so that a hand holding the vehicle back outpushes it.
+enum class DisturbanceRejection : std::uint8_t {
+  paper,                    // eqs. 13-14 as printed, integrator eta always on (clamped)
+  conditional_integration,  // paper + eta integrates only near the path and unsaturated
+  split_integrator,         // + along-path integral of the speed error, bounded
+  observer,                 // + disturbance observer on p'' = mu + d, along-path part bounded
+};
+
 struct ControllerConfig {
   VehicleParams vehicle{};
   Gains gains{};
@@ -54,6 +64,19 @@ struct ControllerConfig {
   // centimetres short of a rest end (where the maneuver is too slow to out-push it) never
   // finishes. 0 = never.
   double arrival_radius = 0.05;
+  DisturbanceRejection disturbance_rejection = DisturbanceRejection::observer;
+  // rad/s, bandwidth L of the observer: d_hat' = L (d - d_hat) on p'' = mu_applied + d.
+  double observer_bandwidth = 4.0;
+  // m/s^2, bound on the along-path part of the feedforward (observer, split_integrator): on
+  // the 29 g Crazyflie 0.75 m/s^2 is 22 mN, a hand's push is ~1 N.
+  double along_path_limit = 0.75;
+  // m/s^2, per-axis bound on the observer's estimate (anti-windup): horizontally 44 mN on the
+  // Crazyflie (its rotor drag at 6 m/s of air), vertically 30 % of its weight.
+  Vec3 feedforward_limit{1.5, 1.5, 3.0};
+  // m. Except with `paper`, the integrators (eta, the observer, the along-path integral)
+  // integrate only while ||p - p_d(tau)|| is within it and the command is not saturated
+  // (conditional integration). inf = no band.
+  double integration_band = 0.1;
 
   void validate() const;  // throws std::invalid_argument naming the bad value
 };
@@ -65,6 +88,7 @@ struct ControlOutput {
   Vec4 mu = Vec4::Zero();     // virtual input asked for
   Vec4 mu_applied = Vec4::Zero();  // what the command achieves after limits
   Vec3 integral = Vec3::Zero();    // eta
+  Vec3 feedforward = Vec3::Zero();  // m/s^2, disturbance feedforward f (mu_p -= f)
   double lyapunov = 0.0;      // ||z - z_d(tau)||_P^2 (plus the integral terms with PID)
   ProjectionResult projection{};  // valid in maneuver regulation
   Status status = Status::ok;
@@ -110,6 +134,12 @@ class Controller {
   bool started_ = false;     // t_prev_ valid: integrate from it
   bool warm_valid_ = false;  // tau_prev_ valid: warm-start the projection from it
   Vec3 eta_ = Vec3::Zero();
+  // Disturbance rejection state (see DisturbanceRejection).
+  Vec3 estimate_ = Vec3::Zero();    // observer d_hat, m/s^2
+  Vec3 v_prev_ = Vec3::Zero();      // measured velocity of the last step
+  Vec3 mu_applied_prev_ = Vec3::Zero();  // mu_p applied since the last step
+  double speed_integral_ = 0.0;     // split_integrator: int (v - v_d) . t dt, m
+  bool integrate_prev_ = false;     // the last step allowed integration
 };
 
 }  // namespace manreg

@@ -58,14 +58,17 @@ struct Payload {
 // gust_intensity and correlation time length_scale / V, V = max(|mean|, 1 m/s), discretized
 // exactly at the physics step, seeded. V does not depend on the vehicle, so every controller
 // meets the same gust history for a given seed.
-// Default drag: Foerster 2015's Crazyflie rotor-drag coefficient 9.2e-7 kg/rad times the
-// four rotors' hover speed (~8400 rad/s in total): 7.7e-3 N s/m.
+// The air velocity also enters the simulator's rotor drag (SimulatorConfig.rotor_drag, on by
+// default), which is the Crazyflie's main aerodynamic force; drag_coefficient is an
+// isotropic drag on top of it (0 by default, as rotorpy's parasitic c_D). Without rotor drag,
+// Foerster 2015's rotor-drag coefficient 9.2e-7 kg/rad times the four rotors' hover speed
+// (~8400 rad/s in total), 7.7e-3 N s/m, is the value that models the same force.
 struct Wind {
   Vec3 mean = Vec3::Zero();       // m/s, NED
   double gust_intensity = 0.0;    // m/s, std per axis
   double length_scale = 1.0;      // m
   std::uint64_t seed = 0;
-  double drag_coefficient = 7.7e-3;  // N s/m
+  double drag_coefficient = 0.0;  // N s/m, on top of the rotor drag
 
   void validate() const;
 };

@@ -49,6 +49,11 @@ struct SimulatorConfig {
   std::uint64_t seed = 0;          // measurement noise
   int log_decimation = 1;          // log every N physics steps
   bool stop_on_crash = true;
+  // Rotor drag on the true vehicle: F = -R D R^T (v - v_air), D = diag(vehicle.rotor_drag) times
+  // the summed rotor speeds sum_i sqrt(f_i / thrust_coefficient) (the motor forces at the start
+  // of the physics step), v_air the sum of the winds' air velocities. Not in the log's
+  // disturbance_force. false: no rotor drag (the paper's model).
+  bool rotor_drag = true;
   // Before this time the outer loop is a hover controller at p_d(0) (same gains, level,
   // yaw psi_d(0)); from it on, the maneuver controller, restarted at controller_start.
   double controller_start = 0.0;   // s
@@ -177,6 +182,8 @@ class Simulator {
   // Whether any disturbance acts this step (after begin_step); when none does, RK4 skips them.
   bool disturbed() const noexcept;
   void integrate(bool with_disturbances) noexcept;
+  // Rotor drag at one RK4 stage (packed state y); adds to force.
+  void add_rotor_drag(const Eigen::Matrix<double, 14, 1>& y, Vec3& force) const noexcept;
 
   SimulatorConfig config_;
   Controller controller_;
@@ -209,6 +216,8 @@ class Simulator {
   Vec4 motor_force_ = Vec4::Zero();   // N per motor, applied now (after thrust_scale)
   Vec4 target_wrench_ = Vec4::Zero();  // true wrench of thrust_scale motor_target_
   bool motor_saturated_ = false;
+  Vec3 rotor_drag_ = Vec3::Zero();  // N s/m, body diagonal of D over this physics step
+  Vec3 air_velocity_ = Vec3::Zero();  // m/s NED, summed winds over this physics step
   ControlOutput control_{};
   AttitudeOutput attitude_out_{};
   MixerOutput mixer_out_{};

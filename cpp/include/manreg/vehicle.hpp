@@ -15,6 +15,15 @@ struct VehicleParams {
   double motor_thrust_min = 0.0128;    // N per motor (idle)
   double motor_thrust_max = 0.12;      // N per motor
   double max_tilt = 0.5235987755982988;  // rad (30 deg): command limit on the tilt of the thrust axis
+  // Rotor drag (the H force), for the simulator: each rotor at speed w_i exerts
+  // -w_i diag(k_d, k_d, k_z) (body-frame air-relative velocity), so the vehicle feels
+  // -R D R^T (v - v_air) with D = diag(rotor_drag) sum_i w_i, w_i = sqrt(f_i / thrust_coefficient).
+  // Values: rotorpy's Crazyflie (vehicles/crazyflie_params.py: k_d 10.2506e-7, k_z 7.553e-7
+  // kg/rad, k_eta 2.3e-8 N/(rad/s)^2), after Foerster 2015 (ETH, "System identification of the
+  // Crazyflie 2.0"); the linear model is Kai et al. 2017 / Faessler et al. 2018 (RA-L).
+  // At hover D_xy = 7.2e-3 N s/m.
+  Vec3 rotor_drag{10.2506e-7, 10.2506e-7, 7.553e-7};  // kg/rad: [k_d, k_d, k_z], body x, y, z
+  double thrust_coefficient = 2.3e-8;                 // N/(rad/s)^2, f = k_eta w^2 per rotor
 
   double thrust_min() const noexcept { return 4.0 * motor_thrust_min; }
   double thrust_max() const noexcept { return 4.0 * motor_thrust_max; }
