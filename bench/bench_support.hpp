@@ -157,8 +157,9 @@ inline QuerySet controller_queries(const manreg::Trajectory& traj, manreg::TimeS
 // the figure8). The caller counts what it wants from `out`.
 class ControllerReplay {
  public:
-  ControllerReplay(const manreg::Trajectory& traj, manreg::TimeSource source)
-      : controller_(traj, config(source)), queries_(controller_queries(traj, source)) {}
+  ControllerReplay(const manreg::Trajectory& traj, manreg::TimeSource source,
+                   manreg::DisturbanceRejection rejection = manreg::ControllerConfig{}.disturbance_rejection)
+      : controller_(traj, config(source, rejection)), queries_(controller_queries(traj, source)) {}
   void step(manreg::ControlOutput& out) noexcept {
     if (next_ == queries_.size()) {
       next_ = 0;
@@ -169,9 +170,10 @@ class ControllerReplay {
   }
 
  private:
-  static manreg::ControllerConfig config(manreg::TimeSource source) {
+  static manreg::ControllerConfig config(manreg::TimeSource source, manreg::DisturbanceRejection rejection) {
     manreg::ControllerConfig c;
     c.time_source = source;
+    c.disturbance_rejection = rejection;
     return c;
   }
   manreg::Controller controller_;

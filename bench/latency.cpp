@@ -231,12 +231,15 @@ void feedback_linearization(const Options& o) {
   }));
 }
 
-void controller_step(const Options& o, Shape shape, manreg::TimeSource source, double target_p50) {
+void controller_step(const Options& o, Shape shape, manreg::TimeSource source, double target_p50,
+                     bool paper_law = false) {
   const std::string name = std::string("Controller::step ") +
                            (source == manreg::TimeSource::clock ? "tracking, " : "regulation, ") +
-                           manreg_bench::name(shape);
+                           manreg_bench::name(shape) + (paper_law ? ", paper law" : "");
   if (!selected(o, name)) return;
-  manreg_bench::ControllerReplay replay(manreg_bench::make_trajectory(shape), source);
+  manreg_bench::ControllerReplay replay(manreg_bench::make_trajectory(shape), source,
+                                        paper_law ? manreg::DisturbanceRejection::paper
+                                                  : manreg::ControllerConfig{}.disturbance_rejection);
   manreg::ControlOutput out;
   long calls = 0, evals = 0, iters = 0, fallbacks = 0;
   Row row = measure(o, name, [&](long) {
@@ -383,6 +386,7 @@ int main(int argc, char** argv) {
   feedback_linearization(o);
   controller_step(o, Shape::circle, manreg::TimeSource::clock, 0);
   controller_step(o, Shape::circle, manreg::TimeSource::projection, 300);
+  controller_step(o, Shape::circle, manreg::TimeSource::projection, 300, true);
   controller_step(o, Shape::figure8, manreg::TimeSource::projection, 300);
 #ifdef MANREG_BENCH_HAVE_SIMULATOR
   simulator_step(o, manreg::TimeSource::projection, 1000);

@@ -338,6 +338,13 @@ def _make_out(path: str) -> str:
 
 
 def _convert_like(current: Any, text: str, what: str) -> Any:
+    import enum
+
+    if isinstance(current, enum.Enum):  # e.g. controller.disturbance_rejection=paper
+        names = [m.name for m in type(current)]
+        if text not in names:
+            raise UsageError(f"{what}: expected one of {', '.join(names)}, got {text!r}")
+        return type(current)[text]
     if isinstance(current, bool):
         low = text.lower()
         if low in ("1", "true", "yes", "on"):
@@ -526,7 +533,8 @@ def cmd_paper(args) -> int:
     out = _make_out(args.out)
     results: Dict[str, Dict[str, Any]] = {}
     for name, p in params.items():
-        results[name] = scenarios.run_both(name, **p)
+        # The paper's law on the paper's model (no rotor drag): docs/paper reproduces.
+        results[name] = scenarios.run_both(name, **scenarios.PAPER_SETUP, **p)
     rows = [r.row() for res in results.values() for r in res.values()]
     files = _write_metrics(rows, out, _setup_info(results))
     if args.save_logs:

@@ -49,6 +49,13 @@ _CONTROLLER_ALIASES = {
 
 DEFAULT_LOG_DECIMATION = 2  # of the 1 kHz physics steps
 
+# run_scenario keyword arguments of the paper's setting: its law (eqs. 13-14 with the
+# integrator, no disturbance feedforward) on its model (no rotor drag). `manreg paper` uses it.
+PAPER_SETUP: Dict[str, Any] = {
+    "sim": {"rotor_drag": False},
+    "controller_options": {"disturbance_rejection": _core.DisturbanceRejection.paper},
+}
+
 DATA_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "data")
 
 
@@ -391,6 +398,52 @@ _FIGURE8_PARAMS = {
     "settle": Param(2.0, "s, flown after the maneuver's end", minimum=0.0),
 }
 
+# Steady wind relative to the maneuver's first heading (the direction of p_d(1 s) - p_d(0)):
+# head = against it, tail = with it, cross = 90 degrees to its right (seen from above). On a
+# circle every direction is met once a lap; the start fixes which one is met first.
+WIND_DIRECTIONS: Tuple[str, ...] = ("head", "tail", "cross")
+WIND_SPEEDS: Tuple[float, ...] = (0.5, 1.0, 1.5)  # m/s, the table's (tools/disturbance_table.py)
+
+
+def steady_wind(trajectory: Any, direction: str, speed: float):
+    """A Wind of `speed` m/s from `direction` (head, tail, cross) of the trajectory's first
+    heading, no gusts; it acts through the simulator's rotor drag."""
+    if direction not in WIND_DIRECTIONS:
+        raise ValueError(f"wind direction must be one of {WIND_DIRECTIONS}, got {direction!r}")
+    states = np.asarray(trajectory.states(np.array([0.0, min(1.0, trajectory_duration(trajectory))])))
+    heading = states[1, :2] - states[0, :2]
+    heading = heading / np.linalg.norm(heading)
+    right = np.array([-heading[1], heading[0]])  # NED: x north, y east; right of north is east
+    air = {"head": -heading, "tail": heading, "cross": right}[direction]
+    return _core.Wind(mean=np.array([air[0] * speed, air[1] * speed, 0.0]))
+
+
+def _wind_params(direction: str) -> Dict[str, Param]:
+    return {"wind_speed": Param(1.0, f"m/s, steady {direction} wind (0.5, 1, 1.5 in the table)",
+                                minimum=0.0)}
+
+
+def _build_circle_wind(direction: str):
+    def build(p: Dict[str, Any]) -> Setup:
+        setup = _build_circle(p)
+        if p["wind_speed"] > 0.0:
+            setup.disturbances = [steady_wind(setup.trajectory, direction, p["wind_speed"])]
+        return setup
+    return build
+
+
+def _build_figure8_wind(direction: str):
+    def build(p: Dict[str, Any]) -> Setup:
+        setup = _build_figure8({**p, "wind_mean": (0.0, 0.0, 0.0), "gust": 0.0})
+        if p["wind_speed"] > 0.0:
+            setup.disturbances = [steady_wind(setup.trajectory, direction, p["wind_speed"])]
+        return setup
+    return build
+
+
+_FIGURE8_STEADY_PARAMS = {k: v for k, v in _FIGURE8_PARAMS.items()
+                          if k not in ("wind_mean", "gust", "seed")}
+
 SCENARIOS: Dict[str, Scenario] = {}
 
 
@@ -433,6 +486,31 @@ register(Scenario(
     name="turn",
     description="The payload-turn maneuver without the payload",
     params=_TURN_PARAMS, builder=lambda p: _build_turn(p), layout="payload"))
+
+
+for _direction in WIND_DIRECTIONS:
+    register(Scenario(
+        name=f"circle-{_direction}-wind",
+        description=f"The circle (two laps) in a steady {_direction} wind (relative to its "
+                    f"first heading), with rotor drag",
+        params={**_CIRCLE_PARAMS, "laps": Param(2.0, "number of laps flown", positive=True),
+                **_wind_params(_direction)},
+        builder=_build_circle_wind(_direction)))
+    register(Scenario(
+        name=f"figure8-{_direction}-wind",
+        description=f"The Crazyswarm2 figure8 in a steady {_direction} wind (relative to its "
+                    f"first heading), no gusts, with rotor drag",
+        params={**_FIGURE8_STEADY_PARAMS, **_wind_params(_direction)},
+        builder=_build_figure8_wind(_direction)))
+
+# A box twice the paper's: its horizontal pull while sliding (mu m g sin a / (sin a + mu cos a),
+# a = acos(1 / 1.05) the thread's angle) is 17 mN, below the 22 mN along-path bound of the
+# default disturbance rejection (ControllerConfig.along_path_limit 0.75 m/s^2 on 29 g).
+register(Scenario(
+    name="payload-turn-heavy",
+    description="payload-turn with a 10 g box (twice the paper's)",
+    params={**_PAYLOAD_PARAMS, "box_mass": Param(0.010, "kg, the box on the floor", positive=True)},
+    builder=_build_payload_turn, layout="payload"))
 
 
 def get_scenario(name: Union[str, Scenario]) -> Scenario:

@@ -237,12 +237,12 @@ def test_reference_state_is_on_the_reference():
 
 @pytest.fixture(scope="module")
 def hold():
-    return scenarios.run_both("hold-circle")
+    return scenarios.run_both("hold-circle", **scenarios.PAPER_SETUP)  # the paper's law and model
 
 
 @pytest.fixture(scope="module")
 def payload():
-    return scenarios.run_both("payload-turn")
+    return scenarios.run_both("payload-turn", **scenarios.PAPER_SETUP)
 
 
 def test_both_controllers_use_the_same_gains(hold):
@@ -416,8 +416,12 @@ def test_raw_figure8_from_a_hover_is_flown_once(max_rewind, arrival_radius, craz
         str(crazyswarm_dir / "crazyswarm__scripts__figure8.csv"), np.array([0.0, 0.0, -1.0]))
     T = traj.duration
     scen = scenarios.trajectory_scenario(traj, "figure8-raw", settle=6.0)
-    options = {"max_rewind": max_rewind, "arrival_radius": arrival_radius}
-    r = scenarios.run_scenario(scen, "maneuver-regulation", controller_options=options)
+    # The paper's law and model: the lag that confuses pi is theirs (the observer removes most).
+    paper = scenarios.PAPER_SETUP
+    options = {"max_rewind": max_rewind, "arrival_radius": arrival_radius,
+               **paper["controller_options"]}
+    r = scenarios.run_scenario(scen, "maneuver-regulation", controller_options=options,
+                               sim=paper["sim"])
     log = r.log
     tau = log["tau"]
     reached = np.maximum.accumulate(np.minimum(tau, T))
@@ -436,7 +440,7 @@ def test_raw_figure8_from_a_hover_is_flown_once(max_rewind, arrival_radius, craz
         assert np.linalg.norm(log["v"][-1]) < 0.05
         # as close to the path as tracking, which keeps the clock (12 cm here, the attitude
         # loop's lag on a 1.3 m/s figure)
-        track = scenarios.run_scenario(scen, "tracking").metrics
+        track = scenarios.run_scenario(scen, "tracking", **paper).metrics
         assert r.metrics["max_path_distance"] <= track["max_path_distance"]
         assert r.metrics["mean_path_distance"] <= 1.1 * track["mean_path_distance"]
     else:
@@ -493,8 +497,10 @@ def test_arrival_finishes_a_maneuver_a_headwind_holds_short_of_its_end(arrival_r
     T = traj.duration
     wind = [mc.Wind(mean=np.array([1.0, 0.0, 0.0]), gust_intensity=0.3, seed=1)]
     scen = scenarios.trajectory_scenario(traj, "sequence", settle=2.0 * T + 5.0, disturbances=wind)
+    # The paper's law (the default observer rejects this wind and finishes without arrival).
     r = scenarios.run_scenario(scen, "maneuver-regulation",
-                               controller_options={"arrival_radius": arrival_radius})
+                               controller_options={"arrival_radius": arrival_radius,
+                                                   "disturbance_rejection": mc.DisturbanceRejection.paper})
     log = r.log
     end = traj.state(T)[:3]
     arrived = (log["status"].astype(np.int64) & int(mc.Status.arrived)) != 0

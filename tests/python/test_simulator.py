@@ -153,7 +153,8 @@ def test_npz_and_csv_files_read_back(tmp_path):
 
 def test_same_seed_same_log_other_seed_other_log():
     def run(seed):
-        sim = simulator([m.Wind(mean=[0.5, 0.0, 0.0], gust_intensity=0.4, seed=seed)],
+        sim = simulator([m.Wind(mean=[0.5, 0.0, 0.0], gust_intensity=0.4, seed=seed,
+                                drag_coefficient=7.7e-3)],
                         position_noise=1e-3, velocity_noise=1e-3, seed=seed)
         return sim.run(2.0).as_dict()
 
