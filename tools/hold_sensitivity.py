@@ -73,7 +73,9 @@ CASES = [
 def main() -> None:
     print(f"{'case':32} {'tracking peak':>13} {'fell':>5} {'MR peak':>8} {'ratio':>6}")
     for name, options in CASES:
-        r = {c: scenarios.run_scenario("hold-circle", c, **options).metrics
+        paper = {**scenarios.PAPER_SETUP, **options,  # manreg paper's law and model
+                 "sim": {**scenarios.PAPER_SETUP["sim"], **options.get("sim", {})}}
+        r = {c: scenarios.run_scenario("hold-circle", c, **paper).metrics
              for c in ("tracking", "maneuver-regulation")}
         t, m = r["tracking"], r["maneuver-regulation"]
         print(f"{name:32} {t['peak_speed']:10.3f} m/s {'yes' if t['crashed'] else 'no':>5} "

@@ -27,7 +27,8 @@ enum class DisturbanceRejection : std::uint8_t {
   paper,                    // eqs. 13-14 as printed, integrator eta always on (clamped)
   conditional_integration,  // paper + eta integrates only near the path and unsaturated
   split_integrator,         // + along-path integral of the speed error, bounded
-  observer,                 // + disturbance observer on p'' = mu + d, along-path part bounded
+  observer,                 // + disturbance observer on p'' = mu + d, along-path part bounded;
+                            //   it replaces eta (kept 0, so pi projects z itself)
 };
 
 struct ControllerConfig {
