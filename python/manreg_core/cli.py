@@ -345,6 +345,13 @@ def _make_out(path: str) -> str:
 
 
 def _convert_like(current: Any, text: str, what: str) -> Any:
+    import enum
+
+    if isinstance(current, enum.Enum):  # e.g. controller.disturbance_rejection=paper
+        names = [m.name for m in type(current)]
+        if text not in names:
+            raise UsageError(f"{what}: expected one of {', '.join(names)}, got {text!r}")
+        return type(current)[text]
     if isinstance(current, bool):
         low = text.lower()
         if low in ("1", "true", "yes", "on"):
@@ -533,8 +540,9 @@ def cmd_paper(args) -> int:
     out = _make_out(args.out)
     results: Dict[str, Dict[str, Any]] = {}
     for name, p in params.items():
+        # The paper's law on the paper's model (no rotor drag): docs/paper reproduces.
         try:
-            results[name] = scenarios.run_both(name, **p)
+            results[name] = scenarios.run_both(name, **scenarios.PAPER_SETUP, **p)
         except ValueError as e:  # a setting the run cannot take (too long for memory, ...)
             if args.hold_time is not None and name == "hold-circle":
                 raise UsageError(f"argument --hold-time {args.hold_time:g}: {e}") from None

@@ -71,6 +71,11 @@ PARAMETERS: Dict[str, SweepParam] = {
     "leash_time": SweepParam(0.5, "s, the leash law's lead", 0.0, 10.0),
     "update_gain": SweepParam(10.0, "the update law's mu", 0.0, 1e4),
     "stretch_xy_error_max": SweepParam(2.0, "m, the PX4 law's horizontal error limit", 0.0, 100.0),
+    # The time laws are compared on the paper's inner law and model by default; 1 flies the
+    # library's defaults (the disturbance observer, rotor drag in the simulator).
+    "observer": SweepParam(0.0, "1 = the disturbance-observer law, 0 = the paper's law", 0.0, 1.0, True),
+    "rotor_drag": SweepParam(0.0, "1 = rotor drag in the simulator, 0 = none (the paper's model)",
+                             0.0, 1.0, True),
 }
 
 ANALYTIC_TRAJECTORIES = ("hold-circle", "circle", "figure8", "turn", "payload-turn")
@@ -340,6 +345,8 @@ def flight_spec(cell: Mapping[str, Any], data_dir: Optional[str] = None):
     config.leash_time = cell["leash_time"]
     config.update_gain = cell["update_gain"]
     config.stretch_xy_error_max = cell["stretch_xy_error_max"]
+    config.disturbance_rejection = (_core.DisturbanceRejection.observer if cell["observer"]
+                                    else _core.DisturbanceRejection.paper)
     seed = int(cell["seed"])
     rate = cell["physics_rate"]
     latency = round(cell["latency"] * rate) / rate
@@ -347,6 +354,7 @@ def flight_spec(cell: Mapping[str, Any], data_dir: Optional[str] = None):
                                 position_noise=cell["position_noise"],
                                 velocity_noise=cell["velocity_noise"],
                                 controller_start=setup.controller_start)
+    sim.rotor_drag = bool(cell["rotor_drag"])
     disturbances = list(setup.disturbances)
     if cell["wind_speed"] > 0.0 or cell["gust"] > 0.0:
         a = math.radians(cell["wind_direction"])
@@ -363,7 +371,7 @@ def flight_spec(cell: Mapping[str, Any], data_dir: Optional[str] = None):
     metrics = _core.FlightMetricsOptions(t_eval=setup.t_eval,
                                          sample_every=max(1, int(round(rate / cell["metrics_rate"]))))
     key = (cell["trajectory"], cell["hold_time"], data_dir, cell["law"], scale, cell["max_thrust"],
-           cell["leash_time"], cell["update_gain"], cell["stretch_xy_error_max"])
+           cell["leash_time"], cell["update_gain"], cell["stretch_xy_error_max"], cell["observer"])
     prototype = _PROTOTYPES.get(key)
     if prototype is None:
         prototype = _core.ControllerPrototype(setup.trajectory, config)

@@ -105,7 +105,8 @@ def _check_flight(emu: Emulator, log: Path, maneuver: str, controller: str, tmp_
     else:
         traj = m.Trajectory.from_crazyswarm_csv(str(FIGURE8), np.array([0.0, 0.0, -1.0]))
     scen = scenarios.trajectory_scenario(traj, name=maneuver, hover_time=1.0, settle=0.5)
-    sim = scenarios.run_scenario(scen, controller, disturbances=[])
+    # the emulator's physics has no rotor drag (docs/crazyflie.md): nor has this simulation
+    sim = scenarios.run_scenario(scen, controller, disturbances=[], sim={"rotor_drag": False})
     sim_npz = tmp_path / f"sim_{controller}.npz"
     sim.simlog.to_npz(str(sim_npz))
     res = commands.compare_logs((cols, meta), commands.load_log(str(sim_npz)), start_b=1.0)

@@ -44,7 +44,8 @@ def same(a, b, rel=1e-9, abs_=1e-12):
 ])
 def test_cpp_metrics_equal_metrics_py_on_the_full_log(case):
     name, controller, params, cell_params = case
-    reference = scenarios.run_scenario(name, controller, **params).metrics
+    # The sweep flies the paper's law and model unless asked otherwise (observer, rotor_drag).
+    reference = scenarios.run_scenario(name, controller, **scenarios.PAPER_SETUP, **params).metrics
     got = sweep.fly_cells([cell(**cell_params)])[0]
     for key in COMPARED:
         assert same(got[key], reference[key]), (key, got[key], reference[key])
@@ -59,6 +60,7 @@ def test_cpp_metrics_of_a_crash_equal_metrics_py():
     sim_cfg = spec.simulator
     sim_cfg.log_decimation = 2
     ref = scenarios.run_scenario("hold-circle", "tracking", hold_time=8.0, sim=sim_cfg,
+                                 controller_options=scenarios.PAPER_SETUP["controller_options"],
                                  disturbances=[_core.Hold(start=0.0, end=9.0),
                                                _core.ModelMismatch(mass_scale=1.4, thrust_scale=0.7)])
     assert got["crashed"] == ref.metrics["crashed"]
@@ -214,3 +216,10 @@ def test_crazyswarm_files_are_found_in_the_data_folder(crazyswarm_dir):
     rows = sweep.fly_cells([cell(trajectory=names[0], law="projection", data_dir=str(crazyswarm_dir))],
                            str(crazyswarm_dir))
     assert rows[0]["finished"] and not rows[0]["crashed"]
+
+
+def test_the_sweep_flies_the_observer_law_on_request():
+    paper, observer = sweep.fly_cells([cell(law="projection", hold_time=5.0),
+                                       cell(law="projection", hold_time=5.0, observer=1, rotor_drag=1)])
+    assert paper["peak_speed"] != observer["peak_speed"]
+    assert observer["peak_speed"] < 0.3 and observer["thrust_saturated_time"] == 0.0
