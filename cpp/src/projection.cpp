@@ -30,7 +30,6 @@ constexpr int kMaxCandidates = 4;   // local minima of the table kept by the sca
 constexpr int kPruneBlock = 16;     // samples per block of the pruned scan
 constexpr int kPruneGroup = 16;     // blocks per group of the pruned scan
 constexpr int kPolishIterations = 40;  // global mode is robustness first
-constexpr int kMaxWalk = 64;           // intervals polished beside a candidate, each way
 // Relative cost differences below this are rounding, whatever the hysteresis option says.
 constexpr double kTieFloor = 1e-12;
 // A Hessian below this fraction of its terms is flat: no strict minimum.
@@ -115,6 +114,8 @@ struct Projector::Detail {
     double H = 0.0;       // d g / d tau = z_d'^T P z_d' - e^T P z_d''
     double speed2 = 0.0;  // ||z_d'||_P^2
     double curvature = 0.0;  // e^T P z_d''
+    double ey = 0.0;         // wrap(e_psi)
+    double cp = 0.0;         // s b.e_pv: the yaw coupling of the split cost (0 without)
   };
 
   struct Solve {
@@ -253,6 +254,8 @@ struct Projector::Detail {
         curvature += Pea * jet.ddz(a) + Pev * jet.ddz(v);
       }
       p.cost = std::max(cost, 0.0);
+      p.ey = ey;
+      p.cp = 0.0;
       p.g = -g;
       p.speed2 = std::max(speed2, 0.0);
       p.curvature = curvature;
@@ -261,6 +264,8 @@ struct Projector::Detail {
       e(zi::psi) = wrap_angle(e(zi::psi));
       const Vec7 Pe = s.P_ * e;
       p.cost = std::max(e.dot(Pe), 0.0);
+      p.ey = e(zi::psi);
+      p.cp = s.yaw_coupled_ ? s.yaw_coupling_.dot(e.head<6>()) : 0.0;
       p.g = -Pe.dot(jet.dz);
       p.speed2 = std::max(jet.dz.dot(s.P_ * jet.dz), 0.0);
       p.curvature = Pe.dot(jet.ddz);
@@ -341,12 +346,10 @@ struct Projector::Detail {
         const double span = std::abs(p.tau - last_tau);
         if (std::abs(step) <= 1e-4 &&
             std::abs(p.H - last_H) * step * step <= 2e-2 * o.tau_tolerance * p.H * span) {
-          const double dH = (p.H - last_H) / (p.tau - last_tau);
+          // Converged by the model; the reported cost and gradient are evaluated there.
           ++out.iterations;
-          p.cost = std::max(p.cost + p.g * step, 0.0);  // cost + 2 g step + H step^2
-          p.g = 0.5 * dH * step * step;
-          p.H += dH * step;
-          p.tau = next;
+          evaluate(s, z, next, out.p);
+          ++out.evaluations;
           out.status = ProjectionStatus::converged;
           break;
         }
@@ -626,86 +629,6 @@ struct Projector::Detail {
     return out;
   }
 
-  // How far the cost can dip below min(ca, cb) inside table interval k: H h^2 / 4 with
-  // H = d^2 cost / dtau^2 / 2 <= ||z_d'||^2 + ||e|| ||z_d''|| (the interval's own maxima), and
-  // ||e|| <= sqrt(cost) + ||z_d'|| h.
-  static double interval_dip(const Projector& s, int k, double cost) noexcept {
-    const double h = s.spacing_;
-    const double v = s.interval_speed_[static_cast<std::size_t>(k)];
-    const double a = s.interval_accel_[static_cast<std::size_t>(k)];
-    return 0.25 * (v * v + (std::sqrt(std::max(cost, 0.0)) + v * h) * a) * h * h;
-  }
-
-  // Where the cost is flat (near a rest-to-rest end, say) a minimum deeper than the samples
-  // show can hide in the intervals beside a candidate: polish each interval next to sample i
-  // whose own dip bound lets it hold a cost below `bound` (the best polished cost); stop at
-  // the first that cannot. Local bounds: where the curve is slow they are tiny, so the walk
-  // stops within a few intervals instead of polishing a whole flat rest stretch.
-  // floor (finite maneuvers): intervals are cut at it and none before it is searched.
-  static void walk(const Projector& s, const Vec7& z, const Query& q, int i, double bound,
-                   Solve& best, int& evaluations, double floor = -kInf) noexcept {
-    const int N = s.table_size_;
-    const bool periodic = s.trajectory_.periodic();
-    const double h = s.spacing_;
-    const int iterations = std::max(s.options_.max_iterations, kPolishIterations);
-    auto index = [&](long k) { return static_cast<int>(((k % N) + N) % N); };
-    for (int dir = -1; dir <= 1; dir += 2) {
-      long a = i + dir;
-      if (!periodic && (a < 0 || a >= N)) continue;
-      double ca = sample_cost(s, q, index(a));
-      for (int step = 0; step < kMaxWalk; ++step) {
-        const long b = a + dir;
-        if (!periodic && (b < 0 || b >= N)) break;
-        const double cb = sample_cost(s, q, index(b));
-        const double low = std::min(ca, cb);
-        if (!(low - interval_dip(s, index(std::min(a, b)), low) < bound)) break;
-        double lo, hi;
-        if (periodic) {
-          lo = sample_tau(s, i) + (std::min(a, b) - i) * h;
-          hi = lo + h;
-        } else {
-          lo = sample_tau(s, static_cast<int>(std::min(a, b)));
-          hi = sample_tau(s, static_cast<int>(std::max(a, b)));
-          if (hi <= floor) break;
-          lo = std::max(lo, floor);
-        }
-        const bool lo_end = !periodic && std::min(a, b) == 0;
-        const bool hi_end = !periodic && std::max(a, b) == N - 1;
-        // Both edges as clamps: where the interval's lowest point is an edge (the cost rises
-        // away from the candidate), Newton stops there at once instead of halving toward it.
-        Solve r = newton(s, z, 0.5 * (lo + hi), lo, hi, true, true, iterations);
-        if ((r.status == ProjectionStatus::clamped_start && !lo_end) ||
-            (r.status == ProjectionStatus::clamped_end && !hi_end))
-          r.status = ProjectionStatus::converged;  // an edge inside the curve, not its end
-        check_knots(s, z, lo, hi, r);
-        evaluations += r.evaluations;
-        if (r.p.cost < best.p.cost) best = r;
-        bound = std::min(bound, r.p.cost);
-        a = b;
-        ca = cb;
-      }
-    }
-  }
-
-  // The dip walk beside every scan candidate whose sampled cost a minimum between samples
-  // could bring below `best`: between two samples the cost dips below the lower one by at
-  // most max(H) h^2 / 4, with H = d^2 cost / dtau^2 / 2 <= max ||z_d'||^2 + ||e|| max ||z_d''||
-  // (25 % spare for the maxima between samples).
-  static void walk_candidates(const Projector& s, const Vec7& z, const Query& q, const Scan& scan,
-                              Solve& best, int& evaluations, double floor = -kInf) noexcept {
-    const double h = s.spacing_;
-    const double c = best.p.cost;
-    const double threshold =
-        c + 0.3125 * (s.max_speed_ * s.max_speed_ + (std::sqrt(c) + s.max_speed_ * h) * s.max_accel_) * h * h;
-    for (int k = 0; k < scan.count; ++k) {
-      if (!(scan.cand[k].cost < threshold)) continue;
-      Solve found;
-      found.p.cost = kInf;
-      walk(s, z, q, scan.cand[k].index, c, found, evaluations, floor);
-      if (found.p.cost < best.p.cost) best = found;
-    }
-  }
-
   // tau into the domain: [0, T) for a periodic curve (then unwrapped near the hint), [0, T].
   static double place(const Projector& s, double tau, double hint, bool has_hint) noexcept {
     const double T = s.trajectory_.duration();
@@ -729,6 +652,248 @@ struct Projector::Detail {
       k = std::min<long>(std::max<long>(k, 0), M - 1);
     }
     return s.far_cost_[static_cast<std::size_t>(k)];
+  }
+
+  // ---------------------------------------------------------------- branch-and-bound
+  // A point of the curve as the bounds see it: cost = pv + (dy + cp)^2 with dy = s wrap(e_psi)
+  // and cp = s b.e_pv, so that the cost on another 2 pi branch m of the yaw error is
+  // pv + (dy + cp + m 2 pi s)^2.
+  struct End {
+    double tau, cost, dy, cp;
+  };
+
+  static End sample_end(const Projector& s, const Query& q, int i, double tau) noexcept {
+    const int N = s.table_size_;
+    if (i >= N) i -= N;  // periodic: sample N is sample 0 at tau = T
+    double c = 0.0;
+    for (int r = 0; r < 6; ++r) {
+      const double d = q.q[r] - row(s, r)[i];
+      c += d * d;
+    }
+    const double dy = wrap_scaled(q.psi - row(s, 7)[i], kPi * s.yaw_scale_, 2.0 * kPi * s.yaw_scale_);
+    const double cp = q.qa - row(s, 6)[i];
+    return End{tau, c + (dy + cp) * (dy + cp), dy, cp};
+  }
+
+  // The squared lattice distance (yaw modulo a turn of the whitened yaw axis): at most the
+  // cost, and its square root obeys the triangle inequality.
+  static double lattice_cost(const Projector& s, const End& e) noexcept {
+    if (!s.yaw_coupled_) return e.cost;
+    const double period = 2.0 * kPi * s.yaw_scale_;
+    const double y = e.dy + e.cp;
+    const double r = y - period * std::nearbyint(y / period);
+    return e.cost - y * y + r * r;
+  }
+
+  // Lower bound of a smooth cost on an interval of width w from its end values: sqrt(cost) is
+  // L-Lipschitz, and d^2 cost / dtau^2 <= 2 (L^2 + |e| A) with |e| <= (da + db + L w) / 2.
+  static double smooth_bound(double ca, double cb, double w, double L, double A) noexcept {
+    const double da = std::sqrt(ca), db = std::sqrt(cb);
+    const double lip = std::max(0.0, 0.5 * (da + db - L * w));
+    const double e = 0.5 * (da + db + L * w);
+    const double quad = std::min(ca, cb) - 0.25 * (L * L + e * A) * w * w;
+    return std::max(lip * lip, quad);
+  }
+
+  enum class Kink { none, possible, unresolved };
+
+  // Can the yaw error reach +-pi (the wrap) inside [a, b]? Y bounds |d dy / dtau|.
+  static Kink kink(const Projector& s, const End& a, const End& b, double Y) noexcept {
+    const double half = kPi * s.yaw_scale_, reach = Y * (b.tau - a.tau);
+    if (reach >= half) return Kink::unresolved;
+    if (std::abs(a.dy) + reach >= half && std::abs(b.dy) + reach >= half) return Kink::possible;
+    return Kink::none;
+  }
+
+  static double node_bound(const Projector& s, const End& a, const End& b, int k, Kink kk) noexcept {
+    const double w = b.tau - a.tau;
+    const double L = s.interval_speed_[static_cast<std::size_t>(k)];
+    const double A = s.interval_accel_[static_cast<std::size_t>(k)];
+    if (kk == Kink::none) return smooth_bound(a.cost, b.cost, w, L, A);
+    if (kk == Kink::unresolved) return 0.0;
+    // Each 2 pi branch of the yaw error is smooth; the wrapped cost is one of them at every
+    // tau (b's yaw error continued from a's branch: it moves by less than pi here).
+    const double half = kPi * s.yaw_scale_, period = 2.0 * half;
+    const double pva = a.cost - (a.dy + a.cp) * (a.dy + a.cp);
+    const double pvb = b.cost - (b.dy + b.cp) * (b.dy + b.cp);
+    const double dyb = a.dy + wrap_scaled(b.dy - a.dy, half, period);
+    double out = kInf;
+    for (int m = -1; m <= 1; ++m) {
+      const double ya = a.dy + a.cp + m * period, yb = dyb + b.cp + m * period;
+      out = std::min(out, smooth_bound(std::max(pva, 0.0) + ya * ya, std::max(pvb, 0.0) + yb * yb, w, L, A));
+    }
+    return out;
+  }
+
+  // The cost is convex on [a, b] (no kink there): d^2 cost / dtau^2 / 2 >= v_min^2 - |e| A.
+  static bool convex(const Projector& s, const End& a, const End& b, int k) noexcept {
+    const double w = b.tau - a.tau;
+    const double L = s.interval_speed_[static_cast<std::size_t>(k)];
+    const double A = s.interval_accel_[static_cast<std::size_t>(k)];
+    const double v = s.interval_min_speed_[static_cast<std::size_t>(k)];
+    const double e = 0.5 * (std::sqrt(a.cost) + std::sqrt(b.cost) + L * w);
+    return e * A < v * v * (1.0 - 1e-9);
+  }
+
+  struct Search {
+    const Projector& s;
+    const Vec7& z;
+    Solve& best;
+    int& evaluations;
+    int used = 0;
+    bool capped = false;
+    double rel = 0.0, abs = 0.0, threshold = 0.0;
+
+    void offer(const Point& p, ProjectionStatus status) noexcept {
+      if (!(p.cost < best.p.cost)) return;
+      best.p = p;
+      best.status = status;
+      threshold = best.p.cost - rel * best.p.cost - abs;
+    }
+    End eval(double tau) noexcept {
+      Point p;
+      evaluate(s, z, tau, p);
+      ++evaluations;
+      ++used;
+      offer(p, ProjectionStatus::converged);
+      return End{tau, p.cost, s.yaw_scale_ * p.ey, p.cp};
+    }
+
+    // Every point of the knot-free [a, b] (table interval k) that may beat the threshold.
+    void node(const End& a0, const End& b0, int k) noexcept {
+      struct Pair {
+        End a, b;
+      };
+      Pair stack[96];
+      int top = 0;
+      stack[top++] = Pair{a0, b0};
+      const double Y = s.interval_yaw_rate_[static_cast<std::size_t>(k)];
+      while (top > 0) {
+        const Pair n = stack[--top];
+        const Kink kk = kink(s, n.a, n.b, Y);
+        if (!(node_bound(s, n.a, n.b, k, kk) < threshold)) continue;
+        if (used >= kProjectionEvaluationCap) {
+          capped = true;
+          return;
+        }
+        if (kk == Kink::none && convex(s, n.a, n.b, k)) {
+          // One minimum here: Newton with both edges as clamps finds it.
+          const Solve r = newton(s, z, 0.5 * (n.a.tau + n.b.tau), n.a.tau, n.b.tau, true, true,
+                                 std::max(s.options_.max_iterations, kPolishIterations));
+          evaluations += r.evaluations;
+          used += r.evaluations;
+          if (r.status != ProjectionStatus::not_converged) {
+            offer(r.p, ProjectionStatus::converged);
+            continue;
+          }
+        }
+        const double mid = 0.5 * (n.a.tau + n.b.tau);
+        if (!(mid > n.a.tau && mid < n.b.tau) || top + 2 > 96) continue;  // resolved to an ulp
+        const End m = eval(mid);
+        stack[top++] = Pair{m, n.b};
+        stack[top++] = Pair{n.a, m};
+      }
+    }
+
+    // Table interval k = [tau_k, tau_k+1], cut at floor and at the knots inside it.
+    void interval(int k, const End& ea, const End& eb, double floor) noexcept {
+      if (!(eb.tau > floor)) return;
+      const double L = s.interval_speed_[static_cast<std::size_t>(k)];
+      auto first = std::upper_bound(s.knots_.begin(), s.knots_.end(), ea.tau);
+      auto last = first;
+      double jump = 0.0;
+      while (last != s.knots_.end() && *last <= eb.tau) {
+        jump += s.knot_jump_[static_cast<std::size_t>(last - s.knots_.begin())];
+        ++last;
+      }
+      const bool cut = ea.tau < floor;
+      if (first == last && !cut) {
+        node(ea, eb, k);
+        return;
+      }
+      // A coarse bound first: every point is within L w of an end on its own piece, plus
+      // the jumps between.
+      const double w = eb.tau - ea.tau;
+      const double d = std::sqrt(std::min(lattice_cost(s, ea), lattice_cost(s, eb))) - L * w - jump;
+      if (d > 0.0 && !(d * d < threshold)) return;
+      End start = cut ? eval(floor) : ea;
+      for (auto kn = first; kn != last; ++kn) {
+        if (!(*kn > start.tau)) continue;
+        const End left = eval(std::nextafter(*kn, -kInf));
+        if (left.tau >= start.tau) node(start, left, k);
+        if (*kn >= eb.tau) return;  // the sample at tau_k+1 is the right side
+        start = eval(*kn);
+      }
+      node(start, eb, k);
+    }
+
+    // All table intervals, skipping the blocks and groups that the triangle inequality
+    // puts above the threshold.
+    void run(const Query& q, double floor) noexcept {
+      const int N = s.table_size_;
+      const bool periodic = s.trajectory_.periodic();
+      const int intervals = periodic ? N : N - 1;
+      const double T = s.trajectory_.duration();
+      auto tau_of = [&](int i) { return i >= N || (!periodic && i == N - 1) ? T : i * s.spacing_; };
+      auto below = [&](int i, double radius) {
+        const double d = std::sqrt(lattice_cost(s, sample_end(s, q, i, tau_of(i)))) - radius;
+        return d <= 0.0 || d * d < threshold;
+      };
+      constexpr int kGroupIntervals = kPruneBlock * kPruneGroup;
+      const int groups = static_cast<int>(s.bound_group_radius_.size());
+      for (int g = 0; g < groups && !capped; ++g) {
+        if (!(threshold > 0.0)) return;
+        const int g0 = g * kGroupIntervals;
+        if (tau_of(std::min(g0 + kGroupIntervals, intervals)) <= floor) continue;
+        if (!below(g0, s.bound_group_radius_[static_cast<std::size_t>(g)])) continue;
+        for (int b = g * kPruneGroup; b < std::min((g + 1) * kPruneGroup,
+                                                    static_cast<int>(s.bound_block_radius_.size())); ++b) {
+          const int b0 = b * kPruneBlock, b1 = std::min(b0 + kPruneBlock, intervals);
+          if (tau_of(b1) <= floor) continue;
+          if (!below(b0, s.bound_block_radius_[static_cast<std::size_t>(b)])) continue;
+          End ea = sample_end(s, q, b0, tau_of(b0));
+          for (int k = b0; k < b1 && !capped; ++k) {
+            const End eb = sample_end(s, q, k + 1, tau_of(k + 1));
+            // Quick Lipschitz test before the full bound.
+            const double L = s.interval_speed_[static_cast<std::size_t>(k)];
+            const double lip = 0.5 * (std::sqrt(lattice_cost(s, ea)) + std::sqrt(lattice_cost(s, eb)) -
+                                      L * (eb.tau - ea.tau)) -
+                               s.max_interval_jump_;
+            if (lip <= 0.0 || lip * lip < threshold) interval(k, ea, eb, floor);
+            ea = eb;
+          }
+        }
+      }
+    }
+  };
+
+  // Branch-and-bound over the table intervals: afterwards no point of [floor, T] costs less
+  // than best - (rel best + abs) unless the evaluation cap was hit (returns false).
+  static bool certify(const Projector& s, const Vec7& z, const Query& q, Solve& best,
+                      int& evaluations, double floor = -kInf) noexcept {
+    Search search{s, z, best, evaluations};
+    search.rel = std::max(s.options_.hysteresis, kProjectionRelativeTolerance);
+    search.abs = kProjectionAbsoluteTolerance * (1.0 + z.dot(s.P_ * z));
+    search.threshold = best.p.cost - search.rel * best.p.cost - search.abs;
+    if (!(search.abs < kInf)) return true;
+    search.run(q, floor);
+    return !search.capped;
+  }
+
+  // The status of a point the branch-and-bound found: at an end of a finite maneuver its
+  // clamp (floor: project_after's edge, which is not an end), inside it converged.
+  static void end_status(const Projector& s, Solve& r, double floor) noexcept {
+    if (r.status != ProjectionStatus::converged || s.trajectory_.periodic()) return;
+    if (r.p.tau >= s.trajectory_.duration() && r.p.g <= 0.0) r.status = ProjectionStatus::clamped_end;
+    else if (r.p.tau <= 0.0 && floor <= 0.0 && r.p.g >= 0.0) r.status = ProjectionStatus::clamped_start;
+  }
+
+  // Never a success on a value that is not finite (a finite z far out overflows the cost).
+  static ProjectionResult checked(const Projector& s, const ProjectionResult& r, double fallback) noexcept {
+    if (std::isfinite(r.tau) && std::isfinite(r.cost) && std::isfinite(r.gradient)) return r;
+    ProjectionResult out = invalid(s, std::isfinite(r.tau) ? r.tau : fallback);
+    out.evaluations = r.evaluations;
+    return out;
   }
 
   static ProjectionResult invalid(const Projector& s, double tau) noexcept {
@@ -884,23 +1049,97 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
       prune_group_radius_[static_cast<std::size_t>(g)] = radius(g * group_samples, group_samples);
   }
 
-  // Per table interval: the largest ||z_d'||_P and ||z_d''||_P, from 5 points across it
-  // (25 % spare on the acceleration; the speed between points grows by at most a h / 8).
+  // Per table interval: bounds on ||z_d'||_P, ||z_d''||_P and s |psi_d'| across it, from
+  // points at most T / 8000 apart (at least 5 per interval; 25 % spare on the acceleration,
+  // and the speed between points moves by at most the acceleration times half their gap).
   {
     const int intervals = periodic ? N : N - 1;
+    const int sub = 4 * std::max(1, static_cast<int>(std::ceil(spacing_ * kAutoTableSize / T - 1e-9)));
+    const double step = spacing_ / sub;
     interval_speed_.assign(static_cast<std::size_t>(N), 0.0);
     interval_accel_.assign(static_cast<std::size_t>(N), 0.0);
+    interval_min_speed_.assign(static_cast<std::size_t>(N), 0.0);
+    interval_yaw_rate_.assign(static_cast<std::size_t>(N), 0.0);
     for (int k = 0; k < intervals; ++k) {
-      double v = 0.0, a = 0.0;
-      for (int j = 0; j <= 4; ++j) {
-        trajectory_.evaluate_state(Detail::sample_tau(*this, k) + 0.25 * j * spacing_, jet);
-        v = std::max(v, to_table(jet.dz).norm());
+      double v = 0.0, a = 0.0, v_min = kInf, y = 0.0, y_accel = 0.0;
+      const double t0 = Detail::sample_tau(*this, k);
+      for (int j = 0; j <= sub; ++j) {
+        trajectory_.evaluate_state(std::min(t0 + j * step, periodic ? kInf : T), jet);
+        const double speed = to_table(jet.dz).norm();
+        v = std::max(v, speed);
+        v_min = std::min(v_min, speed);
         a = std::max(a, to_table(jet.ddz).norm());
+        y = std::max(y, yaw_scale_ * std::abs(jet.dz(zi::psi)));
+        y_accel = std::max(y_accel, yaw_scale_ * std::abs(jet.ddz(zi::psi)));
       }
       a *= 1.25;
       interval_accel_[static_cast<std::size_t>(k)] = a;
-      interval_speed_[static_cast<std::size_t>(k)] = v + 0.125 * a * spacing_;
+      interval_speed_[static_cast<std::size_t>(k)] = v + 0.5 * a * step;
+      interval_min_speed_[static_cast<std::size_t>(k)] = std::max(v_min - 0.5 * a * step, 0.0);
+      interval_yaw_rate_[static_cast<std::size_t>(k)] = y + 0.5 * 1.25 * y_accel * step;
+      max_yaw_rate_ = std::max(max_yaw_rate_, interval_yaw_rate_[static_cast<std::size_t>(k)] / yaw_scale_);
     }
+  }
+
+  // Knot jumps and the branch-and-bound block radii, in the lattice distance (yaw modulo a
+  // turn of the whitened yaw axis).
+  {
+    const double period = 2.0 * kPi * yaw_scale_;
+    auto lattice = [&](const Vec7& x, const Vec7& y) {
+      Vec7 d = to_table(x) - to_table(y);
+      d(6) -= period * std::nearbyint(d(6) / period);
+      return d.norm();
+    };
+    auto table_point = [&](int i) {  // whitened sample, yaw row as r7 + r6
+      if (i >= N) i -= N;
+      Vec7 out;
+      for (int r = 0; r < 6; ++r) out(r) = table_[static_cast<std::size_t>(r) * table_stride_ + i];
+      out(6) = table_[7 * static_cast<std::size_t>(table_stride_) + i] +
+               table_[6 * static_cast<std::size_t>(table_stride_) + i];
+      return out;
+    };
+    knot_jump_.assign(knots_.size(), 0.0);
+    for (std::size_t i = 0; i < knots_.size(); ++i) {
+      const double k = knots_[i];
+      const double left = k > 0.0 ? std::nextafter(k, -kInf) : std::nextafter(T, -kInf);
+      knot_jump_[i] = lattice(trajectory_.state(k), trajectory_.state(left)) * (1.0 + 1e-9);
+    }
+    const int intervals = periodic ? N : N - 1;
+    std::vector<double> jump_in(static_cast<std::size_t>(intervals), 0.0);  // summed over (a, b]
+    for (std::size_t i = 0; i < knots_.size(); ++i) {
+      int k = static_cast<int>(std::ceil(knots_[i] / spacing_)) - 1;
+      k = std::min(std::max(k, 0), intervals - 1);
+      // A knot on a sample belongs to the interval that ends there.
+      while (k > 0 && Detail::sample_tau(*this, k) >= knots_[i]) --k;
+      while (k + 1 < intervals && Detail::sample_tau(*this, k + 1) < knots_[i]) ++k;
+      if (knots_[i] > 0.0) jump_in[static_cast<std::size_t>(k)] += knot_jump_[i];
+    }
+    max_interval_jump_ = 0.0;
+    for (double j : jump_in) max_interval_jump_ = std::max(max_interval_jump_, j);
+    auto radius = [&](int first, int count) {
+      const int end = std::min(first + count, intervals);
+      const Vec7 c0 = table_point(first);
+      double r = 0.0, L = 0.0, J = 0.0;
+      for (int i = first; i <= end; ++i) {
+        Vec7 d = table_point(i) - c0;
+        d(6) -= period * std::nearbyint(d(6) / period);
+        r = std::max(r, d.norm());
+      }
+      for (int k = first; k < end; ++k) {
+        L = std::max(L, interval_speed_[static_cast<std::size_t>(k)]);
+        J += jump_in[static_cast<std::size_t>(k)];
+      }
+      return (r + L * spacing_ + J) * (1.0 + 1e-12) + 1e-300;
+    };
+    const int blocks = (intervals + kPruneBlock - 1) / kPruneBlock;
+    const int groups = (intervals + kPruneBlock * kPruneGroup - 1) / (kPruneBlock * kPruneGroup);
+    bound_block_radius_.resize(static_cast<std::size_t>(blocks));
+    bound_group_radius_.resize(static_cast<std::size_t>(groups));
+    for (int b = 0; b < blocks; ++b)
+      bound_block_radius_[static_cast<std::size_t>(b)] = radius(b * kPruneBlock, kPruneBlock);
+    for (int g = 0; g < groups; ++g)
+      bound_group_radius_[static_cast<std::size_t>(g)] =
+          radius(g * kPruneBlock * kPruneGroup, kPruneBlock * kPruneGroup);
   }
 
   // Cumulative turning of the whitened tangent (stationary samples carry no direction).
@@ -1205,7 +1444,8 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   int best = 0;
   for (int k = 1; k < count; ++k)
     if (solved[k].p.cost < solved[best].p.cost) best = k;
-  Detail::walk_candidates(*this, z, q, scan, solved[best], evaluations);
+  const bool certified = Detail::certify(*this, z, q, solved[best], evaluations);
+  Detail::end_status(*this, solved[best], -kInf);
 
   // Near ties: another minimum as close within the hysteresis. Distinct minima make pi a
   // set (degenerate); with a hint the tie goes to the one nearest to it.
@@ -1238,7 +1478,8 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   out.evaluations = evaluations;
   out.tau = Detail::place(*this, out.tau, tau_hint, has_hint);
   if (degenerate || Detail::slow(*this, solved[chosen].p)) out.status = ProjectionStatus::degenerate;
-  return out;
+  if (!certified) out.status = ProjectionStatus::not_converged;
+  return Detail::checked(*this, out, has_hint ? tau_hint : 0.0);
 }
 
 ProjectionResult Projector::project_after(const Vec7& z, double tau_min) const noexcept {
@@ -1248,8 +1489,8 @@ ProjectionResult Projector::project_after(const Vec7& z, double tau_min) const n
   tau_min = std::min(tau_min, T);
 
   // The local minima of the sampled cost after tau_min, its edge included, each polished
-  // inside its two intervals cut at tau_min; then the dip walk beside every one that a
-  // minimum between samples could still beat (as in project_global).
+  // inside its two intervals cut at tau_min (an upper bound); then the branch-and-bound
+  // over [tau_min, T] (as in project_global).
   const Detail::Query q = Detail::prepare(*this, z);
   const int N = table_size_;
   const double h = spacing_;
@@ -1295,13 +1536,14 @@ ProjectionResult Projector::project_after(const Vec7& z, double tau_min) const n
     const Detail::Solve r = polish_in(tau, std::max(tau - h, tau_min), std::min(tau + h, T));
     if (r.p.cost < best.p.cost) best = r;
   }
-  Detail::walk_candidates(*this, z, q, scan, best, evaluations, tau_min);
+  const bool certified = Detail::certify(*this, z, q, best, evaluations, tau_min);
+  Detail::end_status(*this, best, tau_min);
 
   ProjectionResult out = Detail::to_result(best);
   out.evaluations = evaluations;
-  out.tau = std::min(std::max(out.tau, tau_min), T);
   if (Detail::slow(*this, best.p)) out.status = ProjectionStatus::degenerate;
-  return out;
+  if (!certified) out.status = ProjectionStatus::not_converged;
+  return Detail::checked(*this, out, tau_min);
 }
 
 ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const noexcept {
@@ -1326,14 +1568,19 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
   }
   Detail::Solve s =
       Detail::newton(*this, z, tau0, lo, hi, lo_end, hi_end, options_.max_iterations, true);
-  // The knots near the answer (the span of the default window before it grew past 4 h).
-  if (s.status != ProjectionStatus::not_converged)
-    Detail::check_knots(*this, z, std::max(lo, s.p.tau - 4.0 * spacing_),
-                        std::min(hi, s.p.tau + 4.0 * spacing_), s);
+  bool accept = s.status != ProjectionStatus::not_converged;
+  // A knot in the bracket: a one-sided limit there is not a critical point, which the tube
+  // does not cover. Both sides are checked; one that beats the answer sends it to global.
+  if (accept && !knots_.empty()) {
+    const double found = s.p.cost;
+    Detail::check_knots(*this, z, lo, hi, s);
+    if (s.p.cost < found) accept = false;
+  }
   const Detail::Point& p = s.p;
   const bool slow = Detail::slow(*this, p);
-
-  bool accept = s.status != ProjectionStatus::not_converged;
+  // The yaw-wrap kink: where the yaw error can reach +-pi inside the bracket, the wrapped
+  // cost has a second branch the tube does not cover.
+  if (accept && std::abs(p.ey) + max_yaw_rate_ * (hi - lo) >= kPi) accept = false;
   // A strict minimum (a flat or concave point is not one), unless the curve stands still.
   if (accept && s.status == ProjectionStatus::converged && !slow &&
       !(p.H > kFlatHessian * (p.speed2 + std::abs(p.curvature))))
@@ -1356,11 +1603,11 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
     out.evaluations += s.evaluations;
     // Keep the statuses a caller acts on; a plain success says where it came from.
     if (out.status == ProjectionStatus::converged) out.status = ProjectionStatus::fell_back_to_global;
-    return out;
+    return Detail::checked(*this, out, tau_prev);
   }
   ProjectionResult out = Detail::to_result(s);
   if (slow) out.status = ProjectionStatus::degenerate;
-  return out;
+  return Detail::checked(*this, out, tau_prev);
 }
 
 void Projector::project_sequence(const double* Z, int n, bool warm, double tau0,

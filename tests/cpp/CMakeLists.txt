@@ -6,6 +6,8 @@ add_executable(manreg_tests
   test_feedback_linearization.cpp
   test_gains.cpp
   test_projection.cpp
+  test_projection_certified.cpp
+  test_projection_random.cpp
   test_simulator.cpp
   test_trajectory.cpp)
 target_link_libraries(manreg_tests PRIVATE manreg::core doctest::doctest)

@@ -514,12 +514,13 @@ TEST_CASE("warm mode keeps its branch through a figure-8 crossing") {
       tau = r.tau;
       CHECK(std::abs(r.tau - oracle.solve(z).best.tau) <= 1e-8);
       CHECK(std::abs(r.tau - tau0) < 0.05);  // on its own branch
-      if (r.evaluations > 4) ++slow;
+      if (r.evaluations > 5) ++slow;
       ++steps;
     }
     (void)T;
-    // The control-loop path stays at a few trajectory evaluations (two more where a piece
-    // boundary of the file, which jumps by its rounding, is in the warm window).
+    // The control-loop path stays at a few trajectory evaluations (three, the last at the
+    // answer; two more where a piece boundary of the file, which jumps by its rounding, is
+    // in the warm window).
     CHECK(slow <= steps / 10);
   }
 }

@@ -17,11 +17,23 @@ enum class ProjectionStatus : std::uint8_t {
   clamped_end,          // finite maneuver, KKT at tau = T
   degenerate,           // z_d' = 0 there, or several tau equally close: tau valid, not unique
   fell_back_to_global,  // warm Newton failed; the global result is returned
-  not_converged,        // iteration cap hit; best tau found is returned
+  not_converged,        // iteration or evaluation cap hit; best tau found is returned
   invalid_input,        // non-finite z or tau_prev; tau is the previous (or 0)
 };
 
 const char* to_string(ProjectionStatus status) noexcept;
+
+// The global search (project_global, project_after, and project_warm when it falls back) is
+// a branch-and-bound with sound lower bounds of the cost on every table interval. Its answer
+// costs at most
+//   c_min + max(hysteresis, kProjectionRelativeTolerance) c_min
+//         + kProjectionAbsoluteTolerance (1 + z^T P z)
+// (c_min the true minimum; with a hint, hysteresis_cost more), unless the evaluation cap
+// kProjectionEvaluationCap was hit first: then the status is not_converged and the answer is
+// the best point found. Costs within the relative tolerance are ties (they go to the hint).
+inline constexpr double kProjectionRelativeTolerance = 1e-12;
+inline constexpr double kProjectionAbsoluteTolerance = 1e-15;
+inline constexpr int kProjectionEvaluationCap = 600;
 
 struct ProjectionResult {
   double tau = 0.0;       // unwrapped for periodic maneuvers (near tau_prev when given)
@@ -62,7 +74,8 @@ class Projector {
   // P must be symmetric positive definite; throws std::invalid_argument otherwise.
   Projector(Trajectory trajectory, const Mat7& P, const ProjectorOptions& options = {});
 
-  // Global search over the whole table, then Newton polish of the best two minima.
+  // Global search: the table scan and Newton polish of its best minima give an upper bound,
+  // then a branch-and-bound over the table intervals certifies it (tolerance above).
   // tau_hint (optional): ties break toward it, and for periodic maneuvers the
   // unwrapped tau nearest to it is returned.
   ProjectionResult project_global(
@@ -120,6 +133,14 @@ class Projector {
   double max_accel_ = 0.0;    // max ||z_d''||_P over the table
   // Per table interval [tau_k, tau_k+1]: bounds on ||z_d'||_P and ||z_d''||_P across it.
   std::vector<double> interval_speed_, interval_accel_;
+  // ... and a lower bound on ||z_d'||_P and an upper bound on s |psi_d'| (the whitened yaw
+  // rate alone) across it: the branch-and-bound's convexity and yaw-kink tests.
+  std::vector<double> interval_min_speed_, interval_yaw_rate_;
+  double max_yaw_rate_ = 0.0;  // rad/s, bound on |psi_d'|
+  // Branch-and-bound blocks (kPruneBlock intervals) and groups (kPruneGroup blocks): every
+  // curve point of the span lies within this lattice distance (whitened, yaw modulo a turn)
+  // of the span's first sample, jumps at knots included.
+  std::vector<double> bound_block_radius_, bound_group_radius_;
   // Pruned global scan (P without yaw coupling): whitened radius of each block of samples,
   // and of each group of blocks, about its first sample.
   std::vector<double> prune_block_radius_, prune_group_radius_;
@@ -132,6 +153,8 @@ class Projector {
   // Piece boundaries where the state jumps (periodic: with 0 and T). Real data jumps there by
   // its rounding and a minimum can sit at a one-sided limit: both sides are checked.
   std::vector<double> knots_;
+  std::vector<double> knot_jump_;  // lattice distance between the two sides of each knot
+  double max_interval_jump_ = 0.0;  // the largest sum of knot jumps inside one table interval
   UniquenessTube tube_;
 };
 
