@@ -131,6 +131,13 @@ struct Projector::Detail {
     double min_cost = kInf;
     double max_cost = -kInf;
     int argmin = 0;
+    // The pruned scan's kept blocks, for the branch-and-bound; when
+    // kept_all, it scans every block itself.
+    static constexpr int kMaxKept = 48;
+    bool kept_all = true;
+    int kept_count = 0;
+    int kept[kMaxKept];
+    double kept_min[kMaxKept];  // the block's smallest sample cost
   };
 
   static Query prepare(const Projector& s, const Vec7& z) noexcept {
@@ -494,36 +501,33 @@ struct Projector::Detail {
 
   // The scan with pruning (P without yaw coupling: the whitened cost is then the squared
   // distance of a product metric, R^6 x a circle, so the triangle inequality holds). The
-  // samples of block b (kPruneBlock of them) lie within prune_block_radius_[b] of its first
-  // sample, those of group g (kPruneGroup blocks) within prune_group_radius_[g] of its
+  // samples of block b (kPruneBlock of them) lie within bound_block_radius_[b] of its first
+  // sample, those of group g (kPruneGroup blocks) within bound_group_radius_[g] of its
   // first, so each cost there is at least (sqrt(c_first) - radius)^2. A group or block is
   // skipped when that bound exceeds the cutoff: the best first-sample cost seen plus every
   // margin project_global applies (`extra`: its branch hysteresis), so none of its samples
   // could be polished, tie, be held or be the minimum. Skipped parts add their bound to
   // max_cost, which keeps the flatness test right.
   static double prune_cutoff(const Projector& s, double best, double extra) noexcept {
-    // project_global polishes a candidate of cost c when c - margin(c) <= best + extra,
-    // margin(c) = A + B sqrt(c): the largest such c, with a little spare for rounding.
-    const double h = s.spacing_, v = s.max_speed_;
-    const double A = 0.5 * (v * v + v * h * s.max_accel_) * h * h;
-    const double B = 0.5 * s.max_accel_ * h * h;
-    const double root = 0.5 * (B + std::sqrt(B * B + 4.0 * (best + extra + A)));
-    return std::max(root * root, best * (1.0 + 8.0 * tie_tolerance(s))) * (1.0 + 1e-9);
+    // The radii include the curve between samples, so no margin for the dip between them:
+    // ties (which go to the hint) and the branch hysteresis, with a little spare.
+    return std::max(best + extra, best * (1.0 + 8.0 * tie_tolerance(s))) * (1.0 + 1e-9);
   }
 
   static void scan_pruned(const Projector& s, const Query& q, double extra, Scan& r) noexcept {
     const int N = s.table_size_;
     const bool periodic = s.trajectory_.periodic();
-    const int groups = static_cast<int>(s.prune_group_radius_.size());
-    const int blocks = static_cast<int>(s.prune_block_radius_.size());
+    r.kept_all = false;
+    const int groups = static_cast<int>(s.bound_group_radius_.size());
+    const int blocks = static_cast<int>(s.bound_block_radius_.size());
     constexpr int kGroupSamples = kPruneBlock * kPruneGroup;
     auto group_below = [&](int g) {
       return std::sqrt(sample_cost(s, q, g * kGroupSamples)) -
-             s.prune_group_radius_[static_cast<std::size_t>(g)];
+             s.bound_group_radius_[static_cast<std::size_t>(g)];
     };
     auto block_below = [&](int b) {
       return std::sqrt(sample_cost(s, q, b * kPruneBlock)) -
-             s.prune_block_radius_[static_cast<std::size_t>(b)];
+             s.bound_block_radius_[static_cast<std::size_t>(b)];
     };
     // An upper bound on the minimum: first samples of the groups, then of the blocks in
     // the groups that the first cutoff keeps.
@@ -558,6 +562,13 @@ struct Projector::Detail {
         const int begin = b * kPruneBlock;
         const int n = std::min(kPruneBlock, N - begin);
         const double lo = block_into_scan<false>(s, q, begin, n, buf, r);
+        if (r.kept_count < Scan::kMaxKept) {
+          r.kept[r.kept_count] = b;
+          r.kept_min[r.kept_count] = lo;
+          ++r.kept_count;
+        } else {
+          r.kept_all = true;
+        }
         if (!(lo < worst)) continue;
         for (int k = 0; k < n; ++k) {
           const double c = buf[k];
@@ -743,6 +754,9 @@ struct Projector::Detail {
     int used = 0;
     bool capped = false;
     double rel = 0.0, abs = 0.0, threshold = 0.0;
+    // Table intervals done - 1 and done: Newton found a critical point in them and the cost
+    // is convex on both, so it is their minimum (-1: none).
+    int done = -1;
 
     void offer(const Point& p, ProjectionStatus status) noexcept {
       if (!(p.cost < best.p.cost)) return;
@@ -827,6 +841,50 @@ struct Projector::Detail {
       node(start, eb, k);
     }
 
+    // The intervals of the blocks the pruned scan kept (its cutoff is above the threshold,
+    // its radii the same), whose smallest sample is near enough: an interval is skipped when
+    // min(ca, cb) >= (sqrt(threshold) + L h + jumps)^2 (the Lipschitz bound).
+    void run_kept(const Query& q, const Scan& scan) noexcept {
+      const int N = s.table_size_;
+      const bool periodic = s.trajectory_.periodic();
+      const int intervals = periodic ? N : N - 1;
+      const double T = s.trajectory_.duration();
+      auto tau_of = [&](int i) { return i >= N || (!periodic && i == N - 1) ? T : i * s.spacing_; };
+      for (int j = 0; j < scan.kept_count && !capped; ++j) {
+        if (!(threshold > 0.0)) return;
+        const int b = scan.kept[j];
+        const int b0 = b * kPruneBlock, b1 = std::min(b0 + kPruneBlock, intervals);
+        // With m = min(ca, cb): skipped when m >= lip (the Lipschitz bound), or, where m is
+        // below kinkless (then no yaw kink can be inside: |dy| <= sqrt(m)), when m >= quad
+        // (the curvature bound, increasing in m: root of x^2 - B x - C = threshold).
+        const double h = s.spacing_, sq = std::sqrt(threshold);
+        const double L = s.bound_block_speed_[static_cast<std::size_t>(b)];
+        const double A = s.bound_block_accel_[static_cast<std::size_t>(b)];
+        const double Y = s.bound_block_yaw_rate_[static_cast<std::size_t>(b)];
+        const double reach = sq + L * h + s.max_interval_jump_;
+        const double lip = reach * reach;
+        const double B = 0.25 * A * h * h, C = 0.25 * (L * L + L * h * A) * h * h;
+        const double root = 0.5 * (B + std::sqrt(B * B + 4.0 * (C + threshold)));
+        const double quad = s.max_interval_jump_ > 0.0 ? kInf : root * root * (1.0 + 1e-12);
+        const double open = std::max(0.0, kPi * s.yaw_scale_ - Y * h);
+        const double kinkless = open * open;
+        auto near = [&](double m) { return m < lip && !(m < kinkless && m >= quad); };
+        // Every interval's cost is at least the block's smallest sample.
+        const double lowest = scan.kept_min[j];
+        if (!(lowest < lip) || (lowest >= quad && lip <= kinkless)) continue;
+        double ca = sample_cost(s, q, b0);
+        for (int k = b0; k < b1 && !capped; ++k) {
+          const double cb = sample_cost(s, q, k + 1 >= N ? 0 : k + 1);
+          const bool keep = near(std::min(ca, cb));
+          ca = cb;
+          if (!keep) continue;
+          const End ea = sample_end(s, q, k, tau_of(k)), eb = sample_end(s, q, k + 1, tau_of(k + 1));
+          if (k == done - 1 || k == done) continue;  // certified by the polish
+          interval(k, ea, eb, -kInf);
+        }
+      }
+    }
+
     // All table intervals, skipping the blocks and groups that the triangle inequality
     // puts above the threshold.
     void run(const Query& q, double floor) noexcept {
@@ -869,14 +927,31 @@ struct Projector::Detail {
 
   // Branch-and-bound over the table intervals: afterwards no point of [floor, T] costs less
   // than best - (rel best + abs) unless the evaluation cap was hit (returns false).
-  static bool certify(const Projector& s, const Vec7& z, const Query& q, Solve& best,
-                      int& evaluations, double floor = -kInf) noexcept {
+  // polished: the table sample whose bracket [tau_i - h, tau_i + h] Newton searched to best
+  // (a converged critical point), or -1.
+  static bool certify(const Projector& s, const Vec7& z, const Query& q, const Scan& scan,
+                      Solve& best, int& evaluations, double floor = -kInf,
+                      int polished = -1) noexcept {
     Search search{s, z, best, evaluations};
+    if (polished >= 1 && polished + 1 < s.table_size_ &&
+        (s.knots_.empty() || std::upper_bound(s.knots_.begin(), s.knots_.end(), sample_tau(s, polished - 1)) ==
+                                 std::upper_bound(s.knots_.begin(), s.knots_.end(), sample_tau(s, polished + 1)))) {
+      bool ok = true;
+      for (int k = polished - 1; k <= polished && ok; ++k) {
+        const End ea = sample_end(s, q, k, sample_tau(s, k)), eb = sample_end(s, q, k + 1, sample_tau(s, k + 1));
+        ok = convex(s, ea, eb, k) &&
+             kink(s, ea, eb, s.interval_yaw_rate_[static_cast<std::size_t>(k)]) == Kink::none;
+      }
+      if (ok) search.done = polished;
+    }
     search.rel = std::max(s.options_.hysteresis, kProjectionRelativeTolerance);
     search.abs = kProjectionAbsoluteTolerance * (1.0 + z.dot(s.P_ * z));
     search.threshold = best.p.cost - search.rel * best.p.cost - search.abs;
     if (!(search.abs < kInf)) return true;
-    search.run(q, floor);
+    if (!scan.kept_all && !s.yaw_coupled_ && !(floor > 0.0))
+      search.run_kept(q, scan);
+    else
+      search.run(q, floor);
     return !search.capped;
   }
 
@@ -1020,35 +1095,6 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
   max_speed_ = std::sqrt(max_speed2);
   max_accel_ = std::sqrt(max_accel2);
 
-  // Pruned scan: the samples of each block and each group lie within these whitened
-  // distances of its first sample.
-  if (!yaw_coupled_) {
-    const double half = kPi * yaw_scale_, period = 2.0 * kPi * yaw_scale_;
-    auto radius = [&](int first, int count) {
-      double r2 = 0.0;
-      for (int i = first + 1; i < std::min(first + count, N); ++i) {
-        double d2 = 0.0;
-        for (int row = 0; row < 6; ++row) {
-          const double d = Detail::row(*this, row)[i] - Detail::row(*this, row)[first];
-          d2 += d * d;
-        }
-        const double dy = Detail::wrap_scaled(
-            Detail::row(*this, 7)[i] - Detail::row(*this, 7)[first], half, period);
-        r2 = std::max(r2, d2 + dy * dy);
-      }
-      return std::sqrt(r2) * (1.0 + 1e-12) + 1e-300;  // spare for the rounding of distances
-    };
-    const int blocks = (N + kPruneBlock - 1) / kPruneBlock;
-    const int group_samples = kPruneBlock * kPruneGroup;
-    const int groups = (N + group_samples - 1) / group_samples;
-    prune_block_radius_.resize(static_cast<std::size_t>(blocks));
-    prune_group_radius_.resize(static_cast<std::size_t>(groups));
-    for (int b = 0; b < blocks; ++b)
-      prune_block_radius_[static_cast<std::size_t>(b)] = radius(b * kPruneBlock, kPruneBlock);
-    for (int g = 0; g < groups; ++g)
-      prune_group_radius_[static_cast<std::size_t>(g)] = radius(g * group_samples, group_samples);
-  }
-
   // Per table interval: bounds on ||z_d'||_P, ||z_d''||_P and s |psi_d'| across it, from
   // points at most T / 8000 apart (at least 5 per interval; 25 % spare on the acceleration,
   // and the speed between points moves by at most the acceleration times half their gap).
@@ -1117,7 +1163,7 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
     max_interval_jump_ = 0.0;
     for (double j : jump_in) max_interval_jump_ = std::max(max_interval_jump_, j);
     auto radius = [&](int first, int count) {
-      const int end = std::min(first + count, intervals);
+      const int end = std::max(std::min(first + count, intervals), first);
       const Vec7 c0 = table_point(first);
       double r = 0.0, L = 0.0, J = 0.0;
       for (int i = first; i <= end; ++i) {
@@ -1129,11 +1175,22 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
         L = std::max(L, interval_speed_[static_cast<std::size_t>(k)]);
         J += jump_in[static_cast<std::size_t>(k)];
       }
-      return (r + L * spacing_ + J) * (1.0 + 1e-12) + 1e-300;
+      // A curve point is within L h / 2 (plus the jumps between) of a sample on its side.
+      return (r + 0.5 * L * spacing_ + J) * (1.0 + 1e-12) + 1e-300;
     };
-    const int blocks = (intervals + kPruneBlock - 1) / kPruneBlock;
-    const int groups = (intervals + kPruneBlock * kPruneGroup - 1) / (kPruneBlock * kPruneGroup);
+    // Counted in samples (the pruned scan's blocks): a last block may hold no interval.
+    const int blocks = (N + kPruneBlock - 1) / kPruneBlock;
+    const int groups = (N + kPruneBlock * kPruneGroup - 1) / (kPruneBlock * kPruneGroup);
     bound_block_radius_.resize(static_cast<std::size_t>(blocks));
+    bound_block_speed_.assign(static_cast<std::size_t>(blocks), 0.0);
+    bound_block_accel_.assign(static_cast<std::size_t>(blocks), 0.0);
+    bound_block_yaw_rate_.assign(static_cast<std::size_t>(blocks), 0.0);
+    for (int k = 0; k < intervals; ++k) {
+      const std::size_t b = static_cast<std::size_t>(k / kPruneBlock), kk = static_cast<std::size_t>(k);
+      bound_block_speed_[b] = std::max(bound_block_speed_[b], interval_speed_[kk]);
+      bound_block_accel_[b] = std::max(bound_block_accel_[b], interval_accel_[kk]);
+      bound_block_yaw_rate_[b] = std::max(bound_block_yaw_rate_[b], interval_yaw_rate_[kk]);
+    }
     bound_group_radius_.resize(static_cast<std::size_t>(groups));
     for (int b = 0; b < blocks; ++b)
       bound_block_radius_[static_cast<std::size_t>(b)] = radius(b * kPruneBlock, kPruneBlock);
@@ -1396,6 +1453,7 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   // branch hysteresis) could make the chosen one.
   const double held = has_hint ? options_.hysteresis_cost : 0.0;
   Detail::Solve solved[kMaxCandidates + 1];
+  int bracket[kMaxCandidates + 1];  // the table sample each was polished from (-1: none)
   int count = 0, evaluations = 0;
   const double h = spacing_;
   for (int k = 0; k < scan.count; ++k) {
@@ -1404,6 +1462,7 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
         0.5 * (max_speed_ * max_speed_ + (std::sqrt(c) + max_speed_ * h) * max_accel_) * h * h;
     if (k >= 2 && c - margin > scan.cand[0].cost + held) continue;
     solved[count] = Detail::polish(*this, z, scan.cand[k].index);
+    bracket[count] = scan.cand[k].index;
     evaluations += solved[count].evaluations;
     ++count;
   }
@@ -1438,13 +1497,20 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
     if (!skip) {
       const Detail::Solve r = Detail::polish(*this, z, i);
       evaluations += r.evaluations;
-      if (r.status != ProjectionStatus::not_converged) solved[count++] = r;
+      if (r.status != ProjectionStatus::not_converged) {
+        bracket[count] = -1;
+        solved[count++] = r;
+      }
     }
   }
   int best = 0;
   for (int k = 1; k < count; ++k)
     if (solved[k].p.cost < solved[best].p.cost) best = k;
-  const bool certified = Detail::certify(*this, z, q, solved[best], evaluations);
+  // The best one's polish bracket, when its Newton converged to a critical point there.
+  const bool critical = bracket[best] >= 0 && solved[best].status == ProjectionStatus::converged &&
+                        solved[best].p.H > 0.0;
+  const bool certified = Detail::certify(*this, z, q, scan, solved[best], evaluations, -kInf,
+                                         critical ? bracket[best] : -1);
   Detail::end_status(*this, solved[best], -kInf);
 
   // Near ties: another minimum as close within the hysteresis. Distinct minima make pi a
@@ -1536,7 +1602,7 @@ ProjectionResult Projector::project_after(const Vec7& z, double tau_min) const n
     const Detail::Solve r = polish_in(tau, std::max(tau - h, tau_min), std::min(tau + h, T));
     if (r.p.cost < best.p.cost) best = r;
   }
-  const bool certified = Detail::certify(*this, z, q, best, evaluations, tau_min);
+  const bool certified = Detail::certify(*this, z, q, scan, best, evaluations, tau_min);
   Detail::end_status(*this, best, tau_min);
 
   ProjectionResult out = Detail::to_result(best);

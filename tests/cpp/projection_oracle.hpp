@@ -59,6 +59,15 @@ class CertifiedOracle {
       speed_[i] = std::sqrt(j.dz.dot(P_ * j.dz));
       accel_[i] = std::sqrt(j.ddz.dot(P_ * j.ddz));
     }
+    // Without yaw coupling: cost = ||W6 (pv - pv_d)||^2 + P_psipsi e_psi^2, W6 from P's
+    // position-velocity block, the samples' W6 pv_d stored once.
+    decoupled_ = P_.block<6, 1>(0, 6).isZero(0.0);
+    if (decoupled_) {
+      const Eigen::Matrix<double, 6, 6> pv = P_.topLeftCorner<6, 6>();
+      W6_ = Eigen::LLT<Eigen::Matrix<double, 6, 6>>(pv).matrixU();
+      white_.resize(n);
+      for (std::size_t i = 0; i < n; ++i) white_[i] = W6_ * state_[i].head<6>();
+    }
     // Cell i = [tau_i, tau_i+1]; a cell from a knot's left limit to the knot is a jump.
     lipschitz_.resize(n - 1);
     jump_.assign(n - 1, false);
@@ -94,11 +103,17 @@ class CertifiedOracle {
     const std::size_t n = tau_.size();
     std::vector<double> c(n), e(n);
     CertifiedMin best;
+    const Eigen::Matrix<double, 6, 1> wz = decoupled_ ? Eigen::Matrix<double, 6, 1>(W6_ * z.head<6>())
+                                                      : Eigen::Matrix<double, 6, 1>::Zero();
     for (std::size_t i = 0; i < n; ++i) {
-      manreg::Vec7 d = z - state_[i];
-      e[i] = std::remainder(d(6), 2.0 * manreg::kPi);
-      d(6) = e[i];
-      c[i] = d.dot(P_ * d);
+      e[i] = std::remainder(z(6) - state_[i](6), 2.0 * manreg::kPi);
+      if (decoupled_) {
+        c[i] = (wz - white_[i]).squaredNorm() + P_(6, 6) * e[i] * e[i];
+      } else {
+        manreg::Vec7 d = z - state_[i];
+        d(6) = e[i];
+        c[i] = d.dot(P_ * d);
+      }
       if (tau_[i] >= floor && c[i] < best.cost && !(periodic_ && i == n - 1)) {
         best.cost = c[i];
         best.tau = tau_[i];
@@ -128,8 +143,6 @@ class CertifiedOracle {
     }
     return best;
   }
-
-  // Evaluate a whole set of minima? Not needed: the best is what the tests compare with.
 
  private:
   CertifiedMin golden(const manreg::Vec7& z, double lo, double hi, double center) const {
@@ -168,6 +181,9 @@ class CertifiedOracle {
   std::vector<double> tau_, speed_, accel_, lipschitz_, knots_;
   std::vector<char> jump_;
   std::vector<manreg::Vec7> state_;
+  bool decoupled_ = false;
+  Eigen::Matrix<double, 6, 6> W6_;
+  std::vector<Eigen::Matrix<double, 6, 1>> white_;
 };
 
 }  // namespace manreg_test

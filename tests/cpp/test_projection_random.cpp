@@ -100,6 +100,8 @@ TEST_CASE("randomized projection against the certified oracle") {
   REQUIRE(!files.empty());
   // Queries per trajectory: enough to amortize the oracle's and projector's set-up.
   const long per_trajectory = cases >= 100000 ? 400 : 25;
+  // Oracle grid cells per trajectory (its bounds certify any size; more cells, fewer refined).
+  const int cells = static_cast<int>(env_long("MANREG_RANDOM_CELLS", 6000));
   Tally all;
   std::vector<Tally> by_family(7);
   const char* names[7] = {"laps", "crossing", "yaw_kink", "knot_jump", "plateau", "random_polynomial",
@@ -115,7 +117,7 @@ TEST_CASE("randomized projection against the certified oracle") {
     if (trajectory % 11 == 5) o.table_size = 8 + static_cast<int>(uniform(0, 24));
     const Projector proj(t, P, o);
     const double T = t.duration();
-    const manreg_test::CertifiedOracle oracle(t, P, static_cast<int>(std::clamp(400.0 * T, 4000.0, 20000.0)));
+    const manreg_test::CertifiedOracle oracle(t, P, cells);
     Tally& fam_tally = by_family[static_cast<std::size_t>(kind)];
     double tau_chain = uniform(0.0, T);
     Vec7 z_chain = query_near(t, tau_chain, 0.02);
@@ -147,6 +149,9 @@ TEST_CASE("randomized projection against the certified oracle") {
         }
       }
       ++done;
+      if (cases >= 1000000 && done % 100000 == 0)
+        std::fprintf(stderr, "%ld queries, %ld failures, %ld capped, worst excess %g\n", done,
+                     all.failures, all.capped, all.worst_excess);
       const manreg_test::CertifiedMin want = oracle.solve(z, floor);
       const double tol = std::max(1e-9, manreg::kProjectionRelativeTolerance) * want.cost +
                          manreg::kProjectionAbsoluteTolerance * (1.0 + z.dot(P * z));

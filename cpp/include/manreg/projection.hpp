@@ -140,10 +140,10 @@ class Projector {
   // Branch-and-bound blocks (kPruneBlock intervals) and groups (kPruneGroup blocks): every
   // curve point of the span lies within this lattice distance (whitened, yaw modulo a turn)
   // of the span's first sample, jumps at knots included.
+  // The pruned scan uses the same radii.
   std::vector<double> bound_block_radius_, bound_group_radius_;
-  // Pruned global scan (P without yaw coupling): whitened radius of each block of samples,
-  // and of each group of blocks, about its first sample.
-  std::vector<double> prune_block_radius_, prune_group_radius_;
+  // The largest interval_speed_, interval_accel_, interval_yaw_rate_ of each block.
+  std::vector<double> bound_block_speed_, bound_block_accel_, bound_block_yaw_rate_;
   // Local tube: at tau near k * far_spacing_, a warm answer with cost below far_cost_[k] is
   // the unique minimizer (no far part as close: local bottleneck / 2; no second critical
   // point on the near part: where normal hyperplanes meet).
