@@ -284,9 +284,10 @@ struct Projector::Detail {
   // an end of a finite maneuver, where the KKT conditions may clamp. Unevaluated edges are a
   // trust region: when Newton would leave it, step halfway toward the edge (or onto a curve
   // end); once g has changed sign, bisect the bracket.
-  // extrapolate: accept a last Newton step without evaluating there when its predicted
-  // error, |dH/dtau| / (2 H) * step^2 with dH/dtau from the last two points, is far below
-  // tau_tolerance; the cost and gradient then come from the Taylor model.
+  // extrapolate: accept a last Newton step when its predicted error, |dH/dtau| / (2 H) *
+  // step^2 with dH/dtau from the last two points, is far below tau_tolerance; without knots
+  // the cost and gradient then come from the Taylor model (equal to an evaluation to
+  // rounding), with knots from an evaluation there.
   static Solve newton(const Projector& s, const Vec7& z, double tau, double lo, double hi,
                       bool lo_end, bool hi_end, int max_iterations,
                       bool extrapolate = false) noexcept {
@@ -353,11 +354,21 @@ struct Projector::Detail {
         const double span = std::abs(p.tau - last_tau);
         if (std::abs(step) <= 1e-4 &&
             std::abs(p.H - last_H) * step * step <= 2e-2 * o.tau_tolerance * p.H * span) {
-          // Converged by the model; the reported cost and gradient are evaluated there.
           ++out.iterations;
-          evaluate(s, z, next, out.p);
-          ++out.evaluations;
           out.status = ProjectionStatus::converged;
+          if (!s.knots_.empty()) {
+            // The model does not see a jump between: the cost and gradient are evaluated.
+            evaluate(s, z, next, out.p);
+            ++out.evaluations;
+            break;
+          }
+          // No knot: the Taylor model's cost and gradient equal an evaluation to rounding
+          // (its error, |dH| step^3 / 3, is below 1e-2 tau_tolerance H step here).
+          const double dH = (p.H - last_H) / (p.tau - last_tau);
+          p.cost = std::max(p.cost + p.g * step, 0.0);  // cost + 2 g step + H step^2
+          p.g = 0.5 * dH * step * step;
+          p.H += dH * step;
+          p.tau = next;
           break;
         }
       }
