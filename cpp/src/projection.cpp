@@ -880,8 +880,9 @@ struct Projector::Detail {
         const double open = std::max(0.0, kPi * s.yaw_scale_ - Y * h);
         const double kinkless = open * open;
         auto near = [&](double m) { return m < lip && !(m < kinkless && m >= quad); };
-        // Every interval's cost is at least the block's smallest sample.
-        const double lowest = scan.kept_min[j];
+        // Every interval's min(ca, cb) is at least the smallest sample of the block and the
+        // next block's first (the last interval's right end).
+        const double lowest = std::min(scan.kept_min[j], sample_cost(s, q, b1 >= N ? 0 : b1));
         if (!(lowest < lip) || (lowest >= quad && lip <= kinkless)) continue;
         double ca = sample_cost(s, q, b0);
         for (int k = b0; k < b1 && !capped; ++k) {

@@ -33,7 +33,7 @@ const char* to_string(ProjectionStatus status) noexcept;
 // the best point found. Costs within the relative tolerance are ties (they go to the hint).
 inline constexpr double kProjectionRelativeTolerance = 1e-12;
 inline constexpr double kProjectionAbsoluteTolerance = 1e-15;
-inline constexpr int kProjectionEvaluationCap = 600;
+inline constexpr int kProjectionEvaluationCap = 300;
 
 struct ProjectionResult {
   double tau = 0.0;       // unwrapped for periodic maneuvers (near tau_prev when given)
