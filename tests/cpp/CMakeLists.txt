@@ -8,6 +8,8 @@ add_executable(manreg_tests
   test_feedback_linearization.cpp
   test_gains.cpp
   test_projection.cpp
+  test_projection_certified.cpp
+  test_projection_random.cpp
   test_reference_time.cpp
   test_safety.cpp
   test_simulator.cpp
