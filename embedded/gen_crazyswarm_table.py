@@ -22,7 +22,7 @@ def main() -> int:
             except ValueError:
                 if not rows:
                     continue  # the header row
-                raise SystemExit(f"{path}:{line_number}: non-numeric field")
+                raise SystemExit(f"{path}:{line_number}: non-numeric field") from None
             if len(row) != 33 or not all(math.isfinite(x) for x in row):
                 raise SystemExit(f"{path}:{line_number}: expected 33 finite numbers")
             rows.append(row)

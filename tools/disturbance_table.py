@@ -11,8 +11,9 @@ from __future__ import annotations
 import argparse
 import math
 
-import manreg_core as mc
 import numpy as np
+
+import manreg_core as mc
 from manreg_core import metrics, scenarios
 
 R = mc.DisturbanceRejection

@@ -212,7 +212,7 @@ def parse_disturbance(text: str) -> Optional[DisturbanceSpec]:
                 else:
                     value = _vec3(joined)
             elif len(values) != 1:
-                raise argparse.ArgumentTypeError(f"expected one number")
+                raise argparse.ArgumentTypeError("expected one number")
             elif vkind == "int":
                 f = float(values[0])
                 if not f.is_integer():

@@ -7,11 +7,12 @@ from __future__ import annotations
 import math
 import struct
 
-import manreg_core as m
 import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+
+import manreg_core as m
 from manreg_core.crazyflie import convert
 from manreg_core.crazyflie.emulator import Emulator, EmulatorConfig
 

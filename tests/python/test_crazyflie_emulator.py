@@ -8,9 +8,10 @@ import math
 import threading
 import time
 
-import manreg_core as m
 import numpy as np
 import pytest
+
+import manreg_core as m
 from manreg_core.crazyflie import convert
 from manreg_core.crazyflie.emulator import (
     COMMANDER_WDT_TIMEOUT_SHUTDOWN,
@@ -53,7 +54,7 @@ def test_cflib_connects_and_uses_every_service() -> None:
             assert ptoc["flightmode"]["stabModeRoll"].ctype == "uint8_t"
             assert ptoc["pm"]["lowVoltage"].get_readable_access() == "RO"
             # parameter reads (all fetched at connection) and a write echoed back
-            for g, n, t, default, _ in PARAMETERS:
+            for g, n, _type, default, _ in PARAMETERS:
                 assert float(cf.param.get_value(f"{g}.{n}")) == pytest.approx(default, rel=1e-6)
             written = threading.Event()
             cf.param.add_update_callback(group="flightmode", name="stabModePitch",

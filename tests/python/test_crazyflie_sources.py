@@ -8,6 +8,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+
 from manreg_core.crazyflie.sources import (
     AlphaBetaFilter,
     HealthMonitor,

@@ -9,10 +9,11 @@ import os
 import sys
 from pathlib import Path
 
-import manreg_core as mc
 import numpy as np
 import pytest
 from conftest import REPO
+
+import manreg_core as mc
 from manreg_core import scenarios
 
 sys.path.insert(0, str(REPO / "tools"))

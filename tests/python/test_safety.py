@@ -222,7 +222,7 @@ def test_one_simulator_refuses_a_second_thread():
     refused = []
     while first.is_alive() and not refused:
         try:
-            sim.time
+            _ = sim.time  # any use of the simulator while run() holds it
         except RuntimeError as e:
             refused.append(str(e))
     if refused:
