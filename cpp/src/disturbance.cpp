@@ -302,6 +302,11 @@ void DisturbanceSet::begin_step(double t, const Vec3& p, const Vec3& v, Boxes& b
   }
 }
 
+void DisturbanceSet::default_wind_drag(double c) noexcept {
+  for (auto& w : winds_)
+    if (w.config.drag_coefficient == 0.0) w.config.drag_coefficient = c;
+}
+
 void DisturbanceSet::evaluate(const Vec3& p, const Vec3& v, const Vec3& omega, const Boxes& boxes,
                               DisturbanceWrench& out, Boxes& box_rates) const noexcept {
   out.force.setZero();

@@ -357,6 +357,7 @@ Simulator::Simulator(Controller controller, const SimulatorConfig& config,
       onboard_mixer_(nominal_),
       true_mixer_(true_vehicle_),
       disturbances_(disturbances, true_vehicle_, 1.0 / config_.physics_rate) {
+  if (!config_.rotor_drag) disturbances_.default_wind_drag(kIsotropicWindDrag);
   dt_ = 1.0 / config_.physics_rate;
   attitude_every_ = config_.physics_per_attitude();
   controller_every_ = config_.physics_per_controller();

@@ -164,3 +164,20 @@ def test_cli_switches_rotor_drag_and_the_law(capsys, tmp_path):
     assert cli.main(["simulate", "--scenario", "circle", "--set",
                      "controller.disturbance_rejection=bogus", "--out", str(tmp_path)]) == 2
     assert "disturbance_rejection" in capsys.readouterr().err
+
+
+def test_a_wind_acts_without_rotor_drag_through_the_isotropic_drag():
+    # Without rotor drag a Wind of drag_coefficient 0 takes kIsotropicWindDrag (7.7e-3 N s/m):
+    # flown with the paper's setup it moves the vehicle exactly as that explicit coefficient.
+    mean = np.array([1.5, 0.0, 0.0])
+
+    def fly(disturbances):
+        return scenarios.run_scenario("figure8", "maneuver-regulation", **scenarios.PAPER_SETUP,
+                                      disturbances=disturbances).metrics
+
+    implicit = fly([mc.Wind(mean=mean)])
+    explicit = fly([mc.Wind(mean=mean, drag_coefficient=7.7e-3)])
+    calm = fly([])
+    assert implicit["max_path_distance"] == explicit["max_path_distance"]
+    assert implicit["cruise_speed_ratio"] == explicit["cruise_speed_ratio"]
+    assert abs(implicit["cruise_speed_ratio"] - calm["cruise_speed_ratio"]) > 1e-3

@@ -63,6 +63,10 @@ struct Payload {
 // isotropic drag on top of it (0 by default, as rotorpy's parasitic c_D). Without rotor drag,
 // Foerster 2015's rotor-drag coefficient 9.2e-7 kg/rad times the four rotors' hover speed
 // (~8400 rad/s in total), 7.7e-3 N s/m, is the value that models the same force.
+// Without rotor drag a wind must still act: the simulator then gives every Wind whose
+// drag_coefficient is 0 this isotropic drag (DisturbanceSet::default_wind_drag).
+inline constexpr double kIsotropicWindDrag = 7.7e-3;  // N s/m
+
 struct Wind {
   Vec3 mean = Vec3::Zero();       // m/s, NED
   double gust_intensity = 0.0;    // m/s, std per axis
@@ -143,6 +147,8 @@ class DisturbanceSet {
   // gusts drawn from the stationary distribution, holds forget their captured point. A throw
   // changes nothing.
   void reset(const Vec3& vehicle_position, Boxes& boxes);
+  // Gives every wind whose drag_coefficient is 0 the coefficient c (a model without rotor drag).
+  void default_wind_drag(double c) noexcept;
 
   // At the start of the step [t, t + dt]: holds switch on or off (and capture their point),
   // each box chooses stick / slide / flight from the forces now. Allocation-free.
