@@ -54,9 +54,12 @@ TEST_CASE("rotor drag: a hovering vehicle's observer settles on -R D R^T (v - w)
   CAPTURE(still_air.transpose());
   // The estimate is the disturbance on p'' = mu + d: the drag force / m (small tilt: 1 %).
   CHECK((with_wind - still_air - expected).norm() < 0.01 * expected.norm());
-  // Off by the switch: the wind has no force (Wind.drag_coefficient is 0 by default).
-  const Vec3 off = settled_estimate(false, wind_velocity);
-  CHECK(off.norm() < 0.02 * expected.norm());
+  // Off by the switch: a Wind of drag_coefficient 0 acts through the isotropic drag instead,
+  // c (w - v), so the difference to still air is c w / m.
+  const Vec3 off = settled_estimate(false, wind_velocity) - settled_estimate(false, Vec3::Zero());
+  const Vec3 isotropic = kIsotropicWindDrag * wind_velocity / cf.mass;
+  CAPTURE(off.transpose());
+  CHECK((off - isotropic).norm() < 0.02 * isotropic.norm());
 }
 
 TEST_CASE("rotor drag scales with the rotor speed: a heavier vehicle (more thrust) drags more") {
