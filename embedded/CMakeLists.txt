@@ -26,7 +26,7 @@ set(src ${repo}/cpp/src)
 # Control only: no simulator, mixer, attitude loop or disturbances.
 add_library(manreg_control_m4f STATIC ${src}/vehicle.cpp ${src}/model.cpp ${src}/gains.cpp
   ${src}/feedback_linearization.cpp ${src}/trajectory.cpp ${src}/projection.cpp
-  ${src}/controller.cpp ${src}/c_api.cpp)
+  ${src}/reference_time.cpp ${src}/controller.cpp ${src}/c_api.cpp)
 target_include_directories(manreg_control_m4f PUBLIC ${repo}/cpp/include)
 target_include_directories(manreg_control_m4f SYSTEM PUBLIC ${EIGEN3_INCLUDE_DIR})
 # Eigen on bare metal: no assertions; 8-byte alignment is all the M4 needs (no SIMD for double).

@@ -13,7 +13,7 @@ set(repo ${CMAKE_CURRENT_SOURCE_DIR}/../..)
 set(src ${repo}/cpp/src)
 set(control_sources ${src}/vehicle.cpp ${src}/model.cpp ${src}/gains.cpp
   ${src}/feedback_linearization.cpp ${src}/trajectory.cpp ${src}/projection.cpp
-  ${src}/controller.cpp ${src}/c_api.cpp)
+  ${src}/reference_time.cpp ${src}/controller.cpp ${src}/c_api.cpp)
 add_library(manreg_control_host STATIC ${control_sources})
 target_include_directories(manreg_control_host PUBLIC ${repo}/cpp/include)
 target_link_libraries(manreg_control_host PUBLIC Eigen3::Eigen)

@@ -14,7 +14,7 @@ namespace {
 
 // Projection table samples. The automatic 2000 does not fit the STM32F405 in double: the
 // table is 64 B a sample and construction needs as much again (it asks for ~290 KB).
-constexpr int kTableSize = 256;
+constexpr int kTableSize = 128;
 
 char* put_text(char* out, const char* text) {
   while (*text) *out++ = *text++;
