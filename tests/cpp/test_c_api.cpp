@@ -186,7 +186,7 @@ TEST_CASE("C API: bad buffers and configurations give an error code naming the v
   bad.gains.ki[0] = 100.0;  // above kp kd = 78: not Hurwitz
   fails(good, bad, MANREG_ERROR_BAD_CONFIG, "ki[0] = 100");
   bad = config;
-  bad.time_source = static_cast<manreg_time_source>(7);
+  bad.time_source = 7;
   fails(good, bad, MANREG_ERROR_BAD_CONFIG, "config.time_source = 7");
   bad = config;
   bad.offset_ned[0] = std::numeric_limits<double>::infinity();

@@ -49,7 +49,7 @@ typedef struct manreg_gains {
 } manreg_gains;
 
 typedef struct manreg_config {
-  manreg_time_source time_source;
+  int time_source;         /* a manreg_time_source; an int, so that a bad value is defined */
   manreg_gains gains;      /* manreg_config_init: the Crazyflie Mellinger gains */
   int table_size;          /* projection table samples over the duration; 0 = auto (~2000) */
   double offset_ned[3];    /* m, added to the trajectory after the z-up to NED conversion */
