@@ -59,7 +59,14 @@ void check_reported(const Projector& proj, const CertifiedOracle& oracle, const 
   CHECK(std::abs(r.cost - proj.cost(z, r.tau)) <= 1e-12 * (1.0 + r.cost));
   const double T = proj.trajectory().duration();
   const double d = 1e-6;
-  if (proj.trajectory().periodic() || (r.tau > 2 * d && r.tau < T - 2 * d)) {
+  // At a knot the answer may be a one-sided limit: its gradient is a KKT multiplier there.
+  bool near_knot = false;
+  double knot = 0.0;
+  for (double piece : proj.trajectory().piece_durations()) {
+    knot += piece;
+    near_knot = near_knot || std::abs(r.tau - knot) < 2 * d;
+  }
+  if (!near_knot && (proj.trajectory().periodic() || (r.tau > 2 * d && r.tau < T - 2 * d))) {
     const double fd = (oracle.cost(z, r.tau + d) - oracle.cost(z, r.tau - d)) / (4.0 * d);
     // Central differences: O(d^2) from the third derivative, and no kink or knot nearby
     // (where either side would disagree, the check is skipped).
