@@ -7,7 +7,7 @@ set(MANREG_BENCH_DATA_DIR "${PROJECT_SOURCE_DIR}/tests/data/crazyswarm")
 
 # The simulator benchmarks need its implementation, not only its header.
 set(MANREG_BENCH_HAVE_SIMULATOR OFF)
-if(EXISTS "${PROJECT_SOURCE_DIR}/cpp/src/simulator.cpp")
+if(EXISTS "${PROJECT_SOURCE_DIR}/cpp/sim/src/simulator.cpp")
   set(MANREG_BENCH_HAVE_SIMULATOR ON)
 endif()
 

@@ -8,6 +8,6 @@ pybind11_add_module(_core
   bind_simulator.cpp
   bind_sweep.cpp
   bind_trajectory.cpp)
-target_link_libraries(_core PRIVATE manreg::core)
+target_link_libraries(_core PRIVATE manreg::control manreg::sim)
 target_compile_definitions(_core PRIVATE MANREG_VERSION="${PROJECT_VERSION}")
 install(TARGETS _core DESTINATION manreg_core)

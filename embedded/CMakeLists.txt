@@ -1,4 +1,4 @@
-# The Cortex-M4F test image: the control sources of cpp/src (double, as on the host), the C
+# The Cortex-M4F test image: the control library's sources (cpp/control, double, as on the host), the C
 # API, and the scripted steps of test_image/cases.cpp, for QEMU's netduinoplus2 (STM32F405).
 #   cmake -S embedded -B build/embedded/m4f -DCMAKE_TOOLCHAIN_FILE=embedded/cortex-m4f.cmake \
 #         -DMANREG_SCRIPTED_STATES=<dir with scripted_states.h from embedded/host>
@@ -22,12 +22,10 @@ set(EIGEN3_INCLUDE_DIR /usr/include/eigen3 CACHE PATH "Eigen headers (header-onl
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 
 set(repo ${CMAKE_CURRENT_SOURCE_DIR}/..)
-set(src ${repo}/cpp/src)
+include(${repo}/cpp/control/sources.cmake)
 # Control only: no simulator, mixer, attitude loop or disturbances.
-add_library(manreg_control_m4f STATIC ${src}/vehicle.cpp ${src}/model.cpp ${src}/gains.cpp
-  ${src}/feedback_linearization.cpp ${src}/trajectory.cpp ${src}/projection.cpp
-  ${src}/reference_time.cpp ${src}/controller.cpp ${src}/c_api.cpp)
-target_include_directories(manreg_control_m4f PUBLIC ${repo}/cpp/include)
+add_library(manreg_control_m4f STATIC ${MANREG_CONTROL_SOURCES})
+target_include_directories(manreg_control_m4f PUBLIC ${MANREG_CONTROL_DIR}/include)
 target_include_directories(manreg_control_m4f SYSTEM PUBLIC ${EIGEN3_INCLUDE_DIR})
 # Eigen on bare metal: no assertions; 8-byte alignment is all the M4 needs (no SIMD for double).
 target_compile_definitions(manreg_control_m4f PUBLIC EIGEN_NO_DEBUG EIGEN_DONT_VECTORIZE)

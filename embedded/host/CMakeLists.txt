@@ -10,16 +10,14 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(Python3 REQUIRED COMPONENTS Interpreter)
 
 set(repo ${CMAKE_CURRENT_SOURCE_DIR}/../..)
-set(src ${repo}/cpp/src)
-set(control_sources ${src}/vehicle.cpp ${src}/model.cpp ${src}/gains.cpp
-  ${src}/feedback_linearization.cpp ${src}/trajectory.cpp ${src}/projection.cpp
-  ${src}/reference_time.cpp ${src}/controller.cpp ${src}/c_api.cpp)
-add_library(manreg_control_host STATIC ${control_sources})
-target_include_directories(manreg_control_host PUBLIC ${repo}/cpp/include)
+include(${repo}/cpp/control/sources.cmake)
+include(${repo}/cpp/sim/sources.cmake)
+add_library(manreg_control_host STATIC ${MANREG_CONTROL_SOURCES})
+target_include_directories(manreg_control_host PUBLIC ${MANREG_CONTROL_DIR}/include)
 target_link_libraries(manreg_control_host PUBLIC Eigen3::Eigen)
 
-add_executable(gen_states gen_states.cpp ${src}/simulator.cpp ${src}/attitude_controller.cpp
-  ${src}/mixer.cpp ${src}/disturbance.cpp)
+add_executable(gen_states gen_states.cpp ${MANREG_SIM_SOURCES})
+target_include_directories(gen_states PRIVATE ${MANREG_SIM_DIR}/include ${MANREG_CONTROL_DIR}/src)
 target_link_libraries(gen_states PRIVATE manreg_control_host)
 
 set(figure8_csv

@@ -2,7 +2,7 @@
 # task through the C API (manreg/manreg.h). The library is C++: CXX links it.
 cmake_minimum_required(VERSION 3.20)
 project(manreg_c_consumer LANGUAGES C CXX)
-find_package(manreg 0.1 CONFIG REQUIRED)
+find_package(manreg 0.1 CONFIG REQUIRED COMPONENTS control)
 add_executable(controller_task main.c)
 set_target_properties(controller_task PROPERTIES C_STANDARD 99 C_STANDARD_REQUIRED ON C_EXTENSIONS OFF)
-target_link_libraries(controller_task PRIVATE manreg::core m)
+target_link_libraries(controller_task PRIVATE manreg::control m)

@@ -48,7 +48,7 @@ from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
 import numpy as np
 
-# Bits of manreg::Status (cpp/include/manreg/status.hpp); kept here so that the metrics
+# Bits of manreg::Status (cpp/control/include/manreg/status.hpp); kept here so that the metrics
 # need only numpy.
 STATUS_THRUST_SATURATED_HIGH = 1 << 0
 STATUS_THRUST_SATURATED_LOW = 1 << 1

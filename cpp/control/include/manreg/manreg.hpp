@@ -1,4 +1,4 @@
-// Everything in manreg.
+// The control library: everything a flight stack needs (the simulator is manreg/simulator.hpp).
 #pragma once
 
 #include "manreg/controller.hpp"
@@ -6,6 +6,7 @@
 #include "manreg/gains.hpp"
 #include "manreg/model.hpp"
 #include "manreg/projection.hpp"
+#include "manreg/reference_time.hpp"
 #include "manreg/status.hpp"
 #include "manreg/trajectory.hpp"
 #include "manreg/types.hpp"

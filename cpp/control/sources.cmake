@@ -1,0 +1,13 @@
+# The control library's sources, listed once: cpp/control/CMakeLists.txt and the embedded
+# builds (embedded/, embedded/host/) include this file.
+set(MANREG_CONTROL_DIR ${CMAKE_CURRENT_LIST_DIR})
+set(MANREG_CONTROL_SOURCES
+  ${MANREG_CONTROL_DIR}/src/c_api.cpp
+  ${MANREG_CONTROL_DIR}/src/controller.cpp
+  ${MANREG_CONTROL_DIR}/src/feedback_linearization.cpp
+  ${MANREG_CONTROL_DIR}/src/gains.cpp
+  ${MANREG_CONTROL_DIR}/src/model.cpp
+  ${MANREG_CONTROL_DIR}/src/projection.cpp
+  ${MANREG_CONTROL_DIR}/src/reference_time.cpp
+  ${MANREG_CONTROL_DIR}/src/trajectory.cpp
+  ${MANREG_CONTROL_DIR}/src/vehicle.cpp)
