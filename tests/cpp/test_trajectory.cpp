@@ -779,3 +779,181 @@ TEST_CASE("hover: at rest at the point with the heading, finite or periodic") {
   CHECK_THROWS_AS(Trajectory::hover(point, 0.0, 0.0), std::invalid_argument);
   CHECK_THROWS_AS(Trajectory::hover(point, 0.0, -1.0), std::invalid_argument);
 }
+
+// ---------------------------------------------------------------- started late, body rates
+
+namespace {
+
+// x = 0.2 + 0.3 t^3 - 0.05 t^4, y = -0.4 t^2 + 0.1 t^5 / 5, z = -1 + 0.2 t^3, yaw = 0.5 t + 0.2 t^2
+// on [0, 2]: jerk, yaw rate and yaw acceleration all nonzero.
+Trajectory yawing_polynomial() {
+  std::vector<double> c(40, 0.0);
+  c[0] = 0.2;
+  c[3] = 0.3;
+  c[4] = -0.05;
+  c[10 + 2] = -0.4;
+  c[10 + 5] = 0.02;
+  c[20 + 0] = -1.0;
+  c[20 + 3] = 0.2;
+  c[30 + 1] = 0.5;
+  c[30 + 2] = 0.2;
+  return Trajectory::piecewise_polynomial({1.2, 0.8}, [&] {
+    // The same polynomial cut in two pieces at 1.2 s: the second re-expanded by hand.
+    std::vector<double> both(c);
+    for (int ch = 0; ch < 4; ++ch)
+      for (int k = 0; k < 10; ++k) {
+        double fact = 1.0;
+        for (int m = 2; m <= k; ++m) fact *= m;
+        both.push_back(poly_derivative(c.data() + ch * 10, 1.2, k) / fact);
+      }
+    return both;
+  }());
+}
+
+double flat_gap(const FlatOutput& a, const FlatOutput& b) {
+  Vec14 x, y;
+  x << lower(a);
+  y << lower(b);
+  const double d = std::max((x - y).cwiseAbs().maxCoeff(), (a.s - b.s).cwiseAbs().maxCoeff());
+  return std::max(d, std::abs(a.yaw_accel - b.yaw_accel));
+}
+
+// The body rate R^T R' by a central difference of the reference attitude.
+Vec3 body_rate_fd(const Trajectory& t, const VehicleParams& vehicle, double tau, double h) {
+  auto attitude = [&](double s) {
+    const AttitudeCommand u = t.input(vehicle, s);
+    return manreg::rotation_from_rpy(u.roll, u.pitch, t.state(s)(6));
+  };
+  const manreg::Mat3 W = attitude(tau).transpose() * (attitude(tau + h) - attitude(tau - h)) / (2 * h);
+  return {0.5 * (W(2, 1) - W(1, 2)), 0.5 * (W(0, 2) - W(2, 0)), 0.5 * (W(1, 0) - W(0, 1))};
+}
+
+}  // namespace
+
+TEST_CASE("trajectory: starting_at(tau0) is the same curve tau0 later") {
+  std::vector<Trajectory> kinds = every_kind();
+  kinds.push_back(yawing_polynomial());
+  const Trajectory fig = Trajectory::from_crazyswarm_csv(data_file(kFigure8));
+  kinds.push_back(
+      Trajectory::piecewise_polynomial(fig.piece_durations(), fig.piece_coefficients(), true));
+  for (const Trajectory& t : kinds) {
+    if (t.kind() == Trajectory::Kind::lemniscate) {
+      CHECK_THROWS_WITH_AS(t.starting_at(1.0), doctest::Contains("tau0"), std::invalid_argument);
+      continue;
+    }
+    const double T = t.duration();
+    std::vector<double> starts{0.0, 0.37 * T, 0.81 * T};
+    if (t.piece_count() > 1) starts.push_back(t.piece_durations()[0]);  // exactly on a break
+    if (t.periodic()) starts.push_back(-1.3 * T);
+    for (double tau0 : starts) {
+      const Trajectory late = t.starting_at(tau0);
+      INFO("kind " << static_cast<int>(t.kind()) << ", T " << T << ", tau0 " << tau0);
+      CHECK(late.periodic() == t.periodic());
+      CHECK(late.duration() == doctest::Approx(t.periodic() ? T : T - tau0).epsilon(1e-12));
+      // Off the breaks and the ends: there tau0 + tau may round to the other side, where the
+      // snap of a spline or of a curve held at rest jumps.
+      const double span = t.periodic() ? 2.5 * T : late.duration();
+      for (int i = 0; i < 50; ++i) {
+        const double tau = span * (i + 0.377) / 50.0;
+        const FlatOutput want = flat(t, tau0 + tau);
+        const double scale = 1.0 + std::max(lower(want).cwiseAbs().maxCoeff(), want.s.cwiseAbs().maxCoeff());
+        // The yaw of a periodic curve may differ by whole turns across the wrap.
+        FlatOutput got = flat(late, tau);
+        got.yaw = want.yaw + manreg::wrap_angle(got.yaw - want.yaw);
+        CHECK(flat_gap(got, want) <= 1e-9 * scale);
+      }
+    }
+  }
+}
+
+TEST_CASE("trajectory: starting_at re-expands the cut piece into its Taylor coefficients") {
+  const Trajectory t = yawing_polynomial();
+  const double s0 = 0.45;
+  const Trajectory late = t.starting_at(s0);
+  REQUIRE(late.piece_count() == 2);
+  CHECK(late.piece_durations()[0] == doctest::Approx(1.2 - s0).epsilon(1e-15));
+  CHECK(late.piece_durations()[1] == t.piece_durations()[1]);
+  for (int ch = 0; ch < 4; ++ch) {
+    double fact = 1.0;
+    for (int k = 0; k < Trajectory::kCoefficients; ++k) {
+      if (k > 1) fact *= k;
+      const double taylor = poly_derivative(t.piece_coefficients().data() + ch * 10, s0, k) / fact;
+      CHECK(late.piece_coefficients()[ch * 10 + k] == doctest::Approx(taylor).epsilon(1e-13));
+      // The uncut piece is copied as it is.
+      CHECK(late.piece_coefficients()[40 + ch * 10 + k] == t.piece_coefficients()[40 + ch * 10 + k]);
+    }
+  }
+  // On a break (within 1e-12 relative) the next piece starts, unchanged.
+  const Trajectory at_break = t.starting_at(1.2 * (1.0 - 1e-14));
+  REQUIRE(at_break.piece_count() == 1);
+  CHECK(at_break.piece_coefficients() ==
+        std::vector<double>(t.piece_coefficients().begin() + 40, t.piece_coefficients().end()));
+}
+
+TEST_CASE("trajectory: starting_at refuses a tau0 a finite maneuver does not reach") {
+  const Trajectory t = payload_turn();
+  for (double bad : {-0.1, t.duration(), t.duration() + 1.0, std::nan(""),
+                     std::numeric_limits<double>::infinity()}) {
+    INFO("tau0 " << bad);
+    CHECK_THROWS_WITH_AS(t.starting_at(bad), doctest::Contains("tau0 ="), std::invalid_argument);
+  }
+  const Trajectory loop = Trajectory::circle(Vec3(0, 0, -1), 0.5, 0.5);
+  CHECK_THROWS_AS(loop.starting_at(std::numeric_limits<double>::infinity()), std::invalid_argument);
+}
+
+TEST_CASE("trajectory: body_rate is the rate of the reference attitude (finite differences)") {
+  const VehicleParams vehicle = VehicleParams::crazyflie();
+  std::vector<Trajectory> kinds = every_kind();
+  kinds.push_back(yawing_polynomial());
+  double largest = 0.0;
+  for (const Trajectory& t : kinds) {
+    std::vector<double> taus;
+    if (t.kind() == Trajectory::Kind::piecewise_polynomial) {
+      double start = 0.0;  // inside the pieces: the stencil never crosses a joint
+      for (double d : t.piece_durations()) {
+        for (double frac : {0.21, 0.5, 0.83}) taus.push_back(start + frac * d);
+        start += d;
+      }
+    } else {
+      for (int i = 0; i < 9; ++i) taus.push_back(0.05 * t.duration() + 0.1 * t.duration() * i);
+    }
+    for (double tau : taus) {
+      const Vec3 exact = t.body_rate(vehicle, tau);
+      const Vec3 fd = body_rate_fd(t, vehicle, tau, 1e-5);
+      INFO("kind " << static_cast<int>(t.kind()) << ", tau " << tau << ": exact "
+                   << exact.transpose() << ", fd " << fd.transpose());
+      CHECK((exact - fd).cwiseAbs().maxCoeff() <= 1e-7 * (1.0 + fd.norm()));
+      largest = std::max(largest, exact.norm());
+    }
+  }
+  CHECK(largest > 0.5);  // the cases turn: the comparison is not of zeros
+}
+
+TEST_CASE("trajectory: rigid_body_state is on the reference; rates vanish where it rests") {
+  const VehicleParams vehicle = VehicleParams::crazyflie();
+  const Trajectory t = yawing_polynomial();
+  for (double tau : {0.3, 1.0, 1.7}) {
+    const manreg::RigidBodyState x = t.rigid_body_state(vehicle, tau);
+    const Vec7 z = t.state(tau);
+    CHECK((x.p - z.head<3>()).norm() == 0.0);
+    CHECK((x.v - z.segment<3>(3)).norm() == 0.0);
+    CHECK(manreg::rpy_from_rotation(x.R)(2) == doctest::Approx(z(6)));
+    // The thrust direction -R e3 with f = input().thrust gives the reference acceleration.
+    const AttitudeCommand u = t.input(vehicle, tau);
+    const Vec3 a = vehicle.gravity * Vec3::UnitZ() - (u.thrust / vehicle.mass) * x.R.col(2);
+    CHECK((a - flat(t, tau).a).norm() < 1e-10);
+    CHECK((x.omega - t.body_rate(vehicle, tau)).norm() == 0.0);
+  }
+  // Before the start and after the end a finite maneuver holds still.
+  CHECK(t.body_rate(vehicle, -1.0).norm() == 0.0);
+  CHECK(t.body_rate(vehicle, 5.0).norm() == 0.0);
+  // Asking for free fall or more (no thrust): the reference is level, only the yaw turns.
+  std::vector<double> fall(40, 0.0);
+  fall[20 + 2] = 0.5 * 1.5 * vehicle.gravity;  // a_z = 1.5 g down
+  fall[30 + 1] = 0.3;
+  const Vec3 w = Trajectory::piecewise_polynomial({1.0}, fall).body_rate(vehicle, 0.5);
+  CHECK(w.x() == 0.0);
+  CHECK(w.y() == 0.0);
+  CHECK(w.z() == doctest::Approx(0.3));
+  CHECK(t.body_rate(vehicle, std::nan("")).allFinite());
+}

@@ -14,6 +14,8 @@
 #include <string>
 #include <vector>
 
+#include "require.hpp"
+
 namespace manreg {
 
 namespace {
@@ -975,6 +977,98 @@ AttitudeCommand Trajectory::input(const VehicleParams& vehicle, double tau) cons
   const Vec4 mu(jet.dz(3), jet.dz(4), jet.dz(5), jet.dz(6));  // [a_d; yaw_rate_d]
   feedback_linearize_exact(vehicle, jet.z(zi::psi), mu, u);
   return u;
+}
+
+// ---------------------------------------------------------------- started late, body rates
+
+namespace {
+
+// The coefficients of p(s0 + s) in s from those of p(s), ascending powers: Horner's synthetic
+// division by (s - s0), repeated (c'_j = sum_{k >= j} c_k binom(k, j) s0^(k - j)).
+void shift_polynomial(const double* c, double s0, double* out) noexcept {
+  for (int k = 0; k < kC; ++k) out[k] = c[k];
+  for (int j = 0; j < kC - 1; ++j)
+    for (int k = kC - 2; k >= j; --k) out[k] += s0 * out[k + 1];
+}
+
+}  // namespace
+
+Trajectory Trajectory::starting_at(double tau0) const {
+  const std::string where = "Trajectory::starting_at: tau0";
+  detail::require(std::isfinite(tau0), where, tau0, "must be finite");
+  if (!periodic_)
+    detail::require(tau0 >= 0.0 && tau0 <= duration_ - kMinDuration, where, tau0,
+                    "must be in [0, duration - kMinDuration] on a finite maneuver");
+  if (periodic_) tau0 -= duration_ * std::floor(tau0 / duration_);
+  if (!(tau0 >= 0.0 && tau0 < duration_)) tau0 = 0.0;  // rounding at the wrap
+  switch (kind_) {
+    case Kind::circle: {
+      Trajectory t = *this;
+      t.phase_ = phase_ + rate_ * tau0;
+      return t;
+    }
+    case Kind::line: {
+      Trajectory t = *this;
+      t.origin_ = origin_ + (rate_ * tau0) * direction_;
+      t.duration_ = duration_ - tau0;
+      return t;
+    }
+    case Kind::lemniscate:
+      detail::reject(where, tau0, "a lemniscate has no phase to shift");
+    case Kind::piecewise_polynomial:
+    default:
+      break;
+  }
+  const int pieces = piece_count();
+  int i = find_piece(tau0);
+  double s0 = tau0 - breaks_[i];
+  if (durations_[i] - s0 <= 1e-12 * std::max(1.0, durations_[i])) {  // on a break
+    i = (i + 1) % pieces;
+    s0 = 0.0;
+  }
+  const auto piece = [this](int k) { return coefficients_.data() + static_cast<std::size_t>(k) * kCh * kC; };
+  std::vector<double> durations;
+  std::vector<double> coefficients;
+  const auto append = [&](int k, double duration, double shift) {
+    durations.push_back(duration);
+    double c[kCh * kC];
+    for (int ch = 0; ch < kCh; ++ch) shift_polynomial(piece(k) + ch * kC, shift, c + ch * kC);
+    coefficients.insert(coefficients.end(), c, c + kCh * kC);
+  };
+  append(i, durations_[i] - s0, s0);
+  for (int k = i + 1; k < pieces; ++k) append(k, durations_[k], 0.0);
+  if (periodic_) {
+    for (int k = 0; k < i; ++k) append(k, durations_[k], 0.0);
+    if (s0 > 0.0) append(i, s0, 0.0);
+  }
+  return piecewise_polynomial(durations, coefficients, periodic_);
+}
+
+Vec3 Trajectory::body_rate(const VehicleParams& vehicle, double tau) const noexcept {
+  FlatOutput f;
+  evaluate(tau, f);
+  const Vec3 F = vehicle.gravity * Vec3::UnitZ() - f.a;
+  const AttitudeCommand u = input(vehicle, tau);
+  if (!(F.z() > 0.0) || !F.allFinite()) return {0.0, 0.0, f.yaw_rate};
+  const Mat3 R = rotation_from_rpy(u.roll, u.pitch, f.yaw);
+  const double norm = F.norm();
+  const Vec3 b3 = F / norm;
+  const Vec3 db3 = -(f.j - b3 * b3.dot(f.j)) / norm;
+  const double wx = -R.col(1).dot(db3);
+  const double wy = R.col(0).dot(db3);
+  const double wz = (std::cos(u.pitch) * f.yaw_rate - std::sin(u.roll) * wy) / std::cos(u.roll);
+  return {wx, wy, wz};
+}
+
+RigidBodyState Trajectory::rigid_body_state(const VehicleParams& vehicle, double tau) const noexcept {
+  const Vec7 z = state(tau);
+  const AttitudeCommand u = input(vehicle, tau);
+  RigidBodyState x;
+  x.p = z.head<3>();
+  x.v = z.segment<3>(3);
+  x.R = rotation_from_rpy(u.roll, u.pitch, z(6));
+  x.omega = body_rate(vehicle, tau);
+  return x;
 }
 
 }  // namespace manreg

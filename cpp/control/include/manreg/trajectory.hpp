@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "manreg/feedback_linearization.hpp"
+#include "manreg/model.hpp"
 #include "manreg/types.hpp"
 #include "manreg/vehicle.hpp"
 
@@ -106,6 +107,21 @@ class Trajectory {
   Vec7 state(double tau) const noexcept;
   // u_d(tau) = [f; roll; pitch; yaw_rate] by differential flatness (exact, no limits).
   AttitudeCommand input(const VehicleParams& vehicle, double tau) const noexcept;
+
+  // The same curve started late: tau -> this(tau0 + tau). A finite maneuver keeps what is
+  // left after tau0 (tau0 in [0, duration - kMinDuration]); a periodic one starts its period
+  // at tau0 (any finite tau0). Piecewise polynomials are cut at tau0 (within 1e-12 relative of
+  // a break: at the break) and the cut piece re-expanded about it; a circle shifts its phase,
+  // a line its start. A lemniscate cannot be shifted (std::invalid_argument).
+  Trajectory starting_at(double tau0) const;
+  // omega_d(tau): the body rates of the reference attitude R_d = Rz(psi) Ry(pitch) Rx(roll)
+  // of input(), exact from the jerk and the yaw rate: with b3 = R_d e3 = F / |F|,
+  // F = g e3 - a, b3' = -(I - b3 b3^T) j / |F|, omega_x = -b2 . b3', omega_y = b1 . b3', and
+  // omega_z from psi' = (sin(roll) omega_y + cos(roll) omega_z) / cos(pitch). Where the
+  // reference asks for no thrust (F_z <= 0, input() levels the vehicle): [0, 0, psi'].
+  Vec3 body_rate(const VehicleParams& vehicle, double tau) const noexcept;
+  // The rigid-body state exactly on the reference: p_d, v_d, R_d, omega_d at tau.
+  RigidBodyState rigid_body_state(const VehicleParams& vehicle, double tau) const noexcept;
 
  private:
   Trajectory() = default;
