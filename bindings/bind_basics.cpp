@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include "strict_arrays.hpp"  // before any use of the Eigen casters
+#include "fields.hpp"
 
 #include <sstream>
 
@@ -16,6 +17,8 @@
 
 namespace py = pybind11;
 using namespace manreg;
+using manreg_bind::bind_fields;
+using manreg_bind::field;
 
 namespace {
 
@@ -29,12 +32,6 @@ std::string repr_fields(const char* name, std::initializer_list<std::pair<const 
     first = false;
   }
   s << ")";
-  return s.str();
-}
-
-std::string vec_str(const Eigen::Vector3d& v) {
-  std::ostringstream s;
-  s << "[" << v[0] << ", " << v[1] << ", " << v[2] << "]";
   return s.str();
 }
 
@@ -64,59 +61,30 @@ void bind_basics(py::module_& m) {
 
   m.def("wrap_angle", &wrap_angle, py::arg("angle"), "Wrap an angle to (-pi, pi].");
 
-  py::class_<VehicleParams>(m, "VehicleParams",
-                            "Physical parameters of a vectored-thrust vehicle (SI), Crazyflie "
-                            "2.x defaults. Checked by validate() and by every constructor that "
-                            "takes one.")
-      .def(py::init([](double mass, const Vec3& inertia, double gravity, double arm_length,
-                       double thrust_to_torque, double motor_thrust_min, double motor_thrust_max,
-                       double max_tilt) {
-             VehicleParams v;
-             v.mass = mass;
-             v.inertia = inertia;
-             v.gravity = gravity;
-             v.arm_length = arm_length;
-             v.thrust_to_torque = thrust_to_torque;
-             v.motor_thrust_min = motor_thrust_min;
-             v.motor_thrust_max = motor_thrust_max;
-             v.max_tilt = max_tilt;
-             v.validate();
-             return v;
-           }),
-           py::kw_only(), py::arg("mass") = VehicleParams{}.mass,
-           py::arg("inertia") = VehicleParams{}.inertia, py::arg("gravity") = VehicleParams{}.gravity,
-           py::arg("arm_length") = VehicleParams{}.arm_length,
-           py::arg("thrust_to_torque") = VehicleParams{}.thrust_to_torque,
-           py::arg("motor_thrust_min") = VehicleParams{}.motor_thrust_min,
-           py::arg("motor_thrust_max") = VehicleParams{}.motor_thrust_max,
-           py::arg("max_tilt") = VehicleParams{}.max_tilt)
-      .def_static("crazyflie", &VehicleParams::crazyflie, "Crazyflie 2.x defaults.")
-      .def_readwrite("mass", &VehicleParams::mass, "kg")
-      .def_readwrite("inertia", &VehicleParams::inertia, "principal inertia, kg m^2")
-      .def_readwrite("gravity", &VehicleParams::gravity, "m/s^2")
-      .def_readwrite("arm_length", &VehicleParams::arm_length, "m")
-      .def_readwrite("thrust_to_torque", &VehicleParams::thrust_to_torque,
-                     "m, yaw torque per newton of motor thrust")
-      .def_readwrite("motor_thrust_min", &VehicleParams::motor_thrust_min, "N per motor")
-      .def_readwrite("motor_thrust_max", &VehicleParams::motor_thrust_max, "N per motor")
-      .def_readwrite("max_tilt", &VehicleParams::max_tilt, "rad, tilt limit of the commands")
-      .def_readwrite("rotor_drag", &VehicleParams::rotor_drag,
-                     "kg/rad, [k_d, k_d, k_z]: rotor drag per rad/s of rotor speed (simulator; "
-                     "rotorpy's Crazyflie values)")
-      .def_readwrite("thrust_coefficient", &VehicleParams::thrust_coefficient,
-                     "N/(rad/s)^2, rotor thrust f = k_eta w^2 (gives the rotor speed for rotor_drag)")
+  py::class_<VehicleParams> vehicle(m, "VehicleParams",
+                                    "Physical parameters of a vectored-thrust vehicle (SI), "
+                                    "Crazyflie 2.x defaults. Checked by validate() and by every "
+                                    "constructor that takes one.");
+  bind_fields(vehicle, std::make_tuple(
+      field("mass", &VehicleParams::mass, "kg"),
+      field("inertia", &VehicleParams::inertia, "principal inertia, kg m^2"),
+      field("gravity", &VehicleParams::gravity, "m/s^2"),
+      field("arm_length", &VehicleParams::arm_length, "m"),
+      field("thrust_to_torque", &VehicleParams::thrust_to_torque,
+            "m, yaw torque per newton of motor thrust"),
+      field("motor_thrust_min", &VehicleParams::motor_thrust_min, "N per motor"),
+      field("motor_thrust_max", &VehicleParams::motor_thrust_max, "N per motor"),
+      field("max_tilt", &VehicleParams::max_tilt, "rad, tilt limit of the commands"),
+      field("rotor_drag", &VehicleParams::rotor_drag,
+            "kg/rad, [k_d, k_d, k_z]: rotor drag per rad/s of rotor speed (simulator; "
+            "rotorpy's Crazyflie values)"),
+      field("thrust_coefficient", &VehicleParams::thrust_coefficient,
+            "N/(rad/s)^2, rotor thrust f = k_eta w^2 (gives the rotor speed for rotor_drag)")));
+  vehicle.def_static("crazyflie", &VehicleParams::crazyflie, "Crazyflie 2.x defaults.")
       .def_property_readonly("thrust_min", &VehicleParams::thrust_min, "N, four motors")
       .def_property_readonly("thrust_max", &VehicleParams::thrust_max, "N, four motors")
       .def_property_readonly("hover_thrust", &VehicleParams::hover_thrust, "N, m g")
-      .def("validate", &VehicleParams::validate, "Raise ValueError naming a bad field.")
-      .def("__repr__", [](const VehicleParams& v) {
-        std::ostringstream s;
-        s << "VehicleParams(mass=" << v.mass << ", inertia=" << vec_str(v.inertia)
-          << ", gravity=" << v.gravity << ", arm_length=" << v.arm_length
-          << ", motor_thrust_min=" << v.motor_thrust_min
-          << ", motor_thrust_max=" << v.motor_thrust_max << ", max_tilt=" << v.max_tilt << ")";
-        return s.str();
-      });
+      .def("validate", &VehicleParams::validate, "Raise ValueError naming a bad field.");
 
   py::class_<AttitudeCommand>(m, "AttitudeCommand",
                               "Command u = [thrust (N), roll (rad), pitch (rad), yaw_rate (rad/s)].")
@@ -198,35 +166,18 @@ void bind_basics(py::module_& m) {
       py::arg("external_force") = Vec3::Zero(),
       "Paper eqs. 1-4: dict with p_dot, v_dot, R_dot, omega_dot.");
 
-  py::class_<Gains>(m, "Gains",
-                    "Gains of mu_p = a_d - kp e_p - kd e_v - ki eta, mu_psi = psi_d' - kpsi e_psi "
-                    "(per-axis kp, kd, ki). Defaults: the Crazyflie firmware Mellinger position "
-                    "PID in acceleration units.")
-      .def(py::init([](const Vec3& kp, const Vec3& kd, const Vec3& ki, double kpsi) {
-             Gains g;
-             g.kp = kp;
-             g.kd = kd;
-             g.ki = ki;
-             g.kpsi = kpsi;
-             g.validate();
-             return g;
-           }),
-           py::kw_only(), py::arg("kp") = Gains{}.kp, py::arg("kd") = Gains{}.kd,
-           py::arg("ki") = Gains{}.ki, py::arg("kpsi") = Gains{}.kpsi)
-      .def_static("crazyflie", &Gains::crazyflie, "The default PID gains.")
+  py::class_<Gains> gains(m, "Gains",
+                          "Gains of mu_p = a_d - kp e_p - kd e_v - ki eta, mu_psi = psi_d' - kpsi "
+                          "e_psi (per-axis kp, kd, ki). Defaults: the Crazyflie firmware "
+                          "Mellinger position PID in acceleration units.");
+  bind_fields(gains, std::make_tuple(field("kp", &Gains::kp, "1/s^2, per axis"),
+                                     field("kd", &Gains::kd, "1/s, per axis"),
+                                     field("ki", &Gains::ki, "1/s^3, per axis"),
+                                     field("kpsi", &Gains::kpsi, "1/s, yaw")));
+  gains.def_static("crazyflie", &Gains::crazyflie, "The default PID gains.")
       .def_static("crazyflie_pd", &Gains::crazyflie_pd, "The default gains without integral action.")
-      .def_readwrite("kp", &Gains::kp)
-      .def_readwrite("kd", &Gains::kd)
-      .def_readwrite("ki", &Gains::ki)
-      .def_readwrite("kpsi", &Gains::kpsi)
       .def_property_readonly("has_integral", &Gains::has_integral)
-      .def("validate", &Gains::validate, "Raise ValueError naming a non-Hurwitz gain.")
-      .def("__repr__", [](const Gains& g) {
-        std::ostringstream s;
-        s << "Gains(kp=" << vec_str(g.kp) << ", kd=" << vec_str(g.kd) << ", ki=" << vec_str(g.ki)
-          << ", kpsi=" << g.kpsi << ")";
-        return s.str();
-      });
+      .def("validate", &Gains::validate, "Raise ValueError naming a non-Hurwitz gain.");
 
   m.def("pd_axis_metric", &pd_axis_metric, py::arg("kp"), py::arg("kd"),
         "P solving A^T P + P A = -I for A = [[0, 1], [-kp, -kd]] (closed form).");

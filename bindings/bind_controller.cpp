@@ -6,6 +6,7 @@
 #include <pybind11/stl.h>
 
 #include "strict_arrays.hpp"  // before any use of the Eigen casters
+#include "fields.hpp"
 
 #include <sstream>
 
@@ -13,6 +14,8 @@
 
 namespace py = pybind11;
 using namespace manreg;
+using manreg_bind::bind_fields;
+using manreg_bind::field;
 
 namespace {
 
@@ -51,93 +54,50 @@ void bind_controller(py::module_& m) {
              "+ disturbance observer fed forward, along-path part bounded")
       .finalize();
 
-  py::class_<ControllerConfig>(m, "ControllerConfig", "Configuration of a Controller.")
-      .def(py::init([](const VehicleParams& vehicle, const Gains& gains, TimeSource time_source,
-                       const ProjectorOptions& projector, const Vec3& integral_limit,
-                       bool project_with_integral, double max_thrust, double rest_speed,
-                       double branch_hysteresis, double max_rewind, double arrival_radius,
-                       double stretch_xy_error_max, double stretch_z_error_max, double leash_time,
-                       double update_gain, double update_rate_max) {
-             ControllerConfig c;
-             c.vehicle = vehicle;
-             c.gains = gains;
-             c.time_source = time_source;
-             c.projector = projector;
-             c.integral_limit = integral_limit;
-             c.project_with_integral = project_with_integral;
-             c.max_thrust = max_thrust;
-             c.rest_speed = rest_speed;
-             c.branch_hysteresis = branch_hysteresis;
-             c.max_rewind = max_rewind;
-             c.arrival_radius = arrival_radius;
-             c.stretch_xy_error_max = stretch_xy_error_max;
-             c.stretch_z_error_max = stretch_z_error_max;
-             c.leash_time = leash_time;
-             c.update_gain = update_gain;
-             c.update_rate_max = update_rate_max;
-             c.validate();
-             return c;
-           }),
-           py::kw_only(), py::arg_v("vehicle", VehicleParams{}, "VehicleParams()"),
-           py::arg_v("gains", Gains{}, "Gains()"),
-           py::arg_v("time_source", TimeSource::projection, "TimeSource.projection"),
-           py::arg_v("projector", ProjectorOptions{}, "ProjectorOptions()"),
-           py::arg("integral_limit") = ControllerConfig{}.integral_limit,
-           py::arg("project_with_integral") = true, py::arg("max_thrust") = 0.0,
-           py::arg("rest_speed") = ControllerConfig{}.rest_speed,
-           py::arg("branch_hysteresis") = ControllerConfig{}.branch_hysteresis,
-           py::arg("max_rewind") = ControllerConfig{}.max_rewind,
-           py::arg("arrival_radius") = ControllerConfig{}.arrival_radius,
-           py::arg("stretch_xy_error_max") = ControllerConfig{}.stretch_xy_error_max,
-           py::arg("stretch_z_error_max") = ControllerConfig{}.stretch_z_error_max,
-           py::arg("leash_time") = ControllerConfig{}.leash_time,
-           py::arg("update_gain") = ControllerConfig{}.update_gain,
-           py::arg("update_rate_max") = ControllerConfig{}.update_rate_max)
-      .def_readwrite("vehicle", &ControllerConfig::vehicle)
-      .def_readwrite("gains", &ControllerConfig::gains)
-      .def_readwrite("time_source", &ControllerConfig::time_source)
-      .def_readwrite("projector", &ControllerConfig::projector)
-      .def_readwrite("integral_limit", &ControllerConfig::integral_limit,
-                     "per-axis bound on the integrator state eta, m s")
-      .def_readwrite("project_with_integral", &ControllerConfig::project_with_integral,
-                     "with PID, project z + S eta (exact minimizer of the full cost)")
-      .def_readwrite("max_thrust", &ControllerConfig::max_thrust,
-                     "N, limit on the commanded total thrust; 0 = the vehicle's")
-      .def_readwrite("rest_speed", &ControllerConfig::rest_speed,
-                     "m/s; where the maneuver is at rest tau advances with the clock")
-      .def_readwrite("branch_hysteresis", &ControllerConfig::branch_hysteresis,
-                     "m; keep the part of the curve until another is closer by the cost of "
-                     "this position error; 0 = exact argmin")
-      .def_readwrite("max_rewind", &ControllerConfig::max_rewind,
-                     "s; on a finite maneuver tau never falls more than this behind the "
-                     "furthest tau reached; inf = pi over the whole curve")
-      .def_readwrite("arrival_radius", &ControllerConfig::arrival_radius,
-                     "m; within this of the end point, with less path left, a finite "
-                     "maneuver has arrived and the clock finishes it; 0 = never")
-      .def_readwrite("stretch_xy_error_max", &ControllerConfig::stretch_xy_error_max,
-                     "m; time_stretch stops tau at this horizontal error (PX4 MPC_XY_ERR_MAX); "
-                     "0 = no horizontal stretch")
-      .def_readwrite("stretch_z_error_max", &ControllerConfig::stretch_z_error_max,
-                     "m; time_stretch stops tau at this vertical error (PX4 MPC_Z_ERR_MAX); "
-                     "0 = no vertical stretch")
-      .def_readwrite("leash_time", &ControllerConfig::leash_time,
-                     "s; leash: how far tau may run ahead of pi(z)")
-      .def_readwrite("update_gain", &ControllerConfig::update_gain,
-                     "update_law: mu in tau' = 1 - mu dV/dtau")
-      .def_readwrite("update_rate_max", &ControllerConfig::update_rate_max,
-                     "update_law: tau' is clamped to [0, update_rate_max]")
-      .def_readwrite("disturbance_rejection", &ControllerConfig::disturbance_rejection,
-                     "DisturbanceRejection; paper = the paper's law")
-      .def_readwrite("observer_bandwidth", &ControllerConfig::observer_bandwidth,
-                     "rad/s, bandwidth of the disturbance observer")
-      .def_readwrite("along_path_limit", &ControllerConfig::along_path_limit,
-                     "m/s^2, bound on the along-path part of the disturbance feedforward")
-      .def_readwrite("feedforward_limit", &ControllerConfig::feedforward_limit,
-                     "m/s^2, per-axis bound on the observer's estimate")
-      .def_readwrite("integration_band", &ControllerConfig::integration_band,
-                     "m; except with paper, the integrators run only within it of p_d(tau) "
-                     "and unsaturated (inf: no band)")
-      .def("validate", &ControllerConfig::validate);
+  using C = ControllerConfig;
+  py::class_<C> config(m, "ControllerConfig", "Configuration of a Controller.");
+  bind_fields(config, std::make_tuple(
+      field("vehicle", &C::vehicle, "VehicleParams the law inverts"),
+      field("gains", &C::gains, "Gains of the tracking loop"),
+      field("time_source", &C::time_source, "TimeSource: the clock, the projection, ..."),
+      field("projector", &C::projector, "ProjectorOptions of the projection"),
+      field("integral_limit", &C::integral_limit, "per-axis bound on the integrator state eta, m s"),
+      field("project_with_integral", &C::project_with_integral,
+            "with PID, project z + S eta (exact minimizer of the full cost)"),
+      field("max_thrust", &C::max_thrust, "N, limit on the commanded total thrust; 0 = the vehicle's"),
+      field("rest_speed", &C::rest_speed,
+            "m/s; where the maneuver is at rest tau advances with the clock"),
+      field("branch_hysteresis", &C::branch_hysteresis,
+            "m; keep the part of the curve until another is closer by the cost of this position "
+            "error; 0 = exact argmin"),
+      field("max_rewind", &C::max_rewind,
+            "s; on a finite maneuver tau never falls more than this behind the furthest tau "
+            "reached; inf = pi over the whole curve"),
+      field("arrival_radius", &C::arrival_radius,
+            "m; within this of the end point, with less path left, a finite maneuver has arrived "
+            "and the clock finishes it; 0 = never"),
+      field("stretch_xy_error_max", &C::stretch_xy_error_max,
+            "m; time_stretch stops tau at this horizontal error (PX4 MPC_XY_ERR_MAX); 0 = no "
+            "horizontal stretch"),
+      field("stretch_z_error_max", &C::stretch_z_error_max,
+            "m; time_stretch stops tau at this vertical error (PX4 MPC_Z_ERR_MAX); 0 = no "
+            "vertical stretch"),
+      field("leash_time", &C::leash_time, "s; leash: how far tau may run ahead of pi(z)"),
+      field("update_gain", &C::update_gain, "update_law: mu in tau' = 1 - mu dV/dtau"),
+      field("update_rate_max", &C::update_rate_max,
+            "update_law: tau' is clamped to [0, update_rate_max]"),
+      field("disturbance_rejection", &C::disturbance_rejection,
+            "DisturbanceRejection; paper = the paper's law"),
+      field("observer_bandwidth", &C::observer_bandwidth,
+            "rad/s, bandwidth of the disturbance observer"),
+      field("along_path_limit", &C::along_path_limit,
+            "m/s^2, bound on the along-path part of the disturbance feedforward"),
+      field("feedforward_limit", &C::feedforward_limit,
+            "m/s^2, per-axis bound on the observer's estimate"),
+      field("integration_band", &C::integration_band,
+            "m; except with paper, the integrators run only within it of p_d(tau) and "
+            "unsaturated (inf: no band)")));
+  config.def("validate", &C::validate, "Raise ValueError naming a bad field.");
 
   py::class_<ControlOutput>(m, "ControlOutput", "What one control step writes.")
       .def(py::init<>())

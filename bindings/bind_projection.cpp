@@ -7,6 +7,7 @@
 #include <pybind11/stl.h>
 
 #include "strict_arrays.hpp"  // before any use of the Eigen casters
+#include "fields.hpp"
 
 #include <cmath>
 #include <limits>
@@ -19,6 +20,8 @@
 
 namespace py = pybind11;
 using namespace manreg;
+using manreg_bind::bind_fields;
+using manreg_bind::field;
 
 namespace {
 
@@ -70,15 +73,6 @@ std::string repr(const ProjectionResult& r) {
   return s.str();
 }
 
-std::string repr(const ProjectorOptions& o) {
-  std::ostringstream s;
-  s << "ProjectorOptions(table_size=" << o.table_size << ", max_iterations=" << o.max_iterations
-    << ", tau_tolerance=" << o.tau_tolerance << ", gradient_tolerance=" << o.gradient_tolerance
-    << ", warm_window=" << o.warm_window << ", hysteresis=" << o.hysteresis
-    << ", hysteresis_cost=" << o.hysteresis_cost << ", degenerate_speed=" << o.degenerate_speed << ")";
-  return s.str();
-}
-
 }  // namespace
 
 void bind_projection(py::module_& m) {
@@ -110,49 +104,23 @@ void bind_projection(py::module_& m) {
       .def_readonly("status", &ProjectionResult::status)
       .def("__repr__", [](const ProjectionResult& r) { return repr(r); });
 
-  const ProjectorOptions d{};
-  py::class_<ProjectorOptions>(m, "ProjectorOptions",
-                               "Settings of a Projector, checked when it is built.")
-      .def(py::init([](int table_size, int max_iterations, double tau_tolerance,
-                       double gradient_tolerance, double warm_window, double hysteresis,
-                       double hysteresis_cost, double degenerate_speed) {
-             ProjectorOptions o;
-             o.table_size = table_size;
-             o.max_iterations = max_iterations;
-             o.tau_tolerance = tau_tolerance;
-             o.gradient_tolerance = gradient_tolerance;
-             o.warm_window = warm_window;
-             o.hysteresis = hysteresis;
-             o.hysteresis_cost = hysteresis_cost;
-             o.degenerate_speed = degenerate_speed;
-             o.validate();
-             return o;
-           }),
-           py::kw_only(), py::arg("table_size") = d.table_size,
-           py::arg("max_iterations") = d.max_iterations,
-           py::arg("tau_tolerance") = d.tau_tolerance,
-           py::arg("gradient_tolerance") = d.gradient_tolerance,
-           py::arg("warm_window") = d.warm_window, py::arg("hysteresis") = d.hysteresis,
-           py::arg("hysteresis_cost") = d.hysteresis_cost,
-           py::arg("degenerate_speed") = d.degenerate_speed)
-      .def_readwrite("table_size", &ProjectorOptions::table_size,
-                     "samples over one duration; 0 = auto (2000)")
-      .def_readwrite("max_iterations", &ProjectorOptions::max_iterations, "warm Newton cap")
-      .def_readwrite("tau_tolerance", &ProjectorOptions::tau_tolerance,
-                     "s, stop when the Newton step is below")
-      .def_readwrite("gradient_tolerance", &ProjectorOptions::gradient_tolerance,
-                     "where the cost is flat in tau, stop when |g| <= tol (1 + ||z_d'||_P^2)")
-      .def_readwrite("warm_window", &ProjectorOptions::warm_window,
-                     "s, half-width of the warm bracket; 0 = max(4 table spacings, 0.05 s)")
-      .def_readwrite("hysteresis", &ProjectorOptions::hysteresis,
-                     "relative cost; ties within it go to the candidate nearest the hint")
-      .def_readwrite("hysteresis_cost", &ProjectorOptions::hysteresis_cost,
-                     "absolute cost; with a hint, a minimum within it of the best is kept "
-                     "when it lies nearer the hint (branch hysteresis)")
-      .def_readwrite("degenerate_speed", &ProjectorOptions::degenerate_speed,
-                     "||z_d'||_P below this is degenerate")
-      .def("validate", &ProjectorOptions::validate, "Raise ValueError naming a bad field.")
-      .def("__repr__", [](const ProjectorOptions& o) { return repr(o); });
+  using O = ProjectorOptions;
+  py::class_<O> options(m, "ProjectorOptions", "Settings of a Projector, checked when it is built.");
+  bind_fields(options, std::make_tuple(
+      field("table_size", &O::table_size, "samples over one duration; 0 = auto (2000)"),
+      field("max_iterations", &O::max_iterations, "warm Newton cap"),
+      field("tau_tolerance", &O::tau_tolerance, "s, stop when the Newton step is below"),
+      field("gradient_tolerance", &O::gradient_tolerance,
+            "where the cost is flat in tau, stop when |g| <= tol (1 + ||z_d'||_P^2)"),
+      field("warm_window", &O::warm_window,
+            "s, half-width of the warm bracket; 0 = max(4 table spacings, 0.05 s)"),
+      field("hysteresis", &O::hysteresis,
+            "relative cost; ties within it go to the candidate nearest the hint"),
+      field("hysteresis_cost", &O::hysteresis_cost,
+            "absolute cost; with a hint, a minimum within it of the best is kept when it lies "
+            "nearer the hint (branch hysteresis)"),
+      field("degenerate_speed", &O::degenerate_speed, "||z_d'||_P below this is degenerate")));
+  options.def("validate", &O::validate, "Raise ValueError naming a bad field.");
 
   py::class_<UniquenessTube>(m, "UniquenessTube",
                              "Where pi is unique: ||z - z_d||_P^2 < c_star (inf: everywhere).")

@@ -6,10 +6,10 @@
 #include <pybind11/stl.h>
 
 #include "strict_arrays.hpp"  // before any use of the Eigen casters
+#include "fields.hpp"
 
 #include <cstring>
 #include <optional>
-#include <sstream>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -21,26 +21,12 @@
 
 namespace py = pybind11;
 using namespace manreg;
+using manreg_bind::bind_fields;
+using manreg_bind::field;
 
 namespace {
 
-std::string vec_str(const Eigen::Ref<const Eigen::VectorXd>& v) {
-  std::ostringstream s;
-  s << "[";
-  for (Eigen::Index i = 0; i < v.size(); ++i) s << (i ? ", " : "") << v[i];
-  s << "]";
-  return s.str();
-}
-
-std::string opt_str(const std::optional<Vec3>& v) { return v ? vec_str(*v) : "None"; }
-
-template <typename T>
-T validated(T value) {
-  value.validate();
-  return value;
-}
-
-// Columns of a SimLog as numpy arrays (copies): (n,) or (n, width).
+// A SimLog column as a numpy array (a copy): (n,) or (n, width).
 template <typename T>
 py::array column(const std::vector<T>& data, py::ssize_t n, py::ssize_t width) {
   std::vector<py::ssize_t> shape{n};
@@ -50,49 +36,57 @@ py::array column(const std::vector<T>& data, py::ssize_t n, py::ssize_t width) {
   return std::move(out);
 }
 
-const std::vector<std::string>& log_keys() {
-  static const std::vector<std::string> keys{
-      "t", "p", "v", "rpy", "omega", "tau", "p_ref", "v_ref", "yaw_ref", "thrust_cmd", "roll_cmd",
-      "pitch_cmd", "yaw_rate_cmd", "thrust", "motor_forces", "motor_saturated", "status",
-      "projection_status", "lyapunov", "disturbance_force", "payload_position", "thread_tension"};
+py::array bool_column(const std::vector<std::uint8_t>& data, py::ssize_t n) {
+  py::array_t<bool> out(n);
+  auto* dst = out.mutable_data();
+  for (py::ssize_t i = 0; i < n; ++i) dst[i] = data[i] != 0;
+  return std::move(out);
+}
+
+// The columns of SimLog, in as_dict() order: the one list the bindings read.
+struct LogColumn {
+  const char* name;
+  py::array (*read)(const SimLog&);
+};
+
+#define MANREG_LOG_COLUMN(member, width) \
+  LogColumn { #member, [](const SimLog& l) { return column(l.member, l.size(), width); } }
+
+const std::vector<LogColumn>& log_columns() {
+  static const std::vector<LogColumn> columns{
+      MANREG_LOG_COLUMN(t, 1),           MANREG_LOG_COLUMN(p, 3),
+      MANREG_LOG_COLUMN(v, 3),           MANREG_LOG_COLUMN(rpy, 3),
+      MANREG_LOG_COLUMN(omega, 3),       MANREG_LOG_COLUMN(tau, 1),
+      MANREG_LOG_COLUMN(p_ref, 3),       MANREG_LOG_COLUMN(v_ref, 3),
+      MANREG_LOG_COLUMN(yaw_ref, 1),     MANREG_LOG_COLUMN(thrust_cmd, 1),
+      MANREG_LOG_COLUMN(roll_cmd, 1),    MANREG_LOG_COLUMN(pitch_cmd, 1),
+      MANREG_LOG_COLUMN(yaw_rate_cmd, 1), MANREG_LOG_COLUMN(thrust, 1),
+      MANREG_LOG_COLUMN(motor_forces, 4),
+      LogColumn{"motor_saturated",
+                [](const SimLog& l) { return bool_column(l.motor_saturated, l.size()); }},
+      MANREG_LOG_COLUMN(status, 1),      MANREG_LOG_COLUMN(projection_status, 1),
+      MANREG_LOG_COLUMN(lyapunov, 1),    MANREG_LOG_COLUMN(disturbance_force, 3),
+      MANREG_LOG_COLUMN(payload_position, 3), MANREG_LOG_COLUMN(thread_tension, 1)};
+  return columns;
+}
+
+#undef MANREG_LOG_COLUMN
+
+std::vector<std::string> log_keys() {
+  std::vector<std::string> keys;
+  for (const auto& c : log_columns()) keys.emplace_back(c.name);
   return keys;
 }
 
 py::array log_column(const SimLog& log, const std::string& key) {
-  const py::ssize_t n = log.size();
-  if (key == "t") return column(log.t, n, 1);
-  if (key == "p") return column(log.p, n, 3);
-  if (key == "v") return column(log.v, n, 3);
-  if (key == "rpy") return column(log.rpy, n, 3);
-  if (key == "omega") return column(log.omega, n, 3);
-  if (key == "tau") return column(log.tau, n, 1);
-  if (key == "p_ref") return column(log.p_ref, n, 3);
-  if (key == "v_ref") return column(log.v_ref, n, 3);
-  if (key == "yaw_ref") return column(log.yaw_ref, n, 1);
-  if (key == "thrust_cmd") return column(log.thrust_cmd, n, 1);
-  if (key == "roll_cmd") return column(log.roll_cmd, n, 1);
-  if (key == "pitch_cmd") return column(log.pitch_cmd, n, 1);
-  if (key == "yaw_rate_cmd") return column(log.yaw_rate_cmd, n, 1);
-  if (key == "thrust") return column(log.thrust, n, 1);
-  if (key == "motor_forces") return column(log.motor_forces, n, 4);
-  if (key == "motor_saturated") {
-    py::array_t<bool> out(n);
-    auto* dst = out.mutable_data();
-    for (py::ssize_t i = 0; i < n; ++i) dst[i] = log.motor_saturated[i] != 0;
-    return std::move(out);
-  }
-  if (key == "status") return column(log.status, n, 1);
-  if (key == "projection_status") return column(log.projection_status, n, 1);
-  if (key == "lyapunov") return column(log.lyapunov, n, 1);
-  if (key == "disturbance_force") return column(log.disturbance_force, n, 3);
-  if (key == "payload_position") return column(log.payload_position, n, 3);
-  if (key == "thread_tension") return column(log.thread_tension, n, 1);
+  for (const auto& c : log_columns())
+    if (key == c.name) return c.read(log);
   throw py::key_error("SimLog has no column '" + key + "'");
 }
 
 py::dict log_dict(const SimLog& log) {
   py::dict d;
-  for (const auto& key : log_keys()) d[py::str(key)] = log_column(log, key);
+  for (const auto& c : log_columns()) d[c.name] = c.read(log);
   return d;
 }
 
@@ -175,45 +169,23 @@ struct InUse {
 
 void bind_simulator(py::module_& m) {
   // ---- onboard loops -------------------------------------------------------------------
-  py::class_<AttitudeGains>(
+  using AG = AttitudeGains;
+  py::class_<AG> attitude_gains(
       m, "AttitudeGains",
       "Gains of the onboard cascaded attitude loop (SI): angle PI (roll, pitch) -> Euler-rate "
       "setpoint, rate PID (x, y, z) -> angular acceleration, torque = I alpha + omega x I omega. "
       "Defaults: the crazyflie-firmware PID attitude controller converted to SI (see "
-      "attitude_controller.hpp for the derivation).")
-      .def(py::init([](const Vec2& attitude_kp, const Vec2& attitude_ki, const Vec2& attitude_integral_limit,
-                       const Vec3& rate_kp, const Vec3& rate_ki, const Vec3& rate_kd,
-                       const Vec3& rate_integral_limit) {
-             AttitudeGains g;
-             g.attitude_kp = attitude_kp;
-             g.attitude_ki = attitude_ki;
-             g.attitude_integral_limit = attitude_integral_limit;
-             g.rate_kp = rate_kp;
-             g.rate_ki = rate_ki;
-             g.rate_kd = rate_kd;
-             g.rate_integral_limit = rate_integral_limit;
-             return validated(g);
-           }),
-           py::kw_only(), py::arg("attitude_kp") = AttitudeGains{}.attitude_kp,
-           py::arg("attitude_ki") = AttitudeGains{}.attitude_ki,
-           py::arg("attitude_integral_limit") = AttitudeGains{}.attitude_integral_limit,
-           py::arg("rate_kp") = AttitudeGains{}.rate_kp, py::arg("rate_ki") = AttitudeGains{}.rate_ki,
-           py::arg("rate_kd") = AttitudeGains{}.rate_kd,
-           py::arg("rate_integral_limit") = AttitudeGains{}.rate_integral_limit)
-      .def_static("crazyflie", &AttitudeGains::crazyflie, "The defaults.")
-      .def_readwrite("attitude_kp", &AttitudeGains::attitude_kp, "1/s, [roll, pitch]")
-      .def_readwrite("attitude_ki", &AttitudeGains::attitude_ki, "1/s^2, [roll, pitch]")
-      .def_readwrite("attitude_integral_limit", &AttitudeGains::attitude_integral_limit, "rad s")
-      .def_readwrite("rate_kp", &AttitudeGains::rate_kp, "1/s, body [x, y, z]")
-      .def_readwrite("rate_ki", &AttitudeGains::rate_ki, "1/s^2")
-      .def_readwrite("rate_kd", &AttitudeGains::rate_kd, "dimensionless, on the measured rate")
-      .def_readwrite("rate_integral_limit", &AttitudeGains::rate_integral_limit, "rad")
-      .def("validate", &AttitudeGains::validate, "Raise ValueError naming a bad gain.")
-      .def("__repr__", [](const AttitudeGains& g) {
-        return "AttitudeGains(attitude_kp=" + vec_str(g.attitude_kp) + ", attitude_ki=" + vec_str(g.attitude_ki) +
-               ", rate_kp=" + vec_str(g.rate_kp) + ", rate_ki=" + vec_str(g.rate_ki) +
-               ", rate_kd=" + vec_str(g.rate_kd) + ")";
-      });
+      "attitude_controller.hpp for the derivation).");
+  bind_fields(attitude_gains, std::make_tuple(
+      field("attitude_kp", &AG::attitude_kp, "1/s, [roll, pitch]"),
+      field("attitude_ki", &AG::attitude_ki, "1/s^2, [roll, pitch]"),
+      field("attitude_integral_limit", &AG::attitude_integral_limit, "rad s"),
+      field("rate_kp", &AG::rate_kp, "1/s, body [x, y, z]"),
+      field("rate_ki", &AG::rate_ki, "1/s^2"),
+      field("rate_kd", &AG::rate_kd, "dimensionless, on the measured rate"),
+      field("rate_integral_limit", &AG::rate_integral_limit, "rad")));
+  attitude_gains.def_static("crazyflie", &AG::crazyflie, "The defaults.")
+      .def("validate", &AG::validate, "Raise ValueError naming a bad gain.");
 
   py::class_<AttitudeOutput>(m, "AttitudeOutput", "What one attitude-loop step writes.")
       .def(py::init<>())
@@ -287,184 +259,86 @@ void bind_simulator(py::module_& m) {
       .def("rotational_energy", &RigidBody::rotational_energy, "omega^T I omega / 2");
 
   // ---- configuration -------------------------------------------------------------------
-  const SimulatorConfig dc{};
-  py::class_<SimulatorConfig>(m, "SimulatorConfig",
-                              "Rates, motors, crash limits, mocap measurement model, logging. "
-                              "Checked at construction (ValueError naming the field).")
-      .def(py::init([](double physics_rate, double attitude_rate, double controller_rate,
-                       double motor_time_constant, double floor_altitude, double max_tilt_crash,
-                       double max_distance, double max_speed, double position_noise, double velocity_noise, double attitude_noise, double latency,
-                       std::uint64_t seed, int log_decimation, bool stop_on_crash, double controller_start,
-                       const AttitudeGains& attitude_gains) {
-             SimulatorConfig c;
-             c.physics_rate = physics_rate;
-             c.attitude_rate = attitude_rate;
-             c.controller_rate = controller_rate;
-             c.motor_time_constant = motor_time_constant;
-             c.floor_altitude = floor_altitude;
-             c.max_tilt_crash = max_tilt_crash;
-             c.max_distance = max_distance;
-             c.max_speed = max_speed;
-             c.position_noise = position_noise;
-             c.velocity_noise = velocity_noise;
-             c.attitude_noise = attitude_noise;
-             c.latency = latency;
-             c.seed = seed;
-             c.log_decimation = log_decimation;
-             c.stop_on_crash = stop_on_crash;
-             c.controller_start = controller_start;
-             c.attitude_gains = attitude_gains;
-             return validated(c);
-           }),
-           py::kw_only(), py::arg("physics_rate") = dc.physics_rate, py::arg("attitude_rate") = dc.attitude_rate,
-           py::arg("controller_rate") = dc.controller_rate,
-           py::arg("motor_time_constant") = dc.motor_time_constant,
-           py::arg("floor_altitude") = dc.floor_altitude, py::arg("max_tilt_crash") = dc.max_tilt_crash,
-           py::arg("max_distance") = dc.max_distance, py::arg("max_speed") = dc.max_speed,
-           py::arg("position_noise") = dc.position_noise, py::arg("velocity_noise") = dc.velocity_noise,
-           py::arg("attitude_noise") = dc.attitude_noise, py::arg("latency") = dc.latency,
-           py::arg("seed") = dc.seed, py::arg("log_decimation") = dc.log_decimation,
-           py::arg("stop_on_crash") = dc.stop_on_crash, py::arg("controller_start") = dc.controller_start,
-           py::arg("attitude_gains") = AttitudeGains{})
-      .def_readwrite("physics_rate", &SimulatorConfig::physics_rate, "Hz (RK4 step)")
-      .def_readwrite("attitude_rate", &SimulatorConfig::attitude_rate, "Hz, divides physics_rate")
-      .def_readwrite("controller_rate", &SimulatorConfig::controller_rate, "Hz, divides physics_rate")
-      .def_readwrite("motor_time_constant", &SimulatorConfig::motor_time_constant, "s, 0 = no lag")
-      .def_readwrite("floor_altitude", &SimulatorConfig::floor_altitude, "m; crash when -p3 < it")
-      .def_readwrite("max_tilt_crash", &SimulatorConfig::max_tilt_crash, "rad; crash beyond this tilt")
-      .def_readwrite("max_distance", &SimulatorConfig::max_distance, "m; crash (out_of_bounds) when |p| is beyond it")
-      .def_readwrite("max_speed", &SimulatorConfig::max_speed, "m/s; crash (out_of_bounds) when |v| is beyond it")
-      .def_readwrite("position_noise", &SimulatorConfig::position_noise, "m, std")
-      .def_readwrite("velocity_noise", &SimulatorConfig::velocity_noise, "m/s, std")
-      .def_readwrite("attitude_noise", &SimulatorConfig::attitude_noise, "rad, std of the mocap yaw")
-      .def_readwrite("latency", &SimulatorConfig::latency, "s, mocap delay, a multiple of the physics step")
-      .def_readwrite("seed", &SimulatorConfig::seed, "measurement noise seed")
-      .def_readwrite("log_decimation", &SimulatorConfig::log_decimation, "log every N physics steps")
-      .def_readwrite("stop_on_crash", &SimulatorConfig::stop_on_crash)
-      .def_readwrite("rotor_drag", &SimulatorConfig::rotor_drag,
-                     "rotor drag -R D R^T (v - v_air) on the vehicle (VehicleParams.rotor_drag); "
-                     "the winds act through it")
-      .def_readwrite("controller_start", &SimulatorConfig::controller_start,
-                     "s; hover at p_d(0) before, the maneuver controller (restarted) from it on")
-      .def_readwrite("attitude_gains", &SimulatorConfig::attitude_gains)
-      .def("validate", &SimulatorConfig::validate, "Raise ValueError naming a bad field.")
-      .def("__repr__", [](const SimulatorConfig& c) {
-        std::ostringstream s;
-        s << "SimulatorConfig(physics_rate=" << c.physics_rate << ", attitude_rate=" << c.attitude_rate
-          << ", controller_rate=" << c.controller_rate << ", motor_time_constant=" << c.motor_time_constant
-          << ", floor_altitude=" << c.floor_altitude << ", max_tilt_crash=" << c.max_tilt_crash
-          << ", max_distance=" << c.max_distance << ", max_speed=" << c.max_speed
-          << ", position_noise=" << c.position_noise << ", velocity_noise=" << c.velocity_noise
-          << ", attitude_noise=" << c.attitude_noise << ", latency=" << c.latency << ", seed=" << c.seed
-          << ", log_decimation=" << c.log_decimation << ", stop_on_crash=" << (c.stop_on_crash ? "True" : "False")
-          << ", controller_start=" << c.controller_start << ")";
-        return s.str();
-      });
+  using SC = SimulatorConfig;
+  py::class_<SC> sim_config(m, "SimulatorConfig",
+                            "Rates, motors, crash limits, mocap measurement model, logging. "
+                            "Checked at construction (ValueError naming the field).");
+  bind_fields(sim_config, std::make_tuple(
+      field("physics_rate", &SC::physics_rate, "Hz (RK4 step)"),
+      field("attitude_rate", &SC::attitude_rate, "Hz, divides physics_rate"),
+      field("controller_rate", &SC::controller_rate, "Hz, divides physics_rate"),
+      field("motor_time_constant", &SC::motor_time_constant, "s, 0 = no lag"),
+      field("floor_altitude", &SC::floor_altitude, "m; crash when -p3 < it"),
+      field("max_tilt_crash", &SC::max_tilt_crash, "rad; crash beyond this tilt"),
+      field("max_distance", &SC::max_distance, "m; crash (out_of_bounds) when |p| is beyond it"),
+      field("max_speed", &SC::max_speed, "m/s; crash (out_of_bounds) when |v| is beyond it"),
+      field("position_noise", &SC::position_noise, "m, std"),
+      field("velocity_noise", &SC::velocity_noise, "m/s, std"),
+      field("attitude_noise", &SC::attitude_noise, "rad, std of the mocap yaw"),
+      field("latency", &SC::latency, "s, mocap delay, a multiple of the physics step"),
+      field("seed", &SC::seed, "measurement noise seed"),
+      field("log_decimation", &SC::log_decimation, "log every N physics steps"),
+      field("stop_on_crash", &SC::stop_on_crash, "end the run at a crash"),
+      field("rotor_drag", &SC::rotor_drag,
+            "rotor drag -R D R^T (v - v_air) on the vehicle (VehicleParams.rotor_drag); the "
+            "winds act through it"),
+      field("controller_start", &SC::controller_start,
+            "s; hover at p_d(0) before, the maneuver controller (restarted) from it on"),
+      field("attitude_gains", &SC::attitude_gains, "AttitudeGains of the onboard loop")));
+  sim_config.def("validate", &SC::validate, "Raise ValueError naming a bad field.");
 
   // ---- disturbances --------------------------------------------------------------------
-  const Hold dh{};
-  py::class_<Hold>(m, "Hold",
-                   "A stiff hand: spring-damper toward `point` (None: the position when the hold "
-                   "starts), velocity and body-rate damping, force magnitude limited; active for "
-                   "start <= t < end, then released.")
-      .def(py::init([](double start, double end, const std::optional<Vec3>& point, double stiffness, double damping,
-                       double angular_damping, double force_limit) {
-             return validated(Hold{start, end, point, stiffness, damping, angular_damping, force_limit});
-           }),
-           py::kw_only(), py::arg("start") = dh.start, py::arg("end") = dh.end, py::arg("point") = py::none(),
-           py::arg("stiffness") = dh.stiffness, py::arg("damping") = dh.damping,
-           py::arg("angular_damping") = dh.angular_damping, py::arg("force_limit") = dh.force_limit)
-      .def_readwrite("start", &Hold::start, "s")
-      .def_readwrite("end", &Hold::end, "s (inf: never released)")
-      .def_readwrite("point", &Hold::point, "NED m, or None")
-      .def_readwrite("stiffness", &Hold::stiffness, "N/m")
-      .def_readwrite("damping", &Hold::damping, "N s/m")
-      .def_readwrite("angular_damping", &Hold::angular_damping, "N m s")
-      .def_readwrite("force_limit", &Hold::force_limit, "N")
-      .def("validate", &Hold::validate)
-      .def("__repr__", [](const Hold& h) {
-        std::ostringstream s;
-        s << "Hold(start=" << h.start << ", end=" << h.end << ", point=" << opt_str(h.point)
-          << ", stiffness=" << h.stiffness << ", damping=" << h.damping
-          << ", angular_damping=" << h.angular_damping << ", force_limit=" << h.force_limit << ")";
-        return s.str();
-      });
+  py::class_<Hold> hold(m, "Hold",
+                        "A stiff hand: spring-damper toward `point` (None: the position when the "
+                        "hold starts), velocity and body-rate damping, force magnitude limited; "
+                        "active for start <= t < end, then released.");
+  bind_fields(hold, std::make_tuple(
+      field("start", &Hold::start, "s"),
+      field("end", &Hold::end, "s (inf: never released)"),
+      field("point", &Hold::point, "NED m, or None"),
+      field("stiffness", &Hold::stiffness, "N/m"),
+      field("damping", &Hold::damping, "N s/m"),
+      field("angular_damping", &Hold::angular_damping, "N m s"),
+      field("force_limit", &Hold::force_limit, "N")));
+  hold.def("validate", &Hold::validate, "Raise ValueError naming a bad field.");
 
-  const Payload dp{};
-  py::class_<Payload>(m, "Payload",
-                      "A box on the floor (Coulomb friction, static = kinetic) dragged through a "
-                      "thread tied to the vehicle: slack, or taut as a stiff unilateral spring-damper "
-                      "(tension >= 0). box_position None: on the floor right below the vehicle at reset.")
-      .def(py::init([](double mass, double friction_coefficient, double thread_length,
-                       const std::optional<Vec3>& box_position, double floor_altitude, double thread_stiffness,
-                       double thread_damping_ratio) {
-             return validated(Payload{mass, friction_coefficient, thread_length, box_position, floor_altitude,
-                                      thread_stiffness, thread_damping_ratio});
-           }),
-           py::kw_only(), py::arg("mass") = dp.mass, py::arg("friction_coefficient") = dp.friction_coefficient,
-           py::arg("thread_length") = dp.thread_length, py::arg("box_position") = py::none(),
-           py::arg("floor_altitude") = dp.floor_altitude, py::arg("thread_stiffness") = dp.thread_stiffness,
-           py::arg("thread_damping_ratio") = dp.thread_damping_ratio)
-      .def_readwrite("mass", &Payload::mass, "kg")
-      .def_readwrite("friction_coefficient", &Payload::friction_coefficient)
-      .def_readwrite("thread_length", &Payload::thread_length, "m")
-      .def_readwrite("box_position", &Payload::box_position, "NED m, or None")
-      .def_readwrite("floor_altitude", &Payload::floor_altitude, "m")
-      .def_readwrite("thread_stiffness", &Payload::thread_stiffness, "N/m when taut")
-      .def_readwrite("thread_damping_ratio", &Payload::thread_damping_ratio)
-      .def("validate", &Payload::validate)
-      .def("__repr__", [](const Payload& p) {
-        std::ostringstream s;
-        s << "Payload(mass=" << p.mass << ", friction_coefficient=" << p.friction_coefficient
-          << ", thread_length=" << p.thread_length << ", box_position=" << opt_str(p.box_position)
-          << ", floor_altitude=" << p.floor_altitude << ")";
-        return s.str();
-      });
+  py::class_<Payload> payload(m, "Payload",
+                              "A box on the floor (Coulomb friction, static = kinetic) dragged "
+                              "through a thread tied to the vehicle: slack, or taut as a stiff "
+                              "unilateral spring-damper (tension >= 0). box_position None: on the "
+                              "floor right below the vehicle at reset.");
+  bind_fields(payload, std::make_tuple(
+      field("mass", &Payload::mass, "kg"),
+      field("friction_coefficient", &Payload::friction_coefficient, "static = kinetic"),
+      field("thread_length", &Payload::thread_length, "m"),
+      field("box_position", &Payload::box_position, "NED m, or None"),
+      field("floor_altitude", &Payload::floor_altitude, "m"),
+      field("thread_stiffness", &Payload::thread_stiffness, "N/m when taut"),
+      field("thread_damping_ratio", &Payload::thread_damping_ratio,
+            "of the taut thread's box-vehicle mode")));
+  payload.def("validate", &Payload::validate, "Raise ValueError naming a bad field.");
 
-  const Wind dw{};
-  py::class_<Wind>(m, "Wind",
-                   "Air velocity = mean + gusts (per axis an Ornstein-Uhlenbeck process, std "
-                   "gust_intensity, correlation time length_scale / max(|mean|, 1 m/s), seeded); force "
-                   "= drag_coefficient (air velocity - vehicle velocity).")
-      .def(py::init([](const Vec3& mean, double gust_intensity, double length_scale, std::uint64_t seed,
-                       double drag_coefficient) {
-             return validated(Wind{mean, gust_intensity, length_scale, seed, drag_coefficient});
-           }),
-           py::kw_only(), py::arg("mean") = dw.mean, py::arg("gust_intensity") = dw.gust_intensity,
-           py::arg("length_scale") = dw.length_scale, py::arg("seed") = dw.seed,
-           py::arg("drag_coefficient") = dw.drag_coefficient)
-      .def_readwrite("mean", &Wind::mean, "m/s NED")
-      .def_readwrite("gust_intensity", &Wind::gust_intensity, "m/s, std")
-      .def_readwrite("length_scale", &Wind::length_scale, "m")
-      .def_readwrite("seed", &Wind::seed)
-      .def_readwrite("drag_coefficient", &Wind::drag_coefficient, "N s/m")
-      .def("validate", &Wind::validate)
-      .def("__repr__", [](const Wind& w) {
-        std::ostringstream s;
-        s << "Wind(mean=" << vec_str(w.mean) << ", gust_intensity=" << w.gust_intensity
-          << ", length_scale=" << w.length_scale << ", seed=" << w.seed
-          << ", drag_coefficient=" << w.drag_coefficient << ")";
-        return s.str();
-      });
+  py::class_<Wind> wind(m, "Wind",
+                        "Air velocity = mean + gusts (per axis an Ornstein-Uhlenbeck process, std "
+                        "gust_intensity, correlation time length_scale / max(|mean|, 1 m/s), "
+                        "seeded); force = drag_coefficient (air velocity - vehicle velocity).");
+  bind_fields(wind, std::make_tuple(
+      field("mean", &Wind::mean, "m/s NED"),
+      field("gust_intensity", &Wind::gust_intensity, "m/s, std"),
+      field("length_scale", &Wind::length_scale, "m"),
+      field("seed", &Wind::seed, "gust seed"),
+      field("drag_coefficient", &Wind::drag_coefficient, "N s/m")));
+  wind.def("validate", &Wind::validate, "Raise ValueError naming a bad field.");
 
-  py::class_<ModelMismatch>(m, "ModelMismatch",
-                            "The true vehicle vs the controllers' model: mass scaled (same inertia), "
-                            "motor thrust scaled, measured attitude biased [roll, pitch, yaw].")
-      .def(py::init([](double mass_scale, double thrust_scale, const Vec3& attitude_bias) {
-             return validated(ModelMismatch{mass_scale, thrust_scale, attitude_bias});
-           }),
-           py::kw_only(), py::arg("mass_scale") = 1.0, py::arg("thrust_scale") = 1.0,
-           py::arg("attitude_bias") = Vec3::Zero())
-      .def_readwrite("mass_scale", &ModelMismatch::mass_scale)
-      .def_readwrite("thrust_scale", &ModelMismatch::thrust_scale)
-      .def_readwrite("attitude_bias", &ModelMismatch::attitude_bias, "rad")
-      .def("validate", &ModelMismatch::validate)
-      .def("__repr__", [](const ModelMismatch& d) {
-        std::ostringstream s;
-        s << "ModelMismatch(mass_scale=" << d.mass_scale << ", thrust_scale=" << d.thrust_scale
-          << ", attitude_bias=" << vec_str(d.attitude_bias) << ")";
-        return s.str();
-      });
+  py::class_<ModelMismatch> mismatch(m, "ModelMismatch",
+                                     "The true vehicle vs the controllers' model: mass scaled "
+                                     "(same inertia), motor thrust scaled, measured attitude "
+                                     "biased [roll, pitch, yaw].");
+  bind_fields(mismatch, std::make_tuple(
+      field("mass_scale", &ModelMismatch::mass_scale, "true mass / model mass"),
+      field("thrust_scale", &ModelMismatch::thrust_scale, "true motor thrust / commanded"),
+      field("attitude_bias", &ModelMismatch::attitude_bias, "rad")));
+  mismatch.def("validate", &ModelMismatch::validate, "Raise ValueError naming a bad field.");
 
   // ---- log -------------------------------------------------------------------------------
   py::class_<SimLog>(m, "SimLog",

@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include "strict_arrays.hpp"  // before any use of the Eigen casters
+#include "fields.hpp"
 
 #include <sstream>
 
@@ -12,6 +13,8 @@
 
 namespace py = pybind11;
 using namespace manreg;
+using manreg_bind::bind_fields;
+using manreg_bind::field;
 
 namespace {
 
@@ -66,38 +69,18 @@ void bind_sweep(py::module_& m) {
           py::arg("point"), "min over the segments of ||point - segment||, m")
       .def_property_readonly("size", &PathDistance::size, "number of vertices");
 
-  py::class_<FlightMetricsOptions>(m, "FlightMetricsOptions",
-                                   "How a flight is measured (metrics.flight_metrics' options).")
-      .def(py::init([](double t_eval, double distance_tolerance, double speed_tolerance,
-                       double speed_floor, double final_window, double finish_radius,
-                       int sample_every) {
-             FlightMetricsOptions o;
-             o.t_eval = t_eval;
-             o.distance_tolerance = distance_tolerance;
-             o.speed_tolerance = speed_tolerance;
-             o.speed_floor = speed_floor;
-             o.final_window = final_window;
-             o.finish_radius = finish_radius;
-             o.sample_every = sample_every;
-             o.validate();
-             return o;
-           }),
-           py::kw_only(), py::arg("t_eval") = 0.0,
-           py::arg("distance_tolerance") = FlightMetricsOptions{}.distance_tolerance,
-           py::arg("speed_tolerance") = FlightMetricsOptions{}.speed_tolerance,
-           py::arg("speed_floor") = FlightMetricsOptions{}.speed_floor,
-           py::arg("final_window") = FlightMetricsOptions{}.final_window,
-           py::arg("finish_radius") = FlightMetricsOptions{}.finish_radius,
-           py::arg("sample_every") = FlightMetricsOptions{}.sample_every)
-      .def_readwrite("t_eval", &FlightMetricsOptions::t_eval, "s, start of the after-release metrics")
-      .def_readwrite("distance_tolerance", &FlightMetricsOptions::distance_tolerance, "m")
-      .def_readwrite("speed_tolerance", &FlightMetricsOptions::speed_tolerance, "relative")
-      .def_readwrite("speed_floor", &FlightMetricsOptions::speed_floor, "m/s")
-      .def_readwrite("final_window", &FlightMetricsOptions::final_window, "s")
-      .def_readwrite("finish_radius", &FlightMetricsOptions::finish_radius, "m")
-      .def_readwrite("sample_every", &FlightMetricsOptions::sample_every,
-                     "physics steps per sample (SimLog log_decimation)")
-      .def("validate", &FlightMetricsOptions::validate);
+  using F = FlightMetricsOptions;
+  py::class_<F> options(m, "FlightMetricsOptions",
+                        "How a flight is measured (metrics.flight_metrics' options).");
+  bind_fields(options, std::make_tuple(
+      field("t_eval", &F::t_eval, "s, start of the after-release metrics"),
+      field("distance_tolerance", &F::distance_tolerance, "m"),
+      field("speed_tolerance", &F::speed_tolerance, "relative"),
+      field("speed_floor", &F::speed_floor, "m/s"),
+      field("final_window", &F::final_window, "s"),
+      field("finish_radius", &F::finish_radius, "m"),
+      field("sample_every", &F::sample_every, "physics steps per sample (SimLog log_decimation)")));
+  options.def("validate", &F::validate, "Raise ValueError naming a bad field.");
 
   py::class_<FlightMetrics>(m, "FlightMetrics", "The metrics of one flight (see metrics.py).")
       .def(py::init<>())

@@ -285,6 +285,34 @@ void bind_trajectory(py::module_& m) {
           },
           py::arg("vehicle"), py::arg("taus"),
           "u_d at each tau: (N,) -> (N, 4) rows [thrust, roll, pitch, yaw_rate].")
+      .def("starting_at", &Trajectory::starting_at, py::arg("tau0"),
+           "The same curve started late, tau -> self(tau0 + tau): a finite maneuver keeps what "
+           "is left after tau0, a periodic one starts its period there. Polynomial pieces are "
+           "cut at tau0 and re-expanded; a circle shifts its phase, a line its start; a "
+           "lemniscate raises ValueError.")
+      .def("body_rate", &Trajectory::body_rate, py::arg("vehicle"), py::arg("tau"),
+           "omega_d(tau), rad/s: the body rates of the reference attitude of input(), exact "
+           "from the jerk and the yaw rate.")
+      .def(
+          "body_rates",
+          [](const Trajectory& t, const manreg::VehicleParams& vehicle,
+             const DoubleArray& taus_in) {
+            const DoubleArray taus = as_taus(taus_in, "taus");
+            const py::ssize_t n = taus.shape(0);
+            py::array_t<double> out = matrix(n, 3);
+            auto o = out.mutable_unchecked<2>();
+            const double* tau = taus.data();
+            for (py::ssize_t i = 0; i < n; ++i) {
+              const Vec3 w = t.body_rate(vehicle, tau[i]);
+              for (int k = 0; k < 3; ++k) o(i, k) = w(k);
+            }
+            return out;
+          },
+          py::arg("vehicle"), py::arg("taus"), "omega_d at each tau: (N,) -> (N, 3).")
+      .def("rigid_body_state", &Trajectory::rigid_body_state, py::arg("vehicle"),
+           py::arg("tau"),
+           "The RigidBodyState exactly on the reference at tau: p_d, v_d, the reference "
+           "attitude R_d and its body rates omega_d.")
       .def("__repr__", [](const Trajectory& t) {
         std::ostringstream s;
         s << "Trajectory(kind=" << kind_name(t.kind())
