@@ -54,8 +54,15 @@ class VehicleParams:
         """
         Crazyflie 2.x defaults.
         """
-    def __init__(self, *, mass: typing.SupportsFloat | typing.SupportsIndex = 0.029, inertia: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., gravity: typing.SupportsFloat | typing.SupportsIndex = 9.81, arm_length: typing.SupportsFloat | typing.SupportsIndex = 0.046, thrust_to_torque: typing.SupportsFloat | typing.SupportsIndex = 0.006993, motor_thrust_min: typing.SupportsFloat | typing.SupportsIndex = 0.0128, motor_thrust_max: typing.SupportsFloat | typing.SupportsIndex = 0.12, max_tilt: typing.SupportsFloat | typing.SupportsIndex = 0.5235987755982988) -> None:
-        ...
+    @staticmethod
+    def fields() -> list[str]:
+        """
+        The field names in order: each a keyword of the constructor and a read-write property.
+        """
+    def __init__(self, *, mass: typing.SupportsFloat | typing.SupportsIndex = 0.029, inertia: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., gravity: typing.SupportsFloat | typing.SupportsIndex = 9.81, arm_length: typing.SupportsFloat | typing.SupportsIndex = 0.046, thrust_to_torque: typing.SupportsFloat | typing.SupportsIndex = 0.006993, motor_thrust_min: typing.SupportsFloat | typing.SupportsIndex = 0.0128, motor_thrust_max: typing.SupportsFloat | typing.SupportsIndex = 0.12, max_tilt: typing.SupportsFloat | typing.SupportsIndex = 0.5235987755982988, rotor_drag: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., thrust_coefficient: typing.SupportsFloat | typing.SupportsIndex = 2.3e-08) -> None:
+        """
+        Every field by keyword (the defaults as shown); ValueError names a bad value.
+        """
     def __repr__(self) -> str:
         ...
     def validate(self) -> None:
@@ -249,8 +256,15 @@ class Gains:
         """
         The default gains without integral action.
         """
+    @staticmethod
+    def fields() -> list[str]:
+        """
+        The field names in order: each a keyword of the constructor and a read-write property.
+        """
     def __init__(self, *, kp: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., kd: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., ki: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., kpsi: typing.SupportsFloat | typing.SupportsIndex = 3.0) -> None:
-        ...
+        """
+        Every field by keyword (the defaults as shown); ValueError names a bad value.
+        """
     def __repr__(self) -> str:
         ...
     def validate(self) -> None:
@@ -262,25 +276,33 @@ class Gains:
         ...
     @property
     def kd(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
-        ...
+        """
+        1/s, per axis
+        """
     @kd.setter
     def kd(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
         ...
     @property
     def ki(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
-        ...
+        """
+        1/s^3, per axis
+        """
     @ki.setter
     def ki(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
         ...
     @property
     def kp(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
-        ...
+        """
+        1/s^2, per axis
+        """
     @kp.setter
     def kp(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
         ...
     @property
     def kpsi(self) -> float:
-        ...
+        """
+        1/s, yaw
+        """
     @kpsi.setter
     def kpsi(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
@@ -418,6 +440,14 @@ class Trajectory:
         """
     def __repr__(self) -> str:
         ...
+    def body_rate(self, vehicle: VehicleParams, tau: typing.SupportsFloat | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
+        """
+        omega_d(tau), rad/s: the body rates of the reference attitude of input(), exact from the jerk and the yaw rate.
+        """
+    def body_rates(self, vehicle: VehicleParams, taus: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
+        """
+        omega_d at each tau: (N,) -> (N, 3).
+        """
     def evaluate(self, tau: typing.SupportsFloat | typing.SupportsIndex) -> FlatOutput:
         """
         The FlatOutput at tau.
@@ -429,6 +459,14 @@ class Trajectory:
     def inputs(self, vehicle: VehicleParams, taus: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
         """
         u_d at each tau: (N,) -> (N, 4) rows [thrust, roll, pitch, yaw_rate].
+        """
+    def rigid_body_state(self, vehicle: VehicleParams, tau: typing.SupportsFloat | typing.SupportsIndex) -> RigidBodyState:
+        """
+        The RigidBodyState exactly on the reference at tau: p_d, v_d, the reference attitude R_d and its body rates omega_d.
+        """
+    def starting_at(self, tau0: typing.SupportsFloat | typing.SupportsIndex) -> Trajectory:
+        """
+        The same curve started late, tau -> self(tau0 + tau): a finite maneuver keeps what is left after tau0, a periodic one starts its period there. Polynomial pieces are cut at tau0 and re-expanded; a circle shifts its phase, a line its start; a lemniscate raises ValueError.
         """
     def state(self, tau: typing.SupportsFloat | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[7, 1]"]:
         """
@@ -526,8 +564,15 @@ class ProjectorOptions:
     """
     Settings of a Projector, checked when it is built.
     """
+    @staticmethod
+    def fields() -> list[str]:
+        """
+        The field names in order: each a keyword of the constructor and a read-write property.
+        """
     def __init__(self, *, table_size: typing.SupportsInt | typing.SupportsIndex = 0, max_iterations: typing.SupportsInt | typing.SupportsIndex = 8, tau_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-10, gradient_tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-13, warm_window: typing.SupportsFloat | typing.SupportsIndex = 0.0, hysteresis: typing.SupportsFloat | typing.SupportsIndex = 1e-09, hysteresis_cost: typing.SupportsFloat | typing.SupportsIndex = 0.0, degenerate_speed: typing.SupportsFloat | typing.SupportsIndex = 1e-09) -> None:
-        ...
+        """
+        Every field by keyword (the defaults as shown); ValueError names a bad value.
+        """
     def __repr__(self) -> str:
         ...
     def validate(self) -> None:
@@ -701,14 +746,21 @@ class ControllerConfig:
     """
     Configuration of a Controller.
     """
-    gains: Gains
-    projector: ProjectorOptions
-    time_source: TimeSource
-    vehicle: VehicleParams
-    def __init__(self, *, vehicle: VehicleParams = ..., gains: Gains = ..., time_source: TimeSource = ..., projector: ProjectorOptions = ..., integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., project_with_integral: bool = True, max_thrust: typing.SupportsFloat | typing.SupportsIndex = 0.0, rest_speed: typing.SupportsFloat | typing.SupportsIndex = 0.02, branch_hysteresis: typing.SupportsFloat | typing.SupportsIndex = 0.05, max_rewind: typing.SupportsFloat | typing.SupportsIndex = 1.0, arrival_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, stretch_xy_error_max: typing.SupportsFloat | typing.SupportsIndex = 2.0, stretch_z_error_max: typing.SupportsFloat | typing.SupportsIndex = 1.0, leash_time: typing.SupportsFloat | typing.SupportsIndex = 0.5, update_gain: typing.SupportsFloat | typing.SupportsIndex = 10.0, update_rate_max: typing.SupportsFloat | typing.SupportsIndex = 2.0) -> None:
+    @staticmethod
+    def fields() -> list[str]:
+        """
+        The field names in order: each a keyword of the constructor and a read-write property.
+        """
+    def __init__(self, *, vehicle: VehicleParams = ..., gains: Gains = ..., time_source: TimeSource = ..., projector: ProjectorOptions = ..., integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., project_with_integral: bool = True, max_thrust: typing.SupportsFloat | typing.SupportsIndex = 0.0, rest_speed: typing.SupportsFloat | typing.SupportsIndex = 0.02, branch_hysteresis: typing.SupportsFloat | typing.SupportsIndex = 0.05, max_rewind: typing.SupportsFloat | typing.SupportsIndex = 1.0, arrival_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, stretch_xy_error_max: typing.SupportsFloat | typing.SupportsIndex = 2.0, stretch_z_error_max: typing.SupportsFloat | typing.SupportsIndex = 1.0, leash_time: typing.SupportsFloat | typing.SupportsIndex = 0.5, update_gain: typing.SupportsFloat | typing.SupportsIndex = 10.0, update_rate_max: typing.SupportsFloat | typing.SupportsIndex = 2.0, disturbance_rejection: DisturbanceRejection = ..., observer_bandwidth: typing.SupportsFloat | typing.SupportsIndex = 4.0, along_path_limit: typing.SupportsFloat | typing.SupportsIndex = 0.75, feedforward_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., integration_band: typing.SupportsFloat | typing.SupportsIndex = 0.1) -> None:
+        """
+        Every field by keyword (the defaults as shown); ValueError names a bad value.
+        """
+    def __repr__(self) -> str:
         ...
     def validate(self) -> None:
-        ...
+        """
+        Raise ValueError naming a bad field.
+        """
     @property
     def along_path_limit(self) -> float:
         """
@@ -748,6 +800,14 @@ class ControllerConfig:
         """
     @feedforward_limit.setter
     def feedforward_limit(self, arg0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"]) -> None:
+        ...
+    @property
+    def gains(self) -> Gains:
+        """
+        Gains of the tracking loop
+        """
+    @gains.setter
+    def gains(self, arg0: Gains) -> None:
         ...
     @property
     def integral_limit(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
@@ -806,6 +866,14 @@ class ControllerConfig:
     def project_with_integral(self, arg0: bool) -> None:
         ...
     @property
+    def projector(self) -> ProjectorOptions:
+        """
+        ProjectorOptions of the projection
+        """
+    @projector.setter
+    def projector(self, arg0: ProjectorOptions) -> None:
+        ...
+    @property
     def rest_speed(self) -> float:
         """
         m/s; where the maneuver is at rest tau advances with the clock
@@ -830,6 +898,14 @@ class ControllerConfig:
     def stretch_z_error_max(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
+    def time_source(self) -> TimeSource:
+        """
+        TimeSource: the clock, the projection, ...
+        """
+    @time_source.setter
+    def time_source(self, arg0: TimeSource) -> None:
+        ...
+    @property
     def update_gain(self) -> float:
         """
         update_law: mu in tau' = 1 - mu dV/dtau
@@ -844,6 +920,14 @@ class ControllerConfig:
         """
     @update_rate_max.setter
     def update_rate_max(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def vehicle(self) -> VehicleParams:
+        """
+        VehicleParams the law inverts
+        """
+    @vehicle.setter
+    def vehicle(self, arg0: VehicleParams) -> None:
         ...
 class ControlOutput:
     """
@@ -947,8 +1031,15 @@ class AttitudeGains:
         """
         The defaults.
         """
+    @staticmethod
+    def fields() -> list[str]:
+        """
+        The field names in order: each a keyword of the constructor and a read-write property.
+        """
     def __init__(self, *, attitude_kp: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"] = ..., attitude_ki: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"] = ..., attitude_integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[2, 1]"] = ..., rate_kp: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., rate_ki: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., rate_kd: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., rate_integral_limit: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ...) -> None:
-        ...
+        """
+        Every field by keyword (the defaults as shown); ValueError names a bad value.
+        """
     def __repr__(self) -> str:
         ...
     def validate(self) -> None:
@@ -1166,16 +1257,29 @@ class SimulatorConfig:
     """
     Rates, motors, crash limits, mocap measurement model, logging. Checked at construction (ValueError naming the field).
     """
-    attitude_gains: AttitudeGains
-    stop_on_crash: bool
-    def __init__(self, *, physics_rate: typing.SupportsFloat | typing.SupportsIndex = 1000.0, attitude_rate: typing.SupportsFloat | typing.SupportsIndex = 500.0, controller_rate: typing.SupportsFloat | typing.SupportsIndex = 100.0, motor_time_constant: typing.SupportsFloat | typing.SupportsIndex = 0.0, floor_altitude: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_tilt_crash: typing.SupportsFloat | typing.SupportsIndex = 1.5707963267948966, max_distance: typing.SupportsFloat | typing.SupportsIndex = 10000.0, max_speed: typing.SupportsFloat | typing.SupportsIndex = 1000.0, position_noise: typing.SupportsFloat | typing.SupportsIndex = 0.0, velocity_noise: typing.SupportsFloat | typing.SupportsIndex = 0.0, attitude_noise: typing.SupportsFloat | typing.SupportsIndex = 0.0, latency: typing.SupportsFloat | typing.SupportsIndex = 0.0, seed: typing.SupportsInt | typing.SupportsIndex = 0, log_decimation: typing.SupportsInt | typing.SupportsIndex = 1, stop_on_crash: bool = True, controller_start: typing.SupportsFloat | typing.SupportsIndex = 0.0, attitude_gains: AttitudeGains = ...) -> None:
-        ...
+    @staticmethod
+    def fields() -> list[str]:
+        """
+        The field names in order: each a keyword of the constructor and a read-write property.
+        """
+    def __init__(self, *, physics_rate: typing.SupportsFloat | typing.SupportsIndex = 1000.0, attitude_rate: typing.SupportsFloat | typing.SupportsIndex = 500.0, controller_rate: typing.SupportsFloat | typing.SupportsIndex = 100.0, motor_time_constant: typing.SupportsFloat | typing.SupportsIndex = 0.0, floor_altitude: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_tilt_crash: typing.SupportsFloat | typing.SupportsIndex = 1.5707963267948966, max_distance: typing.SupportsFloat | typing.SupportsIndex = 10000.0, max_speed: typing.SupportsFloat | typing.SupportsIndex = 1000.0, position_noise: typing.SupportsFloat | typing.SupportsIndex = 0.0, velocity_noise: typing.SupportsFloat | typing.SupportsIndex = 0.0, attitude_noise: typing.SupportsFloat | typing.SupportsIndex = 0.0, latency: typing.SupportsFloat | typing.SupportsIndex = 0.0, seed: typing.SupportsInt | typing.SupportsIndex = 0, log_decimation: typing.SupportsInt | typing.SupportsIndex = 1, stop_on_crash: bool = True, rotor_drag: bool = True, controller_start: typing.SupportsFloat | typing.SupportsIndex = 0.0, attitude_gains: AttitudeGains = ...) -> None:
+        """
+        Every field by keyword (the defaults as shown); ValueError names a bad value.
+        """
     def __repr__(self) -> str:
         ...
     def validate(self) -> None:
         """
         Raise ValueError naming a bad field.
         """
+    @property
+    def attitude_gains(self) -> AttitudeGains:
+        """
+        AttitudeGains of the onboard loop
+        """
+    @attitude_gains.setter
+    def attitude_gains(self, arg0: AttitudeGains) -> None:
+        ...
     @property
     def attitude_noise(self) -> float:
         """
@@ -1297,6 +1401,14 @@ class SimulatorConfig:
     def seed(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
         ...
     @property
+    def stop_on_crash(self) -> bool:
+        """
+        end the run at a crash
+        """
+    @stop_on_crash.setter
+    def stop_on_crash(self, arg0: bool) -> None:
+        ...
+    @property
     def velocity_noise(self) -> float:
         """
         m/s, std
@@ -1308,12 +1420,21 @@ class Hold:
     """
     A stiff hand: spring-damper toward `point` (None: the position when the hold starts), velocity and body-rate damping, force magnitude limited; active for start <= t < end, then released.
     """
+    @staticmethod
+    def fields() -> list[str]:
+        """
+        The field names in order: each a keyword of the constructor and a read-write property.
+        """
     def __init__(self, *, start: typing.SupportsFloat | typing.SupportsIndex = 0.0, end: typing.SupportsFloat | typing.SupportsIndex = 5.0, point: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] | None = None, stiffness: typing.SupportsFloat | typing.SupportsIndex = 20.0, damping: typing.SupportsFloat | typing.SupportsIndex = 1.5, angular_damping: typing.SupportsFloat | typing.SupportsIndex = 0.0002, force_limit: typing.SupportsFloat | typing.SupportsIndex = 1.0) -> None:
-        ...
+        """
+        Every field by keyword (the defaults as shown); ValueError names a bad value.
+        """
     def __repr__(self) -> str:
         ...
     def validate(self) -> None:
-        ...
+        """
+        Raise ValueError naming a bad field.
+        """
     @property
     def angular_damping(self) -> float:
         """
@@ -1374,12 +1495,21 @@ class Payload:
     """
     A box on the floor (Coulomb friction, static = kinetic) dragged through a thread tied to the vehicle: slack, or taut as a stiff unilateral spring-damper (tension >= 0). box_position None: on the floor right below the vehicle at reset.
     """
+    @staticmethod
+    def fields() -> list[str]:
+        """
+        The field names in order: each a keyword of the constructor and a read-write property.
+        """
     def __init__(self, *, mass: typing.SupportsFloat | typing.SupportsIndex = 0.005, friction_coefficient: typing.SupportsFloat | typing.SupportsIndex = 0.5, thread_length: typing.SupportsFloat | typing.SupportsIndex = 1.2, box_position: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] | None = None, floor_altitude: typing.SupportsFloat | typing.SupportsIndex = 0.0, thread_stiffness: typing.SupportsFloat | typing.SupportsIndex = 500.0, thread_damping_ratio: typing.SupportsFloat | typing.SupportsIndex = 0.5) -> None:
-        ...
+        """
+        Every field by keyword (the defaults as shown); ValueError names a bad value.
+        """
     def __repr__(self) -> str:
         ...
     def validate(self) -> None:
-        ...
+        """
+        Raise ValueError naming a bad field.
+        """
     @property
     def box_position(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"] | None:
         """
@@ -1398,7 +1528,9 @@ class Payload:
         ...
     @property
     def friction_coefficient(self) -> float:
-        ...
+        """
+        static = kinetic
+        """
     @friction_coefficient.setter
     def friction_coefficient(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
@@ -1412,7 +1544,9 @@ class Payload:
         ...
     @property
     def thread_damping_ratio(self) -> float:
-        ...
+        """
+        of the taut thread's box-vehicle mode
+        """
     @thread_damping_ratio.setter
     def thread_damping_ratio(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
@@ -1436,12 +1570,21 @@ class Wind:
     """
     Air velocity = mean + gusts (per axis an Ornstein-Uhlenbeck process, std gust_intensity, correlation time length_scale / max(|mean|, 1 m/s), seeded); force = drag_coefficient (air velocity - vehicle velocity).
     """
+    @staticmethod
+    def fields() -> list[str]:
+        """
+        The field names in order: each a keyword of the constructor and a read-write property.
+        """
     def __init__(self, *, mean: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ..., gust_intensity: typing.SupportsFloat | typing.SupportsIndex = 0.0, length_scale: typing.SupportsFloat | typing.SupportsIndex = 1.0, seed: typing.SupportsInt | typing.SupportsIndex = 0, drag_coefficient: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
-        ...
+        """
+        Every field by keyword (the defaults as shown); ValueError names a bad value.
+        """
     def __repr__(self) -> str:
         ...
     def validate(self) -> None:
-        ...
+        """
+        Raise ValueError naming a bad field.
+        """
     @property
     def drag_coefficient(self) -> float:
         """
@@ -1476,7 +1619,9 @@ class Wind:
         ...
     @property
     def seed(self) -> int:
-        ...
+        """
+        gust seed
+        """
     @seed.setter
     def seed(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
         ...
@@ -1484,12 +1629,21 @@ class ModelMismatch:
     """
     The true vehicle vs the controllers' model: mass scaled (same inertia), motor thrust scaled, measured attitude biased [roll, pitch, yaw].
     """
+    @staticmethod
+    def fields() -> list[str]:
+        """
+        The field names in order: each a keyword of the constructor and a read-write property.
+        """
     def __init__(self, *, mass_scale: typing.SupportsFloat | typing.SupportsIndex = 1.0, thrust_scale: typing.SupportsFloat | typing.SupportsIndex = 1.0, attitude_bias: typing.Annotated[numpy.typing.ArrayLike, numpy.float64, "[3, 1]"] = ...) -> None:
-        ...
+        """
+        Every field by keyword (the defaults as shown); ValueError names a bad value.
+        """
     def __repr__(self) -> str:
         ...
     def validate(self) -> None:
-        ...
+        """
+        Raise ValueError naming a bad field.
+        """
     @property
     def attitude_bias(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[3, 1]"]:
         """
@@ -1500,13 +1654,17 @@ class ModelMismatch:
         ...
     @property
     def mass_scale(self) -> float:
-        ...
+        """
+        true mass / model mass
+        """
     @mass_scale.setter
     def mass_scale(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
     @property
     def thrust_scale(self) -> float:
-        ...
+        """
+        true motor thrust / commanded
+        """
     @thrust_scale.setter
     def thrust_scale(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
@@ -1637,10 +1795,21 @@ class FlightMetricsOptions:
     """
     How a flight is measured (metrics.flight_metrics' options).
     """
+    @staticmethod
+    def fields() -> list[str]:
+        """
+        The field names in order: each a keyword of the constructor and a read-write property.
+        """
     def __init__(self, *, t_eval: typing.SupportsFloat | typing.SupportsIndex = 0.0, distance_tolerance: typing.SupportsFloat | typing.SupportsIndex = 0.02, speed_tolerance: typing.SupportsFloat | typing.SupportsIndex = 0.2, speed_floor: typing.SupportsFloat | typing.SupportsIndex = 0.02, final_window: typing.SupportsFloat | typing.SupportsIndex = 1.0, finish_radius: typing.SupportsFloat | typing.SupportsIndex = 0.05, sample_every: typing.SupportsInt | typing.SupportsIndex = 2) -> None:
+        """
+        Every field by keyword (the defaults as shown); ValueError names a bad value.
+        """
+    def __repr__(self) -> str:
         ...
     def validate(self) -> None:
-        ...
+        """
+        Raise ValueError naming a bad field.
+        """
     @property
     def distance_tolerance(self) -> float:
         """

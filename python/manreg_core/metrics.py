@@ -1,8 +1,8 @@
 """Metrics of one simulated flight, defined once for every scenario and both controllers.
 
-Everything here is plain numpy on a log: a mapping of arrays with the keys of
-``SimLog.as_dict()`` (``t``, ``p``, ``v``, ``v_ref``, ``rpy``, ``thrust``, ``status``,
-``motor_saturated``, ...). Keys a metric does not need may be missing, so synthetic logs
+Everything here is numpy on a log (the status bits are the bound ``Status`` flags): a
+mapping of arrays with the keys of ``SimLog.as_dict()`` (``t``, ``p``, ``v``, ``v_ref``,
+``rpy``, ``thrust``, ``status``, ``motor_saturated``, ...). Keys a metric does not need may be missing, so synthetic logs
 can be checked without the simulator.
 
 Definitions (``t_eval`` is the release time of a hold, or the start of the maneuver):
@@ -48,11 +48,12 @@ from typing import Any, Callable, Iterable, Mapping, Optional, Sequence
 
 import numpy as np
 
-# Bits of manreg::Status (cpp/control/include/manreg/status.hpp); kept here so that the metrics
-# need only numpy.
-STATUS_THRUST_SATURATED_HIGH = 1 << 0
-STATUS_THRUST_SATURATED_LOW = 1 << 1
-STATUS_TILT_SATURATED = 1 << 2
+from ._core import Status
+
+# The bits of the logged ``status`` column, read from the bound Status flags.
+STATUS_THRUST_SATURATED_HIGH = int(Status.thrust_saturated_high)
+STATUS_THRUST_SATURATED_LOW = int(Status.thrust_saturated_low)
+STATUS_TILT_SATURATED = int(Status.tilt_saturated)
 
 DEFAULT_DISTANCE_TOLERANCE = 0.02  # m
 DEFAULT_SPEED_TOLERANCE = 0.2  # relative

@@ -58,7 +58,7 @@ def ned_state(state: Mapping[str, Any]):
     p = W @ np.asarray(state["x"], float)
     v = W @ np.asarray(state["v"], float)
     R = W @ _quat_xyzw_to_matrix(state["q"]) @ W
-    psi = math.atan2(R[1, 0], R[0, 0])
+    psi = float(_core.rpy_from_rotation(R)[2])
     return np.concatenate([p, v, [psi]]), R
 
 

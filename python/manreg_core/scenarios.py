@@ -26,6 +26,7 @@ advance with the clock there). ``start_at`` cuts a maneuver's start.
 from __future__ import annotations
 
 import dataclasses
+import enum
 import math
 import os
 from dataclasses import dataclass, field
@@ -210,66 +211,20 @@ def trajectory_path(trajectory: Any, spacing: float = 0.005) -> np.ndarray:
                                 trajectory_duration(trajectory), spacing=spacing)
 
 
-def _rotation_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch),
-                              math.cos(yaw), math.sin(yaw))
-    rz = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
-    ry = np.array([[cp, 0.0, sp], [0.0, 1.0, 0.0], [-sp, 0.0, cp]])
-    rx = np.array([[1.0, 0.0, 0.0], [0.0, cr, -sr], [0.0, sr, cr]])
-    return rz @ ry @ rx
-
-
 def reference_state(trajectory: Any, vehicle: Any, tau: float = 0.0) -> Dict[str, np.ndarray]:
-    """The rigid-body state exactly on the reference at tau, by differential flatness:
-    p, v from z_d(tau); R from the reference roll, pitch, yaw; omega from their rates
-    (central differences over 1 ms, mapped to body rates)."""
-    z = np.asarray(trajectory.state(tau), dtype=float)
-    h = 1e-3
-
-    def rpy(s: float) -> np.ndarray:
-        u = trajectory.input(vehicle, s)
-        return np.array([u.roll, u.pitch, float(np.asarray(trajectory.state(s))[6])])
-
-    r0 = rpy(tau)
-    rate = (rpy(tau + h) - rpy(tau - h)) / (2.0 * h)
-    if tau - h < 0.0 and not trajectory_periodic(trajectory):
-        rate = (rpy(tau + h) - r0) / h
-    roll, pitch = r0[0], r0[1]
-    # Euler rates to body rates for R = Rz Ry Rx.
-    omega = np.array([
-        rate[0] - math.sin(pitch) * rate[2],
-        math.cos(roll) * rate[1] + math.sin(roll) * math.cos(pitch) * rate[2],
-        -math.sin(roll) * rate[1] + math.cos(roll) * math.cos(pitch) * rate[2],
-    ])
-    return {"p": z[0:3].copy(), "v": z[3:6].copy(), "R": _rotation_from_rpy(*r0), "omega": omega}
+    """The rigid-body state exactly on the reference at tau, by differential flatness
+    (``Trajectory.rigid_body_state``): p, v from z_d(tau); R from the reference roll, pitch,
+    yaw; omega their exact body rates (from the jerk and the yaw rate)."""
+    x = trajectory.rigid_body_state(vehicle, float(tau))
+    return {"p": np.array(x.p), "v": np.array(x.v), "R": np.array(x.R), "omega": np.array(x.omega)}
 
 
 def start_at(trajectory: Any, tau0: float):
-    """The finite maneuver tau -> trajectory(tau0 + tau): a piecewise-polynomial trajectory
-    cut at tau0, its first piece re-expanded about the cut (exact, same polynomials)."""
+    """The finite maneuver tau -> trajectory(tau0 + tau) (``Trajectory.starting_at``): a
+    piecewise-polynomial trajectory cut at tau0, its first piece re-expanded about the cut."""
     if trajectory.kind != _core.TrajectoryKind.piecewise_polynomial or trajectory.periodic:
         raise ValueError("start_at needs a finite piecewise-polynomial trajectory")
-    durations = np.asarray(trajectory.piece_durations, dtype=float)
-    coeffs = np.asarray(trajectory.piece_coefficients, dtype=float)  # (P, 4, K) ascending
-    total = float(durations.sum())
-    if not (0.0 <= tau0 < total):
-        raise ValueError(f"tau0 must be in [0, {total}), got {tau0}")
-    breaks = np.concatenate([[0.0], np.cumsum(durations)])
-    i = int(np.clip(np.searchsorted(breaks, tau0, side="right") - 1, 0, len(durations) - 1))
-    s0 = tau0 - breaks[i]
-    if durations[i] - s0 <= 1e-12 * max(1.0, durations[i]):  # on a break: start the next piece
-        i, s0 = i + 1, 0.0
-    K = coeffs.shape[2]
-    # c'_j = sum_{k >= j} c_k binom(k, j) s0^(k - j): the same polynomial in s - s0.
-    shift = np.zeros((K, K))
-    for k in range(K):
-        for j in range(k + 1):
-            shift[k, j] = math.comb(k, j) * s0 ** (k - j)
-    first = coeffs[i] @ shift
-    new_durations = np.concatenate([[durations[i] - s0], durations[i + 1:]])
-    new_coeffs = np.concatenate([first[None], coeffs[i + 1:]], axis=0)
-    return _core.Trajectory.piecewise_polynomial(new_durations, new_coeffs, False)
+    return trajectory.starting_at(float(tau0))
 
 
 def _hover_phase(hover_time: float) -> List[Tuple[float, float, str]]:
@@ -602,21 +557,17 @@ def _sim_config(sim: Union[None, Mapping[str, Any], Any], controller_start: floa
     # Logged at 500 Hz, the attitude loop's rate (every command change is seen); a
     # SimulatorConfig passed in keeps its own log_decimation.
     cfg = _core.SimulatorConfig(log_decimation=DEFAULT_LOG_DECIMATION)
+    names = _core.SimulatorConfig.fields()
     if sim is None:
         items: Mapping[str, Any] = {}
     elif isinstance(sim, Mapping):
         items = sim
     else:
-        items = {k: getattr(sim, k) for k in dir(sim)
-                 if not k.startswith("_") and not callable(getattr(sim, k))}
+        items = {k: getattr(sim, k) for k in names}
     for key, value in items.items():
-        if not hasattr(cfg, key):
+        if key not in names:
             raise ValueError(f"SimulatorConfig has no field {key!r}")
-        try:
-            setattr(cfg, key, value)
-        except AttributeError:  # a read-only property
-            if isinstance(sim, Mapping):
-                raise ValueError(f"SimulatorConfig field {key!r} is read-only") from None
+        setattr(cfg, key, value)
     cfg.controller_start = float(controller_start)
     return cfg
 
@@ -658,7 +609,7 @@ def run_scenario(scenario: Union[str, Scenario], controller: str = "maneuver-reg
     vehicle = _core.VehicleParams() if vehicle is None else vehicle
     config = _core.ControllerConfig(vehicle=vehicle, gains=gains, time_source=time_source(name))
     for key, value in {**setup.controller_options, **(controller_options or {})}.items():
-        if key in ("vehicle", "gains", "time_source") or not hasattr(config, key):
+        if key in ("vehicle", "gains", "time_source") or key not in config.fields():
             raise ValueError(f"ControllerConfig has no option {key!r} (vehicle, gains and "
                              f"time_source are set by run_scenario)")
         setattr(config, key, value)
@@ -704,30 +655,29 @@ def run_both(scenario: Union[str, Scenario], **kwargs: Any) -> Dict[str, Scenari
     return {c: run_scenario(scenario, c, **kwargs) for c in CONTROLLERS}
 
 
-def gains_dict(gains: Any) -> Dict[str, Any]:
-    return {"kp": list(np.asarray(gains.kp, dtype=float)), "kd": list(np.asarray(gains.kd, dtype=float)),
-            "ki": list(np.asarray(gains.ki, dtype=float)), "kpsi": float(gains.kpsi)}
-
-
-def simulator_dict(config: Any) -> Dict[str, Any]:
-    """The plain fields of a SimulatorConfig (attitude gains as lists)."""
+def config_dict(config: Any) -> Dict[str, Any]:
+    """The fields of a bound configuration struct (``fields()``, in order) as plain values:
+    arrays as lists, enums by name, nested structs as dicts."""
     out: Dict[str, Any] = {}
-    for key in dir(config):
-        if key.startswith("_"):
-            continue
+    for key in type(config).fields():
         value = getattr(config, key)
-        if callable(value):
-            continue
-        if key == "attitude_gains":
-            value = {k: np.asarray(getattr(value, k), dtype=float).tolist() for k in dir(value)
-                     if not k.startswith("_") and not callable(getattr(value, k))}
+        if hasattr(type(value), "fields"):
+            value = config_dict(value)
+        elif isinstance(value, np.ndarray):
+            value = value.astype(float).tolist()
+        elif isinstance(value, enum.Enum):
+            value = value.name
         out[key] = value
     return out
 
 
+def gains_dict(gains: Any) -> Dict[str, Any]:
+    return config_dict(gains)
+
+
+def simulator_dict(config: Any) -> Dict[str, Any]:
+    return config_dict(config)
+
+
 def vehicle_dict(vehicle: Any) -> Dict[str, Any]:
-    keys = ("mass", "gravity", "arm_length", "thrust_to_torque", "motor_thrust_min",
-            "motor_thrust_max", "max_tilt")
-    out = {k: float(getattr(vehicle, k)) for k in keys}
-    out["inertia"] = list(np.asarray(vehicle.inertia, dtype=float))
-    return out
+    return config_dict(vehicle)

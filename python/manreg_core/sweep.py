@@ -320,8 +320,7 @@ def _base(name: str, hold: float, data_dir: Optional[str]) -> _Base:
         setup.t_eval = max(setup.t_eval, release)
     initial = None
     if setup.initial_state == "reference":
-        s = _scenarios.reference_state(setup.trajectory, _core.VehicleParams(), 0.0)
-        initial = _core.RigidBodyState(s["p"], s["v"], s["R"], s["omega"])
+        initial = setup.trajectory.rigid_body_state(_core.VehicleParams(), 0.0)
     base = _Base(setup.trajectory, list(setup.disturbances), setup.controller_start, setup.t_eval,
                  setup.duration, dict(setup.controller_options), initial,
                  _core.PathDistance(_scenarios.trajectory_path(setup.trajectory)))

@@ -307,3 +307,94 @@ def test_repr_and_kind(figure8: m.Trajectory) -> None:
     assert circle.piece_durations.shape == (0,)
     assert circle.piece_coefficients.shape == (0, 4, 10)
     assert "FlatOutput(p=" in repr(circle.evaluate(0.0))
+
+
+# --- started late, reference body rates --------------------------------------------------
+
+
+def polynomial_states(traj: m.Trajectory, taus: np.ndarray) -> np.ndarray:
+    """[p, v, yaw] (N, 7) from the pieces' coefficients with numpy's polyval."""
+    from numpy.polynomial import polynomial as P
+
+    breaks = np.concatenate([[0.0], np.cumsum(traj.piece_durations)])
+    coeffs = traj.piece_coefficients
+    out = np.empty((taus.size, 7))
+    for row, tau in enumerate(taus):
+        i = int(np.clip(np.searchsorted(breaks, tau, side="right") - 1, 0, traj.piece_count - 1))
+        s = tau - breaks[i]
+        for ch in range(3):
+            out[row, ch] = P.polyval(s, coeffs[i, ch])
+            out[row, 3 + ch] = P.polyval(s, P.polyder(coeffs[i, ch]))
+        out[row, 6] = P.polyval(s, coeffs[i, 3])
+    return out
+
+
+@pytest.mark.parametrize("tau0", [0.0, 0.35, 1.05, 2.2, 5.5])
+def test_starting_at_is_the_original_polynomials_later(figure8: m.Trajectory, tau0: float) -> None:
+    late = figure8.starting_at(tau0)
+    assert late.duration == pytest.approx(figure8.duration - tau0, abs=1e-12)
+    taus = np.linspace(0.0, late.duration, 701)
+    want = polynomial_states(figure8, taus + tau0)
+    np.testing.assert_allclose(late.states(taus), want, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(polynomial_states(late, taus), want, rtol=0, atol=1e-10)
+
+
+def test_starting_at_a_circle_or_a_periodic_curve_keeps_the_period() -> None:
+    circle = m.Trajectory.circle([0.0, 0.0, -1.0], 0.5, 0.7, 0.1, 0.2, -1)
+    late = circle.starting_at(1.3)
+    taus = np.linspace(-3.0, 9.0, 97)
+    np.testing.assert_allclose(late.states(taus), circle.states(taus + 1.3), atol=1e-12)
+    assert late.periodic and late.duration == pytest.approx(circle.duration)
+    with pytest.raises(ValueError, match="tau0"):
+        m.Trajectory.lemniscate([0.0, 0.0, -1.0], 1.0, 0.5, 5.0).starting_at(1.0)
+
+
+def test_starting_at_refuses_a_tau0_beyond_the_end(figure8: m.Trajectory) -> None:
+    for bad in (-0.5, figure8.duration, math.nan):
+        with pytest.raises(ValueError, match="tau0"):
+            figure8.starting_at(bad)
+
+
+def reference_attitudes(traj: m.Trajectory, vehicle: m.VehicleParams, taus: np.ndarray) -> np.ndarray:
+    u = traj.inputs(vehicle, taus)
+    yaw = traj.states(taus)[:, 6]
+    return np.array([np.asarray(m.rotation_from_rpy(r, p, y)) for r, p, y in zip(u[:, 1], u[:, 2], yaw)])
+
+
+def test_body_rates_are_the_rate_of_the_reference_attitude(figure8: m.Trajectory) -> None:
+    """omega = vee(R^T R') with R' a central difference of the reference attitudes."""
+    vehicle = m.VehicleParams()
+    spinning = m.Trajectory.piecewise_polynomial([2.0], _spinning_coefficients())
+    for traj in (figure8, spinning):
+        taus = interior_taus(traj)
+        h = 1e-5
+        R = reference_attitudes(traj, vehicle, taus)
+        dR = (reference_attitudes(traj, vehicle, taus + h) - reference_attitudes(traj, vehicle, taus - h)) / (2 * h)
+        W = np.einsum("nji,njk->nik", R, dR)
+        fd_rates = 0.5 * np.stack([W[:, 2, 1] - W[:, 1, 2], W[:, 0, 2] - W[:, 2, 0],
+                                   W[:, 1, 0] - W[:, 0, 1]], axis=1)
+        exact = traj.body_rates(vehicle, taus)
+        assert np.max(np.abs(exact)) > 0.3
+        np.testing.assert_allclose(exact, fd_rates, rtol=0, atol=1e-7 * (1 + np.max(np.abs(fd_rates))))
+        for i in (0, len(taus) // 2):
+            assert np.array_equal(traj.body_rate(vehicle, float(taus[i])), exact[i])
+
+
+def _spinning_coefficients() -> np.ndarray:
+    c = np.zeros((1, 4, 6))
+    c[0, 0, [0, 3, 4]] = [0.2, 0.3, -0.05]
+    c[0, 1, [2, 5]] = [-0.4, 0.02]
+    c[0, 2, [0, 3]] = [-1.0, 0.2]
+    c[0, 3, [1, 2]] = [0.5, 0.2]
+    return c
+
+
+def test_rigid_body_state_is_on_the_reference(figure8: m.Trajectory) -> None:
+    vehicle = m.VehicleParams()
+    for tau in (0.0, 1.7, 4.2):
+        x = figure8.rigid_body_state(vehicle, tau)
+        z = np.asarray(figure8.state(tau))
+        assert np.array_equal(x.p, z[:3]) and np.array_equal(x.v, z[3:6])
+        u = figure8.input(vehicle, tau)
+        assert np.allclose(x.R, m.rotation_from_rpy(u.roll, u.pitch, z[6]), atol=0)
+        assert np.array_equal(x.omega, figure8.body_rate(vehicle, tau))

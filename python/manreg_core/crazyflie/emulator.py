@@ -107,11 +107,6 @@ def _header(port: int, channel: int) -> int:
     return ((port & 0x0F) << 4) | (3 << 2) | (channel & 0x03)
 
 
-def _rpy_from_R(R: np.ndarray) -> Tuple[float, float, float]:
-    return (math.atan2(R[2, 1], R[2, 2]), -math.asin(max(-1.0, min(1.0, R[2, 0]))),
-            math.atan2(R[1, 0], R[0, 0]))
-
-
 @dataclass
 class Faults:
     """Faults injected after the first arming (s; inf = never)."""
@@ -239,7 +234,7 @@ class Emulator:
         self.v = np.array(s.v)
         self.R = np.array(s.R)
         self.omega = np.array(s.omega)
-        self.rpy = np.array(_rpy_from_R(self.R))
+        self.rpy = np.array(self._core.rpy_from_rotation(self.R))
 
     # --- networking --------------------------------------------------------------------
 
