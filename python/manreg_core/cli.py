@@ -130,29 +130,35 @@ def _controller(text: str) -> str:
             f"expected tracking, maneuver-regulation or both, got {text!r}") from None
 
 
-# kind -> {key or alias: (constructor keyword, value kind)}
-_DISTURBANCE_KEYS: Dict[str, Dict[str, Tuple[str, str]]] = {
-    "hold": {"start": ("start", "float"), "end": ("end", "float"), "point": ("point", "vec3"),
-             "stiffness": ("stiffness", "float"), "damping": ("damping", "float"),
-             "angular_damping": ("angular_damping", "float"),
-             "force_limit": ("force_limit", "float")},
-    "wind": {"mean": ("mean", "vec3"), "gust": ("gust_intensity", "float"),
-             "gust_intensity": ("gust_intensity", "float"),
-             "length_scale": ("length_scale", "float"), "seed": ("seed", "int"),
-             "drag": ("drag_coefficient", "float"),
-             "drag_coefficient": ("drag_coefficient", "float")},
-    "payload": {"mass": ("mass", "float"), "friction": ("friction_coefficient", "float"),
-                "mu": ("friction_coefficient", "float"),
-                "friction_coefficient": ("friction_coefficient", "float"),
-                "length": ("thread_length", "float"), "thread_length": ("thread_length", "float"),
-                "box": ("box_position", "vec3"), "box_position": ("box_position", "vec3"),
-                "floor": ("floor_altitude", "float"), "floor_altitude": ("floor_altitude", "float")},
-    "mismatch": {"mass_scale": ("mass_scale", "float"), "mass": ("mass_scale", "float"),
-                 "thrust_scale": ("thrust_scale", "float"), "thrust": ("thrust_scale", "float"),
-                 "attitude_bias": ("attitude_bias", "vec3"), "bias": ("attitude_bias", "vec3")},
-}
 _DISTURBANCE_CLASSES = {"hold": "Hold", "wind": "Wind", "payload": "Payload",
                         "mismatch": "ModelMismatch"}
+# Short names accepted beside the fields' own (the fields come from the class's fields()).
+_DISTURBANCE_ALIASES: Dict[str, Dict[str, str]] = {
+    "wind": {"gust": "gust_intensity", "drag": "drag_coefficient"},
+    "payload": {"friction": "friction_coefficient", "mu": "friction_coefficient",
+                "length": "thread_length", "box": "box_position", "floor": "floor_altitude"},
+    "mismatch": {"mass": "mass_scale", "thrust": "thrust_scale", "bias": "attitude_bias"},
+}
+
+
+def _disturbance_keys(kind: str) -> Dict[str, Tuple[str, str]]:
+    """{key or alias: (constructor keyword, value kind)} of a disturbance kind: its fields,
+    kinds float, int, vec3 or optional_vec3 (None allowed) from their default values."""
+    import numpy as np
+
+    from . import _core
+
+    cls = getattr(_core, _DISTURBANCE_CLASSES[kind])
+    default = cls()
+    kinds: Dict[str, str] = {}
+    for name in cls.fields():
+        value = getattr(default, name)
+        kinds[name] = ("optional_vec3" if value is None else "vec3" if isinstance(value, np.ndarray)
+                       else "int" if isinstance(value, int) else "float")
+    keys = {name: (name, k) for name, k in kinds.items()}
+    keys.update({alias: (name, kinds[name])
+                 for alias, name in _DISTURBANCE_ALIASES.get(kind, {}).items()})
+    return keys
 
 
 @dataclass(frozen=True)
@@ -183,11 +189,11 @@ def parse_disturbance(text: str) -> Optional[DisturbanceSpec]:
         if rest.strip():
             raise argparse.ArgumentTypeError(f"'none' takes no parameters, got {text!r}")
         return None
-    if kind not in _DISTURBANCE_KEYS:
+    if kind not in _DISTURBANCE_CLASSES:
         raise argparse.ArgumentTypeError(
             f"unknown disturbance {kind!r} in {text!r}; expected one of: "
-            f"{', '.join(list(_DISTURBANCE_KEYS) + ['none'])}")
-    keys = _DISTURBANCE_KEYS[kind]
+            f"{', '.join(list(_DISTURBANCE_CLASSES) + ['none'])}")
+    keys = _disturbance_keys(kind)
     items: List[List[str]] = []  # [key, value parts...]
     for token in [t.strip() for t in rest.split(",")] if rest.strip() else []:
         if "=" in token:
@@ -206,8 +212,8 @@ def parse_disturbance(text: str) -> Optional[DisturbanceSpec]:
         name, vkind = keys[key]
         joined = ",".join(values)
         try:
-            if vkind == "vec3":
-                if joined.lower() == "none" and name == "point":
+            if vkind in ("vec3", "optional_vec3"):
+                if joined.lower() == "none" and vkind == "optional_vec3":
                     value: Any = None
                 else:
                     value = _vec3(joined)
@@ -391,20 +397,22 @@ def _gains(assignments: Sequence[Tuple[str, str]]):
     from . import _core
 
     gains = _core.Gains()
+    names = _core.Gains.fields()
     for key, text in assignments:
         what = f"argument --gain {key}={text}"
-        if key not in ("kp", "kd", "ki", "kpsi"):
-            raise UsageError(f"{what}: unknown gain {key!r}; expected kp, kd, ki or kpsi")
+        if key not in names:
+            raise UsageError(f"{what}: unknown gain {key!r}; expected {', '.join(names[:-1])} "
+                             f"or {names[-1]}")
         try:
             values = [float(v) for v in text.split(",")]
         except ValueError:
             raise UsageError(f"{what}: expected numbers") from None
         if not all(math.isfinite(v) for v in values):
             raise UsageError(f"{what}: expected finite numbers")
-        if key == "kpsi":
+        if isinstance(getattr(gains, key), float):  # a scalar gain (kpsi)
             if len(values) != 1:
-                raise UsageError(f"{what}: kpsi is one number")
-            gains.kpsi = values[0]
+                raise UsageError(f"{what}: {key} is one number")
+            setattr(gains, key, values[0])
         else:
             if len(values) not in (1, 3):
                 raise UsageError(f"{what}: expected one number or three (x,y,z)")
@@ -443,8 +451,9 @@ def _split_settings(scenario, settings: Sequence[Tuple[str, str]]):
         elif key.startswith("sim.") or key.startswith("vehicle."):
             prefix, field = key.split(".", 1)
             target = sim_cfg if prefix == "sim" else vehicle
-            if field.startswith("_") or not hasattr(target, field) or callable(getattr(target, field)):
-                raise UsageError(f"{what}: {type(target).__name__} has no field {field!r}")
+            if field not in type(target).fields():
+                raise UsageError(f"{what}: {type(target).__name__} has no field {field!r}; known: "
+                                 f"{', '.join(type(target).fields())}")
             try:
                 setattr(target, field, _convert_like(getattr(target, field), text, what))
                 target.validate()
@@ -465,8 +474,8 @@ def _split_settings(scenario, settings: Sequence[Tuple[str, str]]):
 def _controller_options(config) -> List[str]:
     """The ControllerConfig fields --set controller.FIELD may change (not the ones that
     define the comparison: vehicle, gains, time source)."""
-    return [k for k in dir(config) if not k.startswith("_") and not callable(getattr(config, k))
-            and k not in ("vehicle", "gains", "time_source", "projector")]
+    return [k for k in type(config).fields()
+            if k not in ("vehicle", "gains", "time_source", "projector")]
 
 
 def _fmt(v: float, unit: str = "") -> str:
