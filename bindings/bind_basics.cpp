@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include "strict_arrays.hpp"  // before any use of the Eigen casters
+
 #include "fields.hpp"
 
 #include <sstream>
@@ -55,9 +56,10 @@ void bind_basics(py::module_& m) {
       .value("arrived", Status::arrived)
       .value("non_finite_output", Status::non_finite_output)
       .finalize();
-  m.def("failed", [](Status s) { return failed(s); }, py::arg("status"),
-        "True when the status is a failure (invalid_input or non_finite_output): the output is "
-        "the safe level hover, not the control law's.");
+  m.def(
+      "failed", [](Status s) { return failed(s); }, py::arg("status"),
+      "True when the status is a failure (invalid_input or non_finite_output): the output is "
+      "the safe level hover, not the control law's.");
 
   m.def("wrap_angle", &wrap_angle, py::arg("angle"), "Wrap an angle to (-pi, pi].");
 
@@ -65,29 +67,31 @@ void bind_basics(py::module_& m) {
                                     "Physical parameters of a vectored-thrust vehicle (SI), "
                                     "Crazyflie 2.x defaults. Checked by validate() and by every "
                                     "constructor that takes one.");
-  bind_fields(vehicle, std::make_tuple(
-      field("mass", &VehicleParams::mass, "kg"),
-      field("inertia", &VehicleParams::inertia, "principal inertia, kg m^2"),
-      field("gravity", &VehicleParams::gravity, "m/s^2"),
-      field("arm_length", &VehicleParams::arm_length, "m"),
-      field("thrust_to_torque", &VehicleParams::thrust_to_torque,
-            "m, yaw torque per newton of motor thrust"),
-      field("motor_thrust_min", &VehicleParams::motor_thrust_min, "N per motor"),
-      field("motor_thrust_max", &VehicleParams::motor_thrust_max, "N per motor"),
-      field("max_tilt", &VehicleParams::max_tilt, "rad, tilt limit of the commands"),
-      field("rotor_drag", &VehicleParams::rotor_drag,
-            "kg/rad, [k_d, k_d, k_z]: rotor drag per rad/s of rotor speed (simulator; "
-            "rotorpy's Crazyflie values)"),
-      field("thrust_coefficient", &VehicleParams::thrust_coefficient,
-            "N/(rad/s)^2, rotor thrust f = k_eta w^2 (gives the rotor speed for rotor_drag)")));
+  bind_fields(
+      vehicle,
+      std::make_tuple(
+          field("mass", &VehicleParams::mass, "kg"),
+          field("inertia", &VehicleParams::inertia, "principal inertia, kg m^2"),
+          field("gravity", &VehicleParams::gravity, "m/s^2"),
+          field("arm_length", &VehicleParams::arm_length, "m"),
+          field("thrust_to_torque", &VehicleParams::thrust_to_torque,
+                "m, yaw torque per newton of motor thrust"),
+          field("motor_thrust_min", &VehicleParams::motor_thrust_min, "N per motor"),
+          field("motor_thrust_max", &VehicleParams::motor_thrust_max, "N per motor"),
+          field("max_tilt", &VehicleParams::max_tilt, "rad, tilt limit of the commands"),
+          field("rotor_drag", &VehicleParams::rotor_drag,
+                "kg/rad, [k_d, k_d, k_z]: rotor drag per rad/s of rotor speed (simulator; "
+                "rotorpy's Crazyflie values)"),
+          field("thrust_coefficient", &VehicleParams::thrust_coefficient,
+                "N/(rad/s)^2, rotor thrust f = k_eta w^2 (gives the rotor speed for rotor_drag)")));
   vehicle.def_static("crazyflie", &VehicleParams::crazyflie, "Crazyflie 2.x defaults.")
       .def_property_readonly("thrust_min", &VehicleParams::thrust_min, "N, four motors")
       .def_property_readonly("thrust_max", &VehicleParams::thrust_max, "N, four motors")
       .def_property_readonly("hover_thrust", &VehicleParams::hover_thrust, "N, m g")
       .def("validate", &VehicleParams::validate, "Raise ValueError naming a bad field.");
 
-  py::class_<AttitudeCommand>(m, "AttitudeCommand",
-                              "Command u = [thrust (N), roll (rad), pitch (rad), yaw_rate (rad/s)].")
+  py::class_<AttitudeCommand>(
+      m, "AttitudeCommand", "Command u = [thrust (N), roll (rad), pitch (rad), yaw_rate (rad/s)].")
       .def(py::init([](double thrust, double roll, double pitch, double yaw_rate) {
              return AttitudeCommand{thrust, roll, pitch, yaw_rate};
            }),
@@ -99,10 +103,9 @@ void bind_basics(py::module_& m) {
       .def_readwrite("yaw_rate", &AttitudeCommand::yaw_rate)
       .def("as_array", &AttitudeCommand::as_vector, "[thrust, roll, pitch, yaw_rate]")
       .def("__repr__", [](const AttitudeCommand& u) {
-        return repr_fields<double>("AttitudeCommand", {{"thrust", u.thrust},
-                                                       {"roll", u.roll},
-                                                       {"pitch", u.pitch},
-                                                       {"yaw_rate", u.yaw_rate}});
+        return repr_fields<double>(
+            "AttitudeCommand",
+            {{"thrust", u.thrust}, {"roll", u.roll}, {"pitch", u.pitch}, {"yaw_rate", u.yaw_rate}});
       });
 
   m.def(
@@ -130,8 +133,8 @@ void bind_basics(py::module_& m) {
   m.def("achieved_virtual_input", &achieved_virtual_input, py::arg("vehicle"), py::arg("yaw"),
         py::arg("command"), "The mu that `command` achieves at `yaw` (inverse map).");
 
-  m.def("rotation_from_rpy", &rotation_from_rpy, py::arg("roll"), py::arg("pitch"),
-        py::arg("yaw"), "R = Rz(yaw) Ry(pitch) Rx(roll), body to NED.");
+  m.def("rotation_from_rpy", &rotation_from_rpy, py::arg("roll"), py::arg("pitch"), py::arg("yaw"),
+        "R = Rz(yaw) Ry(pitch) Rx(roll), body to NED.");
   m.def("rpy_from_rotation", &rpy_from_rotation, py::arg("R"), "[roll, pitch, yaw] of R.");
   m.def("body_z_axis", &body_z_axis, py::arg("roll"), py::arg("pitch"), py::arg("yaw"),
         "R e3 (paper eq. 6); thrust acts along -R e3.");
@@ -175,7 +178,8 @@ void bind_basics(py::module_& m) {
                                      field("ki", &Gains::ki, "1/s^3, per axis"),
                                      field("kpsi", &Gains::kpsi, "1/s, yaw")));
   gains.def_static("crazyflie", &Gains::crazyflie, "The default PID gains.")
-      .def_static("crazyflie_pd", &Gains::crazyflie_pd, "The default gains without integral action.")
+      .def_static("crazyflie_pd", &Gains::crazyflie_pd,
+                  "The default gains without integral action.")
       .def_property_readonly("has_integral", &Gains::has_integral)
       .def("validate", &Gains::validate, "Raise ValueError naming a non-Hurwitz gain.");
 

@@ -6,6 +6,7 @@
 #include <pybind11/stl.h>
 
 #include "strict_arrays.hpp"  // before any use of the Eigen casters
+
 #include "fields.hpp"
 
 #include <sstream>
@@ -56,47 +57,53 @@ void bind_controller(py::module_& m) {
 
   using C = ControllerConfig;
   py::class_<C> config(m, "ControllerConfig", "Configuration of a Controller.");
-  bind_fields(config, std::make_tuple(
-      field("vehicle", &C::vehicle, "VehicleParams the law inverts"),
-      field("gains", &C::gains, "Gains of the tracking loop"),
-      field("time_source", &C::time_source, "TimeSource: the clock, the projection, ..."),
-      field("projector", &C::projector, "ProjectorOptions of the projection"),
-      field("integral_limit", &C::integral_limit, "per-axis bound on the integrator state eta, m s"),
-      field("project_with_integral", &C::project_with_integral,
-            "with PID, project z + S eta (exact minimizer of the full cost)"),
-      field("max_thrust", &C::max_thrust, "N, limit on the commanded total thrust; 0 = the vehicle's"),
-      field("rest_speed", &C::rest_speed,
-            "m/s; where the maneuver is at rest tau advances with the clock"),
-      field("branch_hysteresis", &C::branch_hysteresis,
-            "m; keep the part of the curve until another is closer by the cost of this position "
-            "error; 0 = exact argmin"),
-      field("max_rewind", &C::max_rewind,
-            "s; on a finite maneuver tau never falls more than this behind the furthest tau "
-            "reached; inf = pi over the whole curve"),
-      field("arrival_radius", &C::arrival_radius,
-            "m; within this of the end point, with less path left, a finite maneuver has arrived "
-            "and the clock finishes it; 0 = never"),
-      field("stretch_xy_error_max", &C::stretch_xy_error_max,
-            "m; time_stretch stops tau at this horizontal error (PX4 MPC_XY_ERR_MAX); 0 = no "
-            "horizontal stretch"),
-      field("stretch_z_error_max", &C::stretch_z_error_max,
-            "m; time_stretch stops tau at this vertical error (PX4 MPC_Z_ERR_MAX); 0 = no "
-            "vertical stretch"),
-      field("leash_time", &C::leash_time, "s; leash: how far tau may run ahead of pi(z)"),
-      field("update_gain", &C::update_gain, "update_law: mu in tau' = 1 - mu dV/dtau"),
-      field("update_rate_max", &C::update_rate_max,
-            "update_law: tau' is clamped to [0, update_rate_max]"),
-      field("disturbance_rejection", &C::disturbance_rejection,
-            "DisturbanceRejection; paper = the paper's law"),
-      field("observer_bandwidth", &C::observer_bandwidth,
-            "rad/s, bandwidth of the disturbance observer"),
-      field("along_path_limit", &C::along_path_limit,
-            "m/s^2, bound on the along-path part of the disturbance feedforward"),
-      field("feedforward_limit", &C::feedforward_limit,
-            "m/s^2, per-axis bound on the observer's estimate"),
-      field("integration_band", &C::integration_band,
-            "m; except with paper, the integrators run only within it of p_d(tau) and "
-            "unsaturated (inf: no band)")));
+  bind_fields(
+      config,
+      std::make_tuple(
+          field("vehicle", &C::vehicle, "VehicleParams the law inverts"),
+          field("gains", &C::gains, "Gains of the tracking loop"),
+          field("time_source", &C::time_source, "TimeSource: the clock, the projection, ..."),
+          field("projector", &C::projector, "ProjectorOptions of the projection"),
+          field("integral_limit", &C::integral_limit,
+                "per-axis bound on the integrator state eta, m s"),
+          field("project_with_integral", &C::project_with_integral,
+                "with PID, project z + S eta (exact minimizer of the full cost)"),
+          field("max_thrust", &C::max_thrust,
+                "N, limit on the commanded total thrust; 0 = the vehicle's"),
+          field("rest_speed", &C::rest_speed,
+                "m/s; where the maneuver is at rest tau advances with the clock"),
+          field(
+              "branch_hysteresis", &C::branch_hysteresis,
+              "m; keep the part of the curve until another is closer by the cost of this position "
+              "error; 0 = exact argmin"),
+          field("max_rewind", &C::max_rewind,
+                "s; on a finite maneuver tau never falls more than this behind the furthest tau "
+                "reached; inf = pi over the whole curve"),
+          field(
+              "arrival_radius", &C::arrival_radius,
+              "m; within this of the end point, with less path left, a finite maneuver has arrived "
+              "and the clock finishes it; 0 = never"),
+          field("stretch_xy_error_max", &C::stretch_xy_error_max,
+                "m; time_stretch stops tau at this horizontal error (PX4 MPC_XY_ERR_MAX); 0 = no "
+                "horizontal stretch"),
+          field("stretch_z_error_max", &C::stretch_z_error_max,
+                "m; time_stretch stops tau at this vertical error (PX4 MPC_Z_ERR_MAX); 0 = no "
+                "vertical stretch"),
+          field("leash_time", &C::leash_time, "s; leash: how far tau may run ahead of pi(z)"),
+          field("update_gain", &C::update_gain, "update_law: mu in tau' = 1 - mu dV/dtau"),
+          field("update_rate_max", &C::update_rate_max,
+                "update_law: tau' is clamped to [0, update_rate_max]"),
+          field("disturbance_rejection", &C::disturbance_rejection,
+                "DisturbanceRejection; paper = the paper's law"),
+          field("observer_bandwidth", &C::observer_bandwidth,
+                "rad/s, bandwidth of the disturbance observer"),
+          field("along_path_limit", &C::along_path_limit,
+                "m/s^2, bound on the along-path part of the disturbance feedforward"),
+          field("feedforward_limit", &C::feedforward_limit,
+                "m/s^2, per-axis bound on the observer's estimate"),
+          field("integration_band", &C::integration_band,
+                "m; except with paper, the integrators run only within it of p_d(tau) and "
+                "unsaturated (inf: no band)")));
   config.def("validate", &C::validate, "Raise ValueError naming a bad field.");
 
   py::class_<ControlOutput>(m, "ControlOutput", "What one control step writes.")

@@ -1,12 +1,13 @@
 // The projection operator pi(z) = argmin_tau ||z - z_d(tau)||_P^2.
-#include <algorithm>
 #include <pybind11/eigen.h>
 #include <pybind11/native_enum.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
+#include <algorithm>
 
 #include "strict_arrays.hpp"  // before any use of the Eigen casters
+
 #include "fields.hpp"
 
 #include <cmath>
@@ -76,8 +77,7 @@ std::string repr(const ProjectionResult& r) {
 }  // namespace
 
 void bind_projection(py::module_& m) {
-  py::native_enum<ProjectionStatus>(m, "ProjectionStatus", "enum.Enum",
-                                    "How a projection ended.")
+  py::native_enum<ProjectionStatus>(m, "ProjectionStatus", "enum.Enum", "How a projection ended.")
       .value("converged", ProjectionStatus::converged, "interior minimum, |g| and |dtau| small")
       .value("clamped_start", ProjectionStatus::clamped_start,
              "finite maneuver, KKT point at tau = 0")
@@ -105,21 +105,24 @@ void bind_projection(py::module_& m) {
       .def("__repr__", [](const ProjectionResult& r) { return repr(r); });
 
   using O = ProjectorOptions;
-  py::class_<O> options(m, "ProjectorOptions", "Settings of a Projector, checked when it is built.");
-  bind_fields(options, std::make_tuple(
-      field("table_size", &O::table_size, "samples over one duration; 0 = auto (2000)"),
-      field("max_iterations", &O::max_iterations, "warm Newton cap"),
-      field("tau_tolerance", &O::tau_tolerance, "s, stop when the Newton step is below"),
-      field("gradient_tolerance", &O::gradient_tolerance,
-            "where the cost is flat in tau, stop when |g| <= tol (1 + ||z_d'||_P^2)"),
-      field("warm_window", &O::warm_window,
-            "s, half-width of the warm bracket; 0 = max(4 table spacings, 0.05 s)"),
-      field("hysteresis", &O::hysteresis,
-            "relative cost; ties within it go to the candidate nearest the hint"),
-      field("hysteresis_cost", &O::hysteresis_cost,
-            "absolute cost; with a hint, a minimum within it of the best is kept when it lies "
-            "nearer the hint (branch hysteresis)"),
-      field("degenerate_speed", &O::degenerate_speed, "||z_d'||_P below this is degenerate")));
+  py::class_<O> options(m, "ProjectorOptions",
+                        "Settings of a Projector, checked when it is built.");
+  bind_fields(
+      options,
+      std::make_tuple(
+          field("table_size", &O::table_size, "samples over one duration; 0 = auto (2000)"),
+          field("max_iterations", &O::max_iterations, "warm Newton cap"),
+          field("tau_tolerance", &O::tau_tolerance, "s, stop when the Newton step is below"),
+          field("gradient_tolerance", &O::gradient_tolerance,
+                "where the cost is flat in tau, stop when |g| <= tol (1 + ||z_d'||_P^2)"),
+          field("warm_window", &O::warm_window,
+                "s, half-width of the warm bracket; 0 = max(4 table spacings, 0.05 s)"),
+          field("hysteresis", &O::hysteresis,
+                "relative cost; ties within it go to the candidate nearest the hint"),
+          field("hysteresis_cost", &O::hysteresis_cost,
+                "absolute cost; with a hint, a minimum within it of the best is kept when it lies "
+                "nearer the hint (branch hysteresis)"),
+          field("degenerate_speed", &O::degenerate_speed, "||z_d'||_P below this is degenerate")));
   options.def("validate", &O::validate, "Raise ValueError naming a bad field.");
 
   py::class_<UniquenessTube>(m, "UniquenessTube",

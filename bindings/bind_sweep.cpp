@@ -5,6 +5,7 @@
 #include <pybind11/stl.h>
 
 #include "strict_arrays.hpp"  // before any use of the Eigen casters
+
 #include "fields.hpp"
 
 #include <sstream>
@@ -72,14 +73,15 @@ void bind_sweep(py::module_& m) {
   using F = FlightMetricsOptions;
   py::class_<F> options(m, "FlightMetricsOptions",
                         "How a flight is measured (metrics.flight_metrics' options).");
-  bind_fields(options, std::make_tuple(
-      field("t_eval", &F::t_eval, "s, start of the after-release metrics"),
-      field("distance_tolerance", &F::distance_tolerance, "m"),
-      field("speed_tolerance", &F::speed_tolerance, "relative"),
-      field("speed_floor", &F::speed_floor, "m/s"),
-      field("final_window", &F::final_window, "s"),
-      field("finish_radius", &F::finish_radius, "m"),
-      field("sample_every", &F::sample_every, "physics steps per sample (SimLog log_decimation)")));
+  bind_fields(options,
+              std::make_tuple(field("t_eval", &F::t_eval, "s, start of the after-release metrics"),
+                              field("distance_tolerance", &F::distance_tolerance, "m"),
+                              field("speed_tolerance", &F::speed_tolerance, "relative"),
+                              field("speed_floor", &F::speed_floor, "m/s"),
+                              field("final_window", &F::final_window, "s"),
+                              field("finish_radius", &F::finish_radius, "m"),
+                              field("sample_every", &F::sample_every,
+                                    "physics steps per sample (SimLog log_decimation)")));
   options.def("validate", &F::validate, "Raise ValueError naming a bad field.");
 
   py::class_<FlightMetrics>(m, "FlightMetrics", "The metrics of one flight (see metrics.py).")
@@ -95,8 +97,9 @@ void bind_sweep(py::module_& m) {
       .def_readonly("finish_time", &FlightMetrics::finish_time)
       .def_readonly("final_tau", &FlightMetrics::final_tau)
       .def_readonly("samples", &FlightMetrics::samples)
-      .def("as_dict", &metrics_dict, "every metric by its metrics.py name, plus finished, "
-                                     "finish_time, final_tau, samples");
+      .def("as_dict", &metrics_dict,
+           "every metric by its metrics.py name, plus finished, "
+           "finish_time, final_tau, samples");
 
   py::class_<ControllerPrototype, std::shared_ptr<ControllerPrototype>>(
       m, "ControllerPrototype",
@@ -108,13 +111,14 @@ void bind_sweep(py::module_& m) {
 
   py::class_<FlightSpec>(m, "FlightSpec", "One flight for fly_batch.")
       .def(py::init([](const Trajectory& trajectory, const ControllerConfig& controller,
-                       const SimulatorConfig& simulator, const std::vector<Disturbance>& disturbances,
+                       const SimulatorConfig& simulator,
+                       const std::vector<Disturbance>& disturbances,
                        const std::optional<VehicleParams>& true_vehicle,
                        const std::optional<RigidBodyState>& initial_state, double duration,
                        const FlightMetricsOptions& metrics, std::shared_ptr<PathDistance> path,
                        const std::shared_ptr<ControllerPrototype>& prototype) {
-             FlightSpec spec{trajectory, controller, simulator, disturbances, true_vehicle,
-                             initial_state, duration, metrics, std::move(path), nullptr};
+             FlightSpec spec{trajectory,    controller, simulator, disturbances,    true_vehicle,
+                             initial_state, duration,   metrics,   std::move(path), nullptr};
              if (prototype) spec.prototype = prototype->controller;
              return spec;
            }),
@@ -124,8 +128,8 @@ void bind_sweep(py::module_& m) {
            py::arg("disturbances") = std::vector<Disturbance>{},
            py::arg("true_vehicle") = std::nullopt, py::arg("initial_state") = std::nullopt,
            py::arg("duration") = 20.0,
-           py::arg_v("metrics", FlightMetricsOptions{}, "FlightMetricsOptions()"),
-           py::arg("path"), py::arg("prototype") = nullptr)
+           py::arg_v("metrics", FlightMetricsOptions{}, "FlightMetricsOptions()"), py::arg("path"),
+           py::arg("prototype") = nullptr)
       .def_readonly("duration", &FlightSpec::duration)
       .def_readonly("controller", &FlightSpec::controller)
       .def_readonly("simulator", &FlightSpec::simulator)

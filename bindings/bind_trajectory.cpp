@@ -47,10 +47,14 @@ std::string shape_str(const py::array& a) {
 
 const char* kind_name(Trajectory::Kind k) {
   switch (k) {
-    case Trajectory::Kind::circle: return "circle";
-    case Trajectory::Kind::line: return "line";
-    case Trajectory::Kind::lemniscate: return "lemniscate";
-    case Trajectory::Kind::piecewise_polynomial: return "piecewise_polynomial";
+    case Trajectory::Kind::circle:
+      return "circle";
+    case Trajectory::Kind::line:
+      return "line";
+    case Trajectory::Kind::lemniscate:
+      return "lemniscate";
+    case Trajectory::Kind::piecewise_polynomial:
+      return "piecewise_polynomial";
   }
   return "?";
 }
@@ -61,17 +65,16 @@ Trajectory piecewise_from_numpy(const DoubleArray& durations, const DoubleArray&
     throw py::value_error("durations must be a 1-D array, got shape " + shape_str(durations));
   const py::ssize_t pieces = durations.shape(0);
   std::vector<double> d(durations.data(), durations.data() + pieces);
-  std::vector<double> c(static_cast<std::size_t>(pieces) * Trajectory::kChannels *
-                            Trajectory::kCoefficients,
-                        0.0);
+  std::vector<double> c(
+      static_cast<std::size_t>(pieces) * Trajectory::kChannels * Trajectory::kCoefficients, 0.0);
   if (coefficients.ndim() == 3) {
     // (pieces, 4, K) with K <= 10 powers: lower degrees are padded with zeros.
     const py::ssize_t K = coefficients.shape(2);
     if (coefficients.shape(0) != pieces || coefficients.shape(1) != Trajectory::kChannels ||
         K < 1 || K > Trajectory::kCoefficients)
-      throw py::value_error("coefficients must have shape (pieces, 4, K) with pieces = " +
-                            std::to_string(pieces) + " and 1 <= K <= 10, got " +
-                            shape_str(coefficients));
+      throw py::value_error(
+          "coefficients must have shape (pieces, 4, K) with pieces = " + std::to_string(pieces) +
+          " and 1 <= K <= 10, got " + shape_str(coefficients));
     auto in = coefficients.unchecked<3>();
     for (py::ssize_t i = 0; i < pieces; ++i)
       for (py::ssize_t ch = 0; ch < Trajectory::kChannels; ++ch)
@@ -210,10 +213,9 @@ void bind_trajectory(py::module_& m) {
           "piece_coefficients",
           [](const Trajectory& t) {
             const auto& c = t.piece_coefficients();
-            py::array_t<double> out(
-                {static_cast<py::ssize_t>(t.piece_count()),
-                 static_cast<py::ssize_t>(Trajectory::kChannels),
-                 static_cast<py::ssize_t>(Trajectory::kCoefficients)});
+            py::array_t<double> out({static_cast<py::ssize_t>(t.piece_count()),
+                                     static_cast<py::ssize_t>(Trajectory::kChannels),
+                                     static_cast<py::ssize_t>(Trajectory::kCoefficients)});
             std::copy(c.begin(), c.end(), out.mutable_data());
             return out;
           },
@@ -309,8 +311,7 @@ void bind_trajectory(py::module_& m) {
             return out;
           },
           py::arg("vehicle"), py::arg("taus"), "omega_d at each tau: (N,) -> (N, 3).")
-      .def("rigid_body_state", &Trajectory::rigid_body_state, py::arg("vehicle"),
-           py::arg("tau"),
+      .def("rigid_body_state", &Trajectory::rigid_body_state, py::arg("vehicle"), py::arg("tau"),
            "The RigidBodyState exactly on the reference at tau: p_d, v_d, the reference "
            "attitude R_d and its body rates omega_d.")
       .def("__repr__", [](const Trajectory& t) {

@@ -80,8 +80,7 @@ void bind(py::class_<T, Options...>& cls, const std::tuple<Field<T, M>...>& fiel
           }),
           py::kw_only(), keyword(std::get<I>(fields))...,
           "Every field by keyword (the defaults as shown); ValueError names a bad value.");
-  (cls.def_readwrite(std::get<I>(fields).name, std::get<I>(fields).member,
-                     std::get<I>(fields).doc),
+  (cls.def_readwrite(std::get<I>(fields).name, std::get<I>(fields).member, std::get<I>(fields).doc),
    ...);
   const std::string name = cls.attr("__name__").template cast<std::string>();
   cls.def("__repr__", [fields, name](const T& self) {

@@ -149,6 +149,10 @@ def test_npz_and_csv_files_read_back(tmp_path):
     np.testing.assert_array_equal(body[:, col["motor_force_3"]], d["motor_forces"][:, 2])
     np.testing.assert_array_equal(body[:, col["thread_tension"]], d["thread_tension"])
     np.testing.assert_array_equal(body[:, col["status"]], d["status"])
+    # The binding's column list and the C++ CSV writer agree: as_dict() flattened in keys()
+    # order is the CSV body, column for column.
+    flat = np.column_stack([np.asarray(d[k], dtype=float).reshape(len(log), -1) for k in log.keys()])
+    np.testing.assert_array_equal(body, flat)
 
 
 def test_same_seed_same_log_other_seed_other_log():
