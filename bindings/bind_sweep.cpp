@@ -6,12 +6,16 @@
 
 #include "strict_arrays.hpp"  // before any use of the Eigen casters
 
+#include "fields.hpp"
+
 #include <sstream>
 
 #include "manreg/flight_metrics.hpp"
 
 namespace py = pybind11;
 using namespace manreg;
+using manreg_bind::bind_fields;
+using manreg_bind::field;
 
 namespace {
 
@@ -66,38 +70,19 @@ void bind_sweep(py::module_& m) {
           py::arg("point"), "min over the segments of ||point - segment||, m")
       .def_property_readonly("size", &PathDistance::size, "number of vertices");
 
-  py::class_<FlightMetricsOptions>(m, "FlightMetricsOptions",
-                                   "How a flight is measured (metrics.flight_metrics' options).")
-      .def(py::init([](double t_eval, double distance_tolerance, double speed_tolerance,
-                       double speed_floor, double final_window, double finish_radius,
-                       int sample_every) {
-             FlightMetricsOptions o;
-             o.t_eval = t_eval;
-             o.distance_tolerance = distance_tolerance;
-             o.speed_tolerance = speed_tolerance;
-             o.speed_floor = speed_floor;
-             o.final_window = final_window;
-             o.finish_radius = finish_radius;
-             o.sample_every = sample_every;
-             o.validate();
-             return o;
-           }),
-           py::kw_only(), py::arg("t_eval") = 0.0,
-           py::arg("distance_tolerance") = FlightMetricsOptions{}.distance_tolerance,
-           py::arg("speed_tolerance") = FlightMetricsOptions{}.speed_tolerance,
-           py::arg("speed_floor") = FlightMetricsOptions{}.speed_floor,
-           py::arg("final_window") = FlightMetricsOptions{}.final_window,
-           py::arg("finish_radius") = FlightMetricsOptions{}.finish_radius,
-           py::arg("sample_every") = FlightMetricsOptions{}.sample_every)
-      .def_readwrite("t_eval", &FlightMetricsOptions::t_eval, "s, start of the after-release metrics")
-      .def_readwrite("distance_tolerance", &FlightMetricsOptions::distance_tolerance, "m")
-      .def_readwrite("speed_tolerance", &FlightMetricsOptions::speed_tolerance, "relative")
-      .def_readwrite("speed_floor", &FlightMetricsOptions::speed_floor, "m/s")
-      .def_readwrite("final_window", &FlightMetricsOptions::final_window, "s")
-      .def_readwrite("finish_radius", &FlightMetricsOptions::finish_radius, "m")
-      .def_readwrite("sample_every", &FlightMetricsOptions::sample_every,
-                     "physics steps per sample (SimLog log_decimation)")
-      .def("validate", &FlightMetricsOptions::validate);
+  using F = FlightMetricsOptions;
+  py::class_<F> options(m, "FlightMetricsOptions",
+                        "How a flight is measured (metrics.flight_metrics' options).");
+  bind_fields(options,
+              std::make_tuple(field("t_eval", &F::t_eval, "s, start of the after-release metrics"),
+                              field("distance_tolerance", &F::distance_tolerance, "m"),
+                              field("speed_tolerance", &F::speed_tolerance, "relative"),
+                              field("speed_floor", &F::speed_floor, "m/s"),
+                              field("final_window", &F::final_window, "s"),
+                              field("finish_radius", &F::finish_radius, "m"),
+                              field("sample_every", &F::sample_every,
+                                    "physics steps per sample (SimLog log_decimation)")));
+  options.def("validate", &F::validate, "Raise ValueError naming a bad field.");
 
   py::class_<FlightMetrics>(m, "FlightMetrics", "The metrics of one flight (see metrics.py).")
       .def(py::init<>())
@@ -112,8 +97,9 @@ void bind_sweep(py::module_& m) {
       .def_readonly("finish_time", &FlightMetrics::finish_time)
       .def_readonly("final_tau", &FlightMetrics::final_tau)
       .def_readonly("samples", &FlightMetrics::samples)
-      .def("as_dict", &metrics_dict, "every metric by its metrics.py name, plus finished, "
-                                     "finish_time, final_tau, samples");
+      .def("as_dict", &metrics_dict,
+           "every metric by its metrics.py name, plus finished, "
+           "finish_time, final_tau, samples");
 
   py::class_<ControllerPrototype, std::shared_ptr<ControllerPrototype>>(
       m, "ControllerPrototype",
@@ -125,13 +111,14 @@ void bind_sweep(py::module_& m) {
 
   py::class_<FlightSpec>(m, "FlightSpec", "One flight for fly_batch.")
       .def(py::init([](const Trajectory& trajectory, const ControllerConfig& controller,
-                       const SimulatorConfig& simulator, const std::vector<Disturbance>& disturbances,
+                       const SimulatorConfig& simulator,
+                       const std::vector<Disturbance>& disturbances,
                        const std::optional<VehicleParams>& true_vehicle,
                        const std::optional<RigidBodyState>& initial_state, double duration,
                        const FlightMetricsOptions& metrics, std::shared_ptr<PathDistance> path,
                        const std::shared_ptr<ControllerPrototype>& prototype) {
-             FlightSpec spec{trajectory, controller, simulator, disturbances, true_vehicle,
-                             initial_state, duration, metrics, std::move(path), nullptr};
+             FlightSpec spec{trajectory,    controller, simulator, disturbances,    true_vehicle,
+                             initial_state, duration,   metrics,   std::move(path), nullptr};
              if (prototype) spec.prototype = prototype->controller;
              return spec;
            }),
@@ -141,8 +128,8 @@ void bind_sweep(py::module_& m) {
            py::arg("disturbances") = std::vector<Disturbance>{},
            py::arg("true_vehicle") = std::nullopt, py::arg("initial_state") = std::nullopt,
            py::arg("duration") = 20.0,
-           py::arg_v("metrics", FlightMetricsOptions{}, "FlightMetricsOptions()"),
-           py::arg("path"), py::arg("prototype") = nullptr)
+           py::arg_v("metrics", FlightMetricsOptions{}, "FlightMetricsOptions()"), py::arg("path"),
+           py::arg("prototype") = nullptr)
       .def_readonly("duration", &FlightSpec::duration)
       .def_readonly("controller", &FlightSpec::controller)
       .def_readonly("simulator", &FlightSpec::simulator)

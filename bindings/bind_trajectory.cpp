@@ -47,10 +47,14 @@ std::string shape_str(const py::array& a) {
 
 const char* kind_name(Trajectory::Kind k) {
   switch (k) {
-    case Trajectory::Kind::circle: return "circle";
-    case Trajectory::Kind::line: return "line";
-    case Trajectory::Kind::lemniscate: return "lemniscate";
-    case Trajectory::Kind::piecewise_polynomial: return "piecewise_polynomial";
+    case Trajectory::Kind::circle:
+      return "circle";
+    case Trajectory::Kind::line:
+      return "line";
+    case Trajectory::Kind::lemniscate:
+      return "lemniscate";
+    case Trajectory::Kind::piecewise_polynomial:
+      return "piecewise_polynomial";
   }
   return "?";
 }
@@ -61,17 +65,16 @@ Trajectory piecewise_from_numpy(const DoubleArray& durations, const DoubleArray&
     throw py::value_error("durations must be a 1-D array, got shape " + shape_str(durations));
   const py::ssize_t pieces = durations.shape(0);
   std::vector<double> d(durations.data(), durations.data() + pieces);
-  std::vector<double> c(static_cast<std::size_t>(pieces) * Trajectory::kChannels *
-                            Trajectory::kCoefficients,
-                        0.0);
+  std::vector<double> c(
+      static_cast<std::size_t>(pieces) * Trajectory::kChannels * Trajectory::kCoefficients, 0.0);
   if (coefficients.ndim() == 3) {
     // (pieces, 4, K) with K <= 10 powers: lower degrees are padded with zeros.
     const py::ssize_t K = coefficients.shape(2);
     if (coefficients.shape(0) != pieces || coefficients.shape(1) != Trajectory::kChannels ||
         K < 1 || K > Trajectory::kCoefficients)
-      throw py::value_error("coefficients must have shape (pieces, 4, K) with pieces = " +
-                            std::to_string(pieces) + " and 1 <= K <= 10, got " +
-                            shape_str(coefficients));
+      throw py::value_error(
+          "coefficients must have shape (pieces, 4, K) with pieces = " + std::to_string(pieces) +
+          " and 1 <= K <= 10, got " + shape_str(coefficients));
     auto in = coefficients.unchecked<3>();
     for (py::ssize_t i = 0; i < pieces; ++i)
       for (py::ssize_t ch = 0; ch < Trajectory::kChannels; ++ch)
@@ -210,10 +213,9 @@ void bind_trajectory(py::module_& m) {
           "piece_coefficients",
           [](const Trajectory& t) {
             const auto& c = t.piece_coefficients();
-            py::array_t<double> out(
-                {static_cast<py::ssize_t>(t.piece_count()),
-                 static_cast<py::ssize_t>(Trajectory::kChannels),
-                 static_cast<py::ssize_t>(Trajectory::kCoefficients)});
+            py::array_t<double> out({static_cast<py::ssize_t>(t.piece_count()),
+                                     static_cast<py::ssize_t>(Trajectory::kChannels),
+                                     static_cast<py::ssize_t>(Trajectory::kCoefficients)});
             std::copy(c.begin(), c.end(), out.mutable_data());
             return out;
           },
@@ -285,6 +287,33 @@ void bind_trajectory(py::module_& m) {
           },
           py::arg("vehicle"), py::arg("taus"),
           "u_d at each tau: (N,) -> (N, 4) rows [thrust, roll, pitch, yaw_rate].")
+      .def("starting_at", &Trajectory::starting_at, py::arg("tau0"),
+           "The same curve started late, tau -> self(tau0 + tau): a finite maneuver keeps what "
+           "is left after tau0, a periodic one starts its period there. Polynomial pieces are "
+           "cut at tau0 and re-expanded; a circle shifts its phase, a line its start; a "
+           "lemniscate raises ValueError.")
+      .def("body_rate", &Trajectory::body_rate, py::arg("vehicle"), py::arg("tau"),
+           "omega_d(tau), rad/s: the body rates of the reference attitude of input(), exact "
+           "from the jerk and the yaw rate.")
+      .def(
+          "body_rates",
+          [](const Trajectory& t, const manreg::VehicleParams& vehicle,
+             const DoubleArray& taus_in) {
+            const DoubleArray taus = as_taus(taus_in, "taus");
+            const py::ssize_t n = taus.shape(0);
+            py::array_t<double> out = matrix(n, 3);
+            auto o = out.mutable_unchecked<2>();
+            const double* tau = taus.data();
+            for (py::ssize_t i = 0; i < n; ++i) {
+              const Vec3 w = t.body_rate(vehicle, tau[i]);
+              for (int k = 0; k < 3; ++k) o(i, k) = w(k);
+            }
+            return out;
+          },
+          py::arg("vehicle"), py::arg("taus"), "omega_d at each tau: (N,) -> (N, 3).")
+      .def("rigid_body_state", &Trajectory::rigid_body_state, py::arg("vehicle"), py::arg("tau"),
+           "The RigidBodyState exactly on the reference at tau: p_d, v_d, the reference "
+           "attitude R_d and its body rates omega_d.")
       .def("__repr__", [](const Trajectory& t) {
         std::ostringstream s;
         s << "Trajectory(kind=" << kind_name(t.kind())
