@@ -4,8 +4,10 @@ set(MANREG_CONTROL_DIR ${CMAKE_CURRENT_LIST_DIR})
 set(MANREG_CONTROL_SOURCES
   ${MANREG_CONTROL_DIR}/src/c_api.cpp
   ${MANREG_CONTROL_DIR}/src/controller.cpp
+  ${MANREG_CONTROL_DIR}/src/controller_config.cpp
   ${MANREG_CONTROL_DIR}/src/feedback_linearization.cpp
   ${MANREG_CONTROL_DIR}/src/gains.cpp
+  ${MANREG_CONTROL_DIR}/src/maneuver_model.cpp
   ${MANREG_CONTROL_DIR}/src/model.cpp
   ${MANREG_CONTROL_DIR}/src/projection.cpp
   ${MANREG_CONTROL_DIR}/src/reference_time.cpp

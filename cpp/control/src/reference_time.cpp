@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <cmath>
 
+#include "manreg/maneuver_model.hpp"
+
 namespace manreg {
 
 namespace {
-
-constexpr int kArcSamples = 1024;  // arc-length table of a finite maneuver (arrival_radius)
 
 Status status_of(ProjectionStatus s) noexcept {
   switch (s) {
@@ -43,36 +43,33 @@ const char* to_string(TimeSource source) noexcept {
   return "";
 }
 
+ProjectorOptions with_branch_hysteresis(const ProjectorOptions& options, double branch_hysteresis,
+                                        const LyapunovMetric& metric) noexcept {
+  ProjectorOptions raised = options;
+  const double weight = metric.P_z.diagonal().head<3>().minCoeff();
+  const double cost = branch_hysteresis * branch_hysteresis * weight;
+  raised.hysteresis_cost = std::max(raised.hysteresis_cost, cost);
+  return raised;
+}
+
+ReferenceTime::ReferenceTime(const std::shared_ptr<const ManeuverModel>& model,
+                             const ReferenceTimeRules& rules)
+    : rules_(rules),
+      metric_(model, &model->metric()),  // aliases: they share the model's ownership
+      path_(model, &model->arc_length()),
+      duration_(path_->duration()),
+      periodic_(path_->periodic()) {}
+
 ReferenceTime::ReferenceTime(const Trajectory& trajectory, const ReferenceTimeRules& rules,
                              const LyapunovMetric& metric)
     : rules_(rules),
-      P_z_(metric.P_z),
-      P_eta_z_(metric.P_eta_z),
-      integral_shift_(metric.integral_shift),
-      duration_(trajectory.duration()),
-      periodic_(trajectory.periodic()) {
-  if (!periodic_) {
-    end_position_ = trajectory.state(duration_).head<3>();
-    arc_length_.resize(kArcSamples + 1);
-    arc_length_[0] = 0.0;
-    Vec3 previous = trajectory.state(0.0).head<3>();
-    for (int i = 1; i <= kArcSamples; ++i) {
-      const Vec3 p = trajectory.state(duration_ * i / kArcSamples).head<3>();
-      arc_length_[static_cast<std::size_t>(i)] =
-          arc_length_[static_cast<std::size_t>(i - 1)] + (p - previous).norm();
-      previous = p;
-    }
-  }
-}
+      metric_(std::make_shared<const LyapunovMetric>(metric)),
+      path_(std::make_shared<const ArcLengthTable>(trajectory)),
+      duration_(path_->duration()),
+      periodic_(path_->periodic()) {}
 
 double ReferenceTime::remaining_length(double tau) const noexcept {
-  if (arc_length_.empty() || !std::isfinite(tau)) return 0.0;
-  const double x = std::min(std::max(tau / duration_, 0.0), 1.0) * kArcSamples;
-  const int i = std::min(static_cast<int>(x), kArcSamples - 1);
-  const double f = x - i;
-  const double at = (1.0 - f) * arc_length_[static_cast<std::size_t>(i)] +
-                    f * arc_length_[static_cast<std::size_t>(i + 1)];
-  return std::max(arc_length_.back() - at, 0.0);
+  return path_->remaining_length(tau);
 }
 
 void ReferenceTime::reset(double t_start) noexcept {
@@ -94,7 +91,8 @@ void ReferenceTime::set_source(TimeSource source) noexcept {
 void ReferenceTime::project(const Projector& projector, double t, const Vec7& z, const Vec3& eta,
                             ProjectionResult& projection, Status& status) noexcept {
   Vec7 query = z;
-  if (rules_.integral && rules_.project_with_integral) query.noalias() += integral_shift_ * eta;
+  if (rules_.integral && rules_.project_with_integral)
+    query.noalias() += metric_->integral_shift * eta;
   // Start-up and recovery search globally, ties broken toward the clock.
   projection = warm_ ? projector.project_warm(query, tau_prev_)
                      : projector.project_global(query, t - t_start_);
@@ -111,7 +109,7 @@ void ReferenceTime::project(const Projector& projector, double t, const Vec7& z,
   // finishes the maneuver, as at a rest point.
   if (rules_.source == TimeSource::projection && !arrived_ && warm_ && !periodic_ &&
       rules_.arrival_radius > 0.0 &&
-      (z.segment<3>(zi::p) - end_position_).norm() <= rules_.arrival_radius &&
+      (z.segment<3>(zi::p) - path_->end_position()).norm() <= rules_.arrival_radius &&
       remaining_length(projection.tau) <= rules_.arrival_radius)
     arrived_ = true;
   status |= status_of(projection.status);
@@ -143,8 +141,8 @@ double ReferenceTime::update_rate(const Trajectory& trajectory, const Vec7& z, c
   e << z.segment<3>(zi::p) - r.p, z.segment<3>(zi::v) - r.v, wrap_angle(z[zi::psi] - r.yaw);
   Vec7 dz;
   dz << r.v, r.a, r.yaw_rate;
-  Vec7 g = P_z_ * e;
-  if (rules_.integral) g.noalias() += P_eta_z_.transpose() * eta;
+  Vec7 g = metric_->P_z * e;
+  if (rules_.integral) g.noalias() += metric_->P_eta_z.transpose() * eta;
   const double dV_dtau = -2.0 * g.dot(dz);
   const double rate = 1.0 - rules_.update_gain * dV_dtau;
   return std::isfinite(rate) ? clamp(rate, 0.0, rules_.update_rate_max) : 0.0;

@@ -1,13 +1,16 @@
 // One controller for both schemes of the paper: the tracking law (eqs. 10-11, with
 // optional integral action) and its maneuver-regulation form (eqs. 13-14). The gains
 // are the same; only the time source differs: the clock, or the projection pi(z).
+// A Controller is one flight: its reference time and the law's state, beside the shared,
+// immutable ManeuverModel of its maneuver (trajectory, metric, tables).
 #pragma once
 
-#include <cstdint>
-#include <vector>
+#include <memory>
 
+#include "manreg/controller_config.hpp"
 #include "manreg/feedback_linearization.hpp"
 #include "manreg/gains.hpp"
+#include "manreg/maneuver_model.hpp"
 #include "manreg/projection.hpp"
 #include "manreg/reference_time.hpp"
 #include "manreg/status.hpp"
@@ -15,79 +18,6 @@
 #include "manreg/vehicle.hpp"
 
 namespace manreg {
-
-// How the law rejects steady disturbances (docs/disturbance-rejection.md). The feedforward
-// terms enter as mu_p -= f; their part along the path (the reference velocity at tau) is
-// bounded by along_path_limit, so that a hand holding the vehicle back outpushes it.
-enum class DisturbanceRejection : std::uint8_t {
-  paper,                    // eqs. 13-14 as printed, integrator eta always on (clamped)
-  conditional_integration,  // paper + eta integrates only near the path and unsaturated
-  split_integrator,         // + along-path integral of the speed error, bounded
-  observer,                 // + disturbance observer on p'' = mu + d, along-path part bounded;
-                            //   it replaces eta (kept 0, so pi projects z itself)
-};
-
-struct ControllerConfig {
-  VehicleParams vehicle{};
-  Gains gains{};
-  TimeSource time_source = TimeSource::projection;
-  ProjectorOptions projector{};
-  // m s, per-axis bound on eta (anti-windup); the firmware's i_range_xy, i_range_z.
-  Vec3 integral_limit{2.0, 2.0, 0.4};
-  // With integral action, project z + S eta (the exact minimizer of the full cost with
-  // the integrator, see LyapunovMetric) instead of z.
-  bool project_with_integral = true;
-  // N, limit on the commanded total thrust; 0 = the vehicle's (4 motor_thrust_max).
-  double max_thrust = 0.0;
-  // m/s. Where the maneuver is at rest (||v_d(pi(z))|| below it: a rest-to-rest start or
-  // end) pi is degenerate and cannot make progress; there tau = max(pi(z), tau_prev + dt),
-  // so the maneuver starts and finishes. 0 disables.
-  double rest_speed = 0.02;
-  // m. Maneuver regulation keeps the part of the curve it is on until another part is closer
-  // by the Lyapunov cost of this position error (sets projector.hysteresis_cost when larger).
-  // Without it a vehicle at the start of a maneuver that ends at rest where it started is as
-  // close to the end and never sets off. 0 = the exact argmin.
-  double branch_hysteresis = 0.05;
-  // s. On a finite maneuver tau never falls more than this behind the furthest tau pi(z)
-  // has given (pi(z) is searched after that point instead): a maneuver whose end comes back near its
-  // start, at the same speed (a figure8 that starts and ends at rest, flown with a lag),
-  // is flown once rather than again from the start. Shorter returns (a vehicle pushed back
-  // along the path) are pi's own answer. inf = pi over the whole curve, as in the paper.
-  double max_rewind = 1.0;
-  // m. On a finite maneuver, once the vehicle is within this of the end point and pi(z) has
-  // less than this of path left, the maneuver has arrived: from then on tau never falls
-  // behind the clock, as at a rest point, and the reference runs its last centimetres to the
-  // end (reset() starts again). Without it a vehicle that a steady wind holds a few
-  // centimetres short of a rest end (where the maneuver is too slow to out-push it) never
-  // finishes. 0 = never.
-  double arrival_radius = 0.05;
-  // The time laws of flight stacks (docs/time-laws.md), same inner law and gains.
-  // time_stretch (PX4): m, the horizontal and vertical position errors at which tau stops
-  // (MPC_XY_ERR_MAX, MPC_Z_ERR_MAX defaults); 0 disables that axis group.
-  double stretch_xy_error_max = 2.0;
-  double stretch_z_error_max = 1.0;
-  // leash: s, how far tau may run ahead of pi(z).
-  double leash_time = 0.5;
-  // update_law: tau' = 1 - update_gain dV/dtau, clamped to [0, update_rate_max].
-  double update_gain = 10.0;
-  double update_rate_max = 2.0;
-  DisturbanceRejection disturbance_rejection = DisturbanceRejection::observer;
-  // rad/s, bandwidth L of the observer: d_hat' = L (d - d_hat) on p'' = mu_applied + d.
-  double observer_bandwidth = 4.0;
-  // m/s^2, bound on the along-path part of the feedforward (observer, split_integrator): on
-  // the 29 g Crazyflie 0.75 m/s^2 is 22 mN, a hand's push is ~1 N.
-  double along_path_limit = 0.75;
-  // m/s^2, per-axis bound on the observer's estimate (anti-windup): horizontally 44 mN on the
-  // Crazyflie (its rotor drag at 6 m/s of air), vertically 30 % of its weight.
-  Vec3 feedforward_limit{1.5, 1.5, 3.0};
-  // m. Except with `paper`, the integrators (eta, the observer, the along-path integral)
-  // integrate only while ||p - p_d(tau)|| is within it and the command is not saturated
-  // (conditional integration). inf = no band.
-  double integration_band = 0.1;
-
-  ReferenceTimeRules reference_time_rules() const noexcept;
-  void validate() const;  // throws std::invalid_argument naming the bad value
-};
 
 struct ControlOutput {
   AttitudeCommand command{};  // thrust, roll, pitch, yaw rate
@@ -107,8 +37,12 @@ struct ControlOutput {
 
 class Controller {
  public:
-  // Throws std::invalid_argument for a bad configuration (non-Hurwitz gains, bad vehicle).
+  // Builds its own ManeuverModel. Throws std::invalid_argument for a bad configuration
+  // (non-Hurwitz gains, bad vehicle).
   Controller(Trajectory trajectory, const ControllerConfig& config);
+  // One more flight of a shared maneuver: builds nothing. Throws std::invalid_argument for a
+  // null model.
+  explicit Controller(std::shared_ptr<const ManeuverModel> model);
 
   // Restarts the maneuver at time t_start: tracking's clock starts there, maneuver
   // regulation projects globally on its next step, the integrator is cleared.
@@ -122,11 +56,15 @@ class Controller {
   // is a normal one. Invariant: every output is finite, whatever the status.
   Status step(double t, const Vec7& z, ControlOutput& out) noexcept;
 
-  const ControllerConfig& config() const noexcept { return config_; }
-  const Trajectory& trajectory() const noexcept { return projector_.trajectory(); }
-  const Projector& projector() const noexcept { return projector_; }
-  const LyapunovMetric& metric() const noexcept { return metric_; }
-  TimeSource time_source() const noexcept { return config_.time_source; }
+  const ManeuverModel& model() const noexcept { return *model_; }
+  const std::shared_ptr<const ManeuverModel>& shared_model() const noexcept { return model_; }
+  // The model's configuration with this controller's time source.
+  ControllerConfig config() const;
+  const Trajectory& trajectory() const noexcept { return model_->trajectory(); }
+  const Projector& projector() const noexcept { return model_->projector(); }
+  const LyapunovMetric& metric() const noexcept { return model_->metric(); }
+  TimeSource time_source() const noexcept { return time_.source(); }
+  // This controller's only: the shared model keeps its configuration.
   void set_time_source(TimeSource source) noexcept;
   // Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
   double remaining_length(double tau) const noexcept;
@@ -136,26 +74,38 @@ class Controller {
   static bool output_finite(const ControlOutput& out) noexcept;
 
  private:
+  // What the law remembers between steps (reset() clears it): the integrator, the
+  // disturbance observer (see DisturbanceRejection) and the last step's values.
+  struct LawState {
+    Vec3 eta = Vec3::Zero();              // integrator, m s
+    Vec3 estimate = Vec3::Zero();         // observer d_hat, m/s^2
+    Vec3 v_prev = Vec3::Zero();           // measured velocity of the last step
+    Vec3 mu_applied_prev = Vec3::Zero();  // mu_p applied since the last step
+    double speed_integral = 0.0;          // split_integrator: int (v - v_d) . t dt, m
+    double t_start = 0.0;
+    double t_prev = 0.0;
+    bool integrate_prev = false;          // the last step allowed integration
+    bool started = false;                 // t_prev valid: integrate from it
+  };
+
+  // The disturbance feedforward f (mu_p -= f) of this step; advances the observer or the
+  // along-path integral over dt, the interval just flown.
+  Vec3 disturbance_feedforward(const Vec7& z, const FlatOutput& ref, const Vec3& e_v, double dt,
+                               Status& status) noexcept;
+  // Remembers this step for the next (v, mu_applied, whether integrating is allowed) and
+  // advances eta by dt e_p, clamped to integral_limit, when the law has it.
+  void update_integrators(const Vec7& z, const Vec3& e_p, double dt, Status command_status,
+                          const Vec4& mu_applied, bool integral, Status& status) noexcept;
+  // ||e||_P^2, plus the integrator's terms when the law has it.
+  double lyapunov(const Vec7& e, bool integral) const noexcept;
+  // t and z finite, and t's distance to the start and the last step too.
+  bool valid_input(double t, const Vec7& z) const noexcept;
   // The level hover at m g with tau and z_ref of the last good step, and `status`.
   void write_safe_hover(ControlOutput& out, Status status) const noexcept;
 
-  ControllerConfig config_;
-  VehicleParams command_vehicle_;  // config_.vehicle with max_thrust applied
-  CommandLimits command_limits_;   // of command_vehicle_
-  LyapunovMetric metric_;
-  Projector projector_;
-  // Workspace, reused every step.
+  std::shared_ptr<const ManeuverModel> model_;
   ReferenceTime time_;  // tau: the clock, pi(z) with its progress rules, or a time law
-  double t_start_ = 0.0;
-  double t_prev_ = 0.0;
-  bool started_ = false;     // t_prev_ valid: integrate from it
-  Vec3 eta_ = Vec3::Zero();
-  // Disturbance rejection state (see DisturbanceRejection).
-  Vec3 estimate_ = Vec3::Zero();    // observer d_hat, m/s^2
-  Vec3 v_prev_ = Vec3::Zero();      // measured velocity of the last step
-  Vec3 mu_applied_prev_ = Vec3::Zero();  // mu_p applied since the last step
-  double speed_integral_ = 0.0;     // split_integrator: int (v - v_d) . t dt, m
-  bool integrate_prev_ = false;     // the last step allowed integration
+  LawState law_;
 };
 
 }  // namespace manreg

@@ -12,7 +12,7 @@
 #pragma once
 
 #include <cstdint>
-#include <vector>
+#include <memory>
 
 #include "manreg/gains.hpp"
 #include "manreg/projection.hpp"
@@ -20,6 +20,9 @@
 #include "manreg/trajectory.hpp"
 
 namespace manreg {
+
+class ArcLengthTable;
+class ManeuverModel;
 
 enum class TimeSource : std::uint8_t {
   clock,         // trajectory tracking: tau = t - t_start
@@ -37,6 +40,7 @@ struct ReferenceTimeRules {
   bool project_with_integral = true;  // with integral gains, project z + S eta
   bool integral = false;              // the gains have integral action
   double rest_speed = 0.02;           // m/s
+  double branch_hysteresis = 0.05;    // m (applied by the projector: with_branch_hysteresis)
   double max_rewind = 1.0;            // s
   double arrival_radius = 0.05;       // m
   double stretch_xy_error_max = 2.0;  // m, 0 = no horizontal stretch
@@ -46,9 +50,19 @@ struct ReferenceTimeRules {
   double update_rate_max = 2.0;       // tau' in [0, update_rate_max]
 };
 
+// The branch-hysteresis rule: the projector keeps the part of the curve it is on until
+// another is closer by the Lyapunov cost of a `branch_hysteresis` position error along the
+// axis P weighs least (options.hysteresis_cost is raised to it when lower).
+ProjectorOptions with_branch_hysteresis(const ProjectorOptions& options, double branch_hysteresis,
+                                        const LyapunovMetric& metric) noexcept;
+
+// One flight's reference time: the rules and the state they advance. What it reads of the
+// maneuver (the metric, the arc-length table) belongs to the shared ManeuverModel.
 class ReferenceTime {
  public:
-  // The arc-length table of a finite maneuver is built here (arrival, remaining_length).
+  ReferenceTime(const std::shared_ptr<const ManeuverModel>& model, const ReferenceTimeRules& rules);
+  // Builds its own arc-length table and copies the metric.
+  [[deprecated("share a ManeuverModel: ReferenceTime(model, rules)")]]
   ReferenceTime(const Trajectory& trajectory, const ReferenceTimeRules& rules,
                 const LyapunovMetric& metric);
 
@@ -98,13 +112,9 @@ class ReferenceTime {
                      double tau) noexcept;
 
   ReferenceTimeRules rules_;
-  Mat7 P_z_ = Mat7::Identity();
-  Eigen::Matrix<double, 3, 7> P_eta_z_ = Eigen::Matrix<double, 3, 7>::Zero();
-  Eigen::Matrix<double, 7, 3> integral_shift_ = Eigen::Matrix<double, 7, 3>::Zero();
-  // Finite maneuvers: path length from tau = 0 at kArcSamples even steps.
-  std::vector<double> arc_length_;
-  Vec3 end_position_ = Vec3::Zero();  // p_d(T) of a finite maneuver
-  double duration_ = 0.0;             // T
+  std::shared_ptr<const LyapunovMetric> metric_;  // P_z, P_eta_z, integral_shift
+  std::shared_ptr<const ArcLengthTable> path_;    // arrival, remaining_length
+  double duration_ = 0.0;  // T, and whether periodic: read every step, kept here
   bool periodic_ = false;
 
   double t_start_ = 0.0;

@@ -1,0 +1,78 @@
+// What is fixed for one maneuver flown with one configuration: the trajectory, the Lyapunov
+// metric P, the projector with its sample table, the arc-length table and the command limits.
+// Built once and immutable, it is shared (std::shared_ptr<const ManeuverModel>) by any number
+// of Controllers, one per vehicle, each holding only its own flight's state (the model/data
+// split of Pinocchio and crocoddyl).
+//
+//   auto model = ManeuverModel::make(Trajectory::circle(...), config);
+//   std::vector<Controller> fleet(n, Controller(model));   // one table for all n
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "manreg/controller_config.hpp"
+#include "manreg/feedback_linearization.hpp"
+#include "manreg/gains.hpp"
+#include "manreg/projection.hpp"
+#include "manreg/trajectory.hpp"
+#include "manreg/types.hpp"
+#include "manreg/vehicle.hpp"
+
+namespace manreg {
+
+// Path length along a finite maneuver, tabulated at kSamples even steps of tau (the arrival
+// rule and remaining_length read it). Empty for a periodic maneuver.
+class ArcLengthTable {
+ public:
+  static constexpr int kSamples = 1024;
+
+  explicit ArcLengthTable(const Trajectory& trajectory);
+
+  // Path length from tau to the end of a finite maneuver (0 for a periodic one), m.
+  double remaining_length(double tau) const noexcept;
+  const Vec3& end_position() const noexcept { return end_position_; }  // p_d(T), finite only
+  double duration() const noexcept { return duration_; }
+  bool periodic() const noexcept { return periodic_; }
+
+ private:
+  std::vector<double> arc_length_;  // from tau = 0, kSamples + 1 entries (finite only)
+  Vec3 end_position_ = Vec3::Zero();
+  double duration_ = 0.0;
+  bool periodic_ = false;
+};
+
+class ManeuverModel {
+ public:
+  // Validates `config` (std::invalid_argument naming the bad value), then builds the tables.
+  ManeuverModel(Trajectory trajectory, const ControllerConfig& config);
+  static std::shared_ptr<const ManeuverModel> make(Trajectory trajectory,
+                                                   const ControllerConfig& config);
+  // Shared, never copied: a copy would build nothing new but double the tables.
+  ManeuverModel(const ManeuverModel&) = delete;
+  ManeuverModel& operator=(const ManeuverModel&) = delete;
+
+  const ControllerConfig& config() const noexcept { return config_; }
+  const Trajectory& trajectory() const noexcept { return projector_.trajectory(); }
+  const LyapunovMetric& metric() const noexcept { return metric_; }
+  // Its options are config().projector with the branch hysteresis applied.
+  const Projector& projector() const noexcept { return projector_; }
+  const ArcLengthTable& arc_length() const noexcept { return arc_length_; }
+  // config().vehicle with config().max_thrust applied, and its limits.
+  const VehicleParams& command_vehicle() const noexcept { return command_vehicle_; }
+  const CommandLimits& command_limits() const noexcept { return command_limits_; }
+  // Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
+  double remaining_length(double tau) const noexcept {
+    return arc_length_.remaining_length(tau);
+  }
+
+ private:
+  ControllerConfig config_;
+  VehicleParams command_vehicle_;
+  CommandLimits command_limits_;
+  LyapunovMetric metric_;
+  Projector projector_;
+  ArcLengthTable arc_length_;
+};
+
+}  // namespace manreg
