@@ -359,9 +359,11 @@ TEST_CASE("closed loop: commands are held between controller updates, motors bet
 TEST_CASE("closed loop: mocap latency delays what the outer loop sees by exactly that") {
   SimulatorConfig config;
   config.latency = 0.05;  // 50 physics steps
-  config.controller_start = 10.0;  // the hover law, whose command we can recompute
+  config.controller_start = 10.0;  // the hover phase, whose command we can recompute
   const Gains gains = Gains::crazyflie_pd();
-  Simulator sim(paper_circle(), controller_config(TimeSource::clock, gains), config);
+  ControllerConfig pd = controller_config(TimeSource::clock, gains);
+  pd.disturbance_rejection = DisturbanceRejection::paper;  // no observer: the PD law alone
+  Simulator sim(paper_circle(), pd, config);
   RigidBodyState x0 = sim.state();
   const Vec3 p_d0 = x0.p;
   x0.p += Vec3(0.04, -0.02, 0.03);

@@ -337,6 +337,15 @@ VehicleParams validated(const VehicleParams& v) {
   v.validate();
   return v;
 }
+// The hover phase: the maneuver's law and configuration on a hover at p_d(0) (level, yaw
+// psi_d(0)) by the clock. The clock reads no table: the projector's is the smallest.
+Controller hover_controller(const Controller& maneuver) {
+  ControllerConfig config = maneuver.config();
+  config.time_source = TimeSource::clock;
+  config.projector.table_size = 8;
+  const Vec7 z0 = maneuver.trajectory().state(0.0);
+  return Controller(Trajectory::hover(z0.segment<3>(zi::p), z0[zi::psi]), config);
+}
 }  // namespace
 
 Simulator::Simulator(Trajectory trajectory, const ControllerConfig& controller_config,
@@ -351,6 +360,7 @@ Simulator::Simulator(Controller controller, const SimulatorConfig& config,
                      const std::optional<VehicleParams>& true_vehicle)
     : config_(validated(config)),
       controller_(std::move(controller)),
+      hover_(hover_controller(controller_)),
       nominal_(controller_.config().vehicle),
       true_vehicle_(validated(true_vehicle.value_or(controller_.config().vehicle))),
       attitude_(nominal_, config_.attitude_gains, config_.attitude_rate),
@@ -371,15 +381,14 @@ Simulator::Simulator(Controller controller, const SimulatorConfig& config,
   rk_weights(dt_, rk_half_, rk_full_, rk_sixth_);
   true_vehicle_.mass *= disturbances_.mass_scale();
   delay_line_.assign(static_cast<std::size_t>(config_.latency_steps() + 1), Vec7::Zero());
-  const Vec7 z0 = controller_.trajectory().state(0.0);
-  hover_reference_ << z0.segment<3>(zi::p), Vec3::Zero(), z0[zi::psi];
   reset();
 }
 
 void Simulator::reset() {
   RigidBodyState x;
-  x.p = hover_reference_.segment<3>(zi::p);
-  x.R = rotation_from_rpy(0.0, 0.0, hover_reference_[zi::psi]);
+  const Vec7 z0 = hover_.trajectory().state(0.0);  // p_d(0), at rest, yaw psi_d(0)
+  x.p = z0.segment<3>(zi::p);
+  x.R = rotation_from_rpy(0.0, 0.0, z0[zi::psi]);
   reset(x);
 }
 
@@ -401,7 +410,7 @@ void Simulator::reset(const RigidBodyState& initial) {
   attitude_.reset();
   controller_.reset(config_.controller_start);
   maneuver_started_ = false;
-  hover_integral_.setZero();
+  hover_.reset(0.0);
   control_ = ControlOutput{};
   control_.command = AttitudeCommand{nominal_.hover_thrust(), 0.0, 0.0, 0.0};
   attitude_out_ = AttitudeOutput{};
@@ -421,37 +430,6 @@ void Simulator::reset(const RigidBodyState& initial) {
 }
 
 RigidBodyState Simulator::state() const noexcept { return full_state(body_); }
-
-void Simulator::hover_step(const Vec7& z, ControlOutput& out) noexcept {
-  const Gains& k = controller_.config().gains;
-  const LyapunovMetric& metric = controller_.metric();
-  Vec7 e = z - hover_reference_;
-  e[zi::psi] = wrap_angle(e[zi::psi]);
-  const Vec3 e_p = e.segment<3>(zi::p);
-  const bool integral = k.has_integral();
-  out.mu.head<3>() = -k.kp.cwiseProduct(e_p) - k.kd.cwiseProduct(e.segment<3>(zi::v));
-  if (integral) out.mu.head<3>() -= k.ki.cwiseProduct(hover_integral_);
-  out.mu[3] = -k.kpsi * e[zi::psi];
-  Status status = feedback_linearize(nominal_, z[zi::psi], out.mu, out.command, &out.mu_applied);
-  out.lyapunov = e.dot(metric.P_z * e);
-  if (integral) {
-    out.lyapunov += hover_integral_.dot(metric.P_eta * hover_integral_) +
-                    2.0 * hover_integral_.dot(metric.P_eta_z * e);
-    hover_integral_ += (static_cast<double>(controller_every_) * dt_) * e_p;
-    const Vec3& limit = controller_.config().integral_limit;
-    for (int i = 0; i < 3; ++i) {
-      if (std::abs(hover_integral_[i]) > limit[i]) {
-        hover_integral_[i] = std::copysign(limit[i], hover_integral_[i]);
-        status |= Status::integrator_saturated;
-      }
-    }
-  }
-  out.tau = 0.0;
-  out.z_ref = hover_reference_;
-  out.integral = hover_integral_;
-  out.projection = ProjectionResult{};
-  out.status = status;
-}
 
 void Simulator::measure_and_control(bool log_now) noexcept {
   const double t = time();
@@ -479,7 +457,8 @@ void Simulator::measure_and_control(bool log_now) noexcept {
 
     // Half a physics step of slack so that controller_start = k dt switches at step k.
     if (t + 0.5 * dt_ < config_.controller_start) {
-      hover_step(z, control_);
+      hover_.step(t, z, control_);
+      control_.tau = control_.projection.tau = 0.0;  // the maneuver's tau starts at controller_start
     } else {
       if (!maneuver_started_) {
         controller_.reset(config_.controller_start);

@@ -59,8 +59,9 @@ struct SimulatorConfig {
   // of the physics step), v_air the sum of the winds' air velocities. Not in the log's
   // disturbance_force. false: no rotor drag (the paper's model).
   bool rotor_drag = true;
-  // Before this time the outer loop is a hover controller at p_d(0) (same gains, level,
-  // yaw psi_d(0)); from it on, the maneuver controller, restarted at controller_start.
+  // Before this time the outer loop is a second Controller, of the same configuration, on
+  // Trajectory::hover at p_d(0) (level, yaw psi_d(0)) by the clock, its tau logged as 0;
+  // from it on, the maneuver controller, restarted at controller_start.
   double controller_start = 0.0;   // s
   AttitudeGains attitude_gains{};
 
@@ -191,7 +192,6 @@ class Simulator {
  private:
   bool advance(SimLog* log) noexcept;
   void measure_and_control(bool log_now) noexcept;
-  void hover_step(const Vec7& z, ControlOutput& out) noexcept;
   void write_sample(SimLog& log, const Vec3& rpy) noexcept;
   // Whether any disturbance acts this step (after begin_step); when none does, RK4 skips them.
   bool disturbed() const noexcept;
@@ -201,6 +201,7 @@ class Simulator {
 
   SimulatorConfig config_;
   Controller controller_;
+  Controller hover_;  // before controller_start: the same law holding p_d(0)
   VehicleParams nominal_;       // the onboard software's vehicle
   VehicleParams true_vehicle_;  // the physics (mass scaled)
   AttitudeController attitude_;
@@ -216,7 +217,6 @@ class Simulator {
   double motor_decay_full_ = 0.0;
   double cos_max_tilt_ = 0.0;  // cos(config_.max_tilt_crash)
   bool has_disturbance_state_ = false;  // any hold, payload or wind (begin_step / end_step)
-  Vec7 hover_reference_ = Vec7::Zero();
   // RK4 weights of dt_: h/2, h, h/6 per packed coordinate (see simulator.cpp).
   Eigen::Matrix<double, 14, 1> rk_half_ = Eigen::Matrix<double, 14, 1>::Zero();
   Eigen::Matrix<double, 14, 1> rk_full_ = Eigen::Matrix<double, 14, 1>::Zero();
@@ -235,7 +235,6 @@ class Simulator {
   ControlOutput control_{};
   AttitudeOutput attitude_out_{};
   MixerOutput mixer_out_{};
-  Vec3 hover_integral_ = Vec3::Zero();
   bool maneuver_started_ = false;
   std::vector<Vec7> delay_line_;  // mocap z of the last latency_steps + 1 steps
   NormalRng noise_;
