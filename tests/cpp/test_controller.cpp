@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <limits>
+#include <memory>
 #include <random>
 #include <vector>
 
@@ -11,6 +12,7 @@
 #include "test_support.hpp"
 
 using namespace manreg;
+using manreg_test::rk4;
 
 namespace {
 
@@ -22,15 +24,6 @@ ControllerConfig config_for(TimeSource source, const Gains& gains) {
 }
 
 Trajectory paper_circle() { return Trajectory::circle(Vec3(0, 0, -1), 0.25, 0.1); }
-
-// RK4 on the reduced model with the command held over the step.
-Vec7 rk4(const VehicleParams& v, const Vec7& x, const Vec4& u, double dt) {
-  const Vec7 k1 = reduced_dynamics(v, x, u);
-  const Vec7 k2 = reduced_dynamics(v, x + 0.5 * dt * k1, u);
-  const Vec7 k3 = reduced_dynamics(v, x + 0.5 * dt * k2, u);
-  const Vec7 k4 = reduced_dynamics(v, x + dt * k3, u);
-  return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4);
-}
 
 }  // namespace
 
@@ -326,4 +319,77 @@ TEST_CASE("yaw_setpoint is the reference heading psi_d(tau), also on invalid inp
     controller.step(1.6, bad, out);
     CHECK(out.yaw_setpoint == doctest::Approx(out.z_ref[6]));
   }
+}
+
+TEST_CASE("controllers sharing one ManeuverModel fly exactly as independent ones") {
+  // Two vehicles from different offsets, each flown twice: by controllers that share one
+  // model, and by controllers that build their own. Every output must be bit-identical.
+  const VehicleParams vehicle;
+  for (TimeSource source : {TimeSource::projection, TimeSource::clock}) {
+    for (DisturbanceRejection rejection :
+         {DisturbanceRejection::observer, DisturbanceRejection::paper, DisturbanceRejection::split_integrator}) {
+      ControllerConfig config = config_for(source, Gains::crazyflie());
+      config.disturbance_rejection = rejection;
+      const Trajectory traj = Trajectory::turn(Vec3(0, 0, -1), 0.0, 1.2, 0.5, 0.8, 0.8, 0.2, 0.5);
+      const std::shared_ptr<const ManeuverModel> model = ManeuverModel::make(traj, config);
+      Controller shared_a(model), shared_b(model);
+      Controller own_a(traj, config), own_b(traj, config);
+      // Built once: both read the one model (its projector's table, its arc-length table).
+      CHECK(&shared_a.model() == model.get());
+      CHECK(&shared_b.model() == model.get());
+      CHECK(&shared_a.projector() == &shared_b.projector());
+      CHECK(&own_a.projector() != &own_b.projector());
+      const Vec3 offset_a(0.03, -0.02, 0.01), offset_b(-0.05, 0.04, 0.02);
+      Vec7 xa = traj.state(0.0), xb = traj.state(0.0);
+      xa.head<3>() += offset_a;
+      xb.head<3>() += offset_b;
+      ControlOutput sa, sb, oa, ob;
+      int differences = 0;
+      bool flights_differ = false;
+      for (int k = 0; k < 400; ++k) {
+        const double t = 0.01 * k;
+        // Interleaved, so that a state kept in the model would leak from one to the other.
+        shared_a.step(t, xa, sa);
+        shared_b.step(t, xb, sb);
+        own_a.step(t, xa, oa);
+        own_b.step(t, xb, ob);
+        const auto same = [](const ControlOutput& x, const ControlOutput& y) {
+          return x.command.as_vector() == y.command.as_vector() && x.tau == y.tau &&
+                 x.lyapunov == y.lyapunov && x.integral == y.integral &&
+                 x.feedforward == y.feedforward && x.status == y.status;
+        };
+        differences += !same(sa, oa) + !same(sb, ob);
+        flights_differ = flights_differ || !same(sa, sb);
+        for (int j = 0; j < 10; ++j) {
+          xa = rk4(vehicle, xa, sa.command.as_vector(), 1e-3);
+          xb = rk4(vehicle, xb, sb.command.as_vector(), 1e-3);
+        }
+      }
+      CHECK(differences == 0);
+      CHECK(flights_differ);  // the two vehicles did fly differently
+    }
+  }
+}
+
+TEST_CASE("a ManeuverModel is immutable: one controller's time source and state stay its own") {
+  const auto model = ManeuverModel::make(paper_circle(), ControllerConfig{});
+  CHECK(model.use_count() == 1);
+  Controller a(model);
+  Controller b(model);
+  CHECK(model.use_count() > 1);  // held, not copied
+  a.set_time_source(TimeSource::clock);
+  CHECK(a.time_source() == TimeSource::clock);
+  CHECK(a.config().time_source == TimeSource::clock);
+  CHECK(b.time_source() == TimeSource::projection);
+  CHECK(model->config().time_source == TimeSource::projection);
+  CHECK(model->remaining_length(0.0) == 0.0);  // periodic
+  const auto line = ManeuverModel::make(Trajectory::line(Vec3(0, 0, -1), Vec3(1, 0, -1), 0.5), ControllerConfig{});
+  CHECK(line->remaining_length(0.0) == doctest::Approx(1.0).epsilon(1e-12));
+  CHECK(line->remaining_length(1.0) == doctest::Approx(0.5).epsilon(1e-12));
+  CHECK_THROWS_WITH_AS(Controller(std::shared_ptr<const ManeuverModel>()),
+                       doctest::Contains("ManeuverModel is null"), std::invalid_argument);
+  ControllerConfig bad;
+  bad.max_thrust = -1.0;
+  CHECK_THROWS_WITH_AS(ManeuverModel::make(paper_circle(), bad), doctest::Contains("max_thrust = -1"),
+                       std::invalid_argument);
 }

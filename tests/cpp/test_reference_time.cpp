@@ -2,14 +2,17 @@
 // stacks (PX4 time stretching, a leash, the maneuvering update law).
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <memory>
 
 #include "manreg/controller.hpp"
 #include "manreg/model.hpp"
 #include "test_support.hpp"
 
 using namespace manreg;
+using manreg_test::rk4;
 
 namespace {
 
@@ -21,14 +24,6 @@ ControllerConfig law(TimeSource source, const Gains& gains = Gains::crazyflie())
 }
 
 Trajectory paper_circle() { return Trajectory::circle(Vec3(0, 0, -1), 0.25, 0.1); }
-
-Vec7 rk4(const VehicleParams& v, const Vec7& x, const Vec4& u, double dt) {
-  const Vec7 k1 = reduced_dynamics(v, x, u);
-  const Vec7 k2 = reduced_dynamics(v, x + 0.5 * dt * k1, u);
-  const Vec7 k3 = reduced_dynamics(v, x + 0.5 * dt * k2, u);
-  const Vec7 k4 = reduced_dynamics(v, x + dt * k3, u);
-  return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4);
-}
 
 // argmin over a dense grid of one period of ||z - z_d(s)||_P^2, the unwrapped s nearest `near`.
 double brute_force_projection(const Controller& c, const Vec7& z, double near) {
@@ -218,4 +213,117 @@ TEST_CASE("bad time-law parameters are rejected with the value named") {
   rejects([](ControllerConfig& c) { c.update_gain = INFINITY; }, "update_gain = inf");
   rejects([](ControllerConfig& c) { c.update_rate_max = 0.0; }, "update_rate_max = 0");
   rejects([](ControllerConfig& c) { c.time_source = static_cast<TimeSource>(9); }, "time_source = 9");
+}
+
+// ------------------------------------------------------------------------------------------
+// The progress rules of the projection, on a ReferenceTime alone (no control law).
+
+namespace {
+
+struct Clocked {
+  std::shared_ptr<const ManeuverModel> model;
+  ReferenceTime time;
+  FlatOutput ref;
+  ProjectionResult projection;
+  Status status = Status::ok;
+
+  Clocked(const Trajectory& traj, const ControllerConfig& config)
+      : model(ManeuverModel::make(traj, config)), time(model, config.reference_time_rules()) {
+    time.reset(0.0);
+  }
+  double next(double t, const Vec7& z) {
+    status = Status::ok;
+    return time.next(model->projector(), t, z, Vec3::Zero(), ref, projection, status);
+  }
+};
+
+// A 1 m line along x at 0.5 m/s (T = 2 s): pi of a point on it at rest is where it is.
+Trajectory unit_line() { return Trajectory::line(Vec3(0, 0, -1), Vec3(1, 0, -1), 0.5); }
+
+}  // namespace
+
+TEST_CASE("rest speed: at a rest start tau keeps up with the clock; without the rule it stays") {
+  const Trajectory traj = Trajectory::turn(Vec3(0, 0, -1), 0.0, 1.2, 0.5, 0.8, 0.8, 0.2, 0.5);
+  const Vec7 z = traj.state(0.0);  // held at the start, at rest: pi(z) = 0
+  for (double rest_speed : {0.02, 0.0}) {
+    ControllerConfig config = law(TimeSource::projection);
+    config.rest_speed = rest_speed;
+    Clocked c(traj, config);
+    double tau = 0.0;
+    for (int k = 0; k <= 20; ++k) {
+      tau = c.next(0.01 * k, z);
+      if (rest_speed > 0.0 && k > 0) CHECK(has(c.status, Status::reference_at_rest));
+    }
+    CAPTURE(rest_speed);
+    if (rest_speed > 0.0)
+      CHECK(tau == doctest::Approx(0.2).epsilon(1e-12));  // the clock's 20 steps of 10 ms
+    else
+      CHECK(tau < 1e-3);
+  }
+}
+
+TEST_CASE("max rewind: pi is searched after the furthest tau reached minus max_rewind") {
+  const Trajectory traj = unit_line();
+  for (double rewind : {0.5, std::numeric_limits<double>::infinity()}) {
+    ControllerConfig config = law(TimeSource::projection);
+    config.max_rewind = rewind;
+    config.arrival_radius = 0.0;
+    Clocked c(traj, config);
+    for (int k = 0; k <= 15; ++k) c.next(0.1 * k, traj.state(0.1 * k));  // flown to tau = 1.5
+    // Pushed back to p_d(0.2) = 0.1 m from the start, at the reference speed.
+    const double tau = c.next(1.6, traj.state(0.2));
+    CAPTURE(rewind);
+    if (std::isfinite(rewind)) {
+      // The cost grows away from 0.2, so the best tau of [1.0, T] is its start.
+      CHECK(tau == doctest::Approx(1.5 - rewind).epsilon(1e-9));
+      CHECK(has(c.status, Status::rewind_held));
+    } else {
+      CHECK(tau == doctest::Approx(0.2).epsilon(1e-7));
+      CHECK_FALSE(has(c.status, Status::rewind_held));
+    }
+  }
+}
+
+TEST_CASE("arrival: held within arrival_radius of the end, tau runs on with the clock") {
+  const Trajectory traj = unit_line();  // ends at 0.5 m/s: no rest rule at its end
+  const Vec3 end = traj.state(traj.duration()).head<3>();
+  for (double radius : {0.05, 0.0}) {
+    ControllerConfig config = law(TimeSource::projection);
+    config.arrival_radius = radius;
+    Clocked c(traj, config);
+    for (int k = 0; k <= 18; ++k) c.next(0.1 * k, traj.state(0.1 * k));
+    // Held 3 cm short of the end with the reference's velocity: pi(z) = T - 0.06 s.
+    const Vec7 z = traj.state(traj.duration() - 0.06);
+    REQUIRE((z.head<3>() - end).norm() == doctest::Approx(0.03).epsilon(1e-12));
+    const double pi = c.next(1.9, z);
+    CHECK(pi == doctest::Approx(traj.duration() - 0.06).epsilon(1e-9));
+    double tau = pi;
+    for (int k = 1; k <= 10; ++k) tau = c.next(1.9 + 0.01 * k, z);
+    CAPTURE(radius);
+    CHECK(c.time.arrived() == (radius > 0.0));
+    if (radius > 0.0) {
+      CHECK(has(c.status, Status::arrived));
+      CHECK(tau == doctest::Approx(pi + 0.1).epsilon(1e-9));  // 10 steps of the clock
+      CHECK(c.time.remaining_length(tau) == doctest::Approx(c.model->remaining_length(tau)));
+    } else {
+      CHECK(tau == doctest::Approx(pi).epsilon(1e-9));  // pi(z) alone: held where it is
+    }
+  }
+}
+
+TEST_CASE("branch hysteresis: the projector's cost is that of the position error along the lightest axis") {
+  const LyapunovMetric metric = lyapunov_metric(Gains::crazyflie());
+  const double lightest = std::min({metric.P_z(0, 0), metric.P_z(1, 1), metric.P_z(2, 2)});
+  ProjectorOptions options;
+  options.hysteresis_cost = 0.0;
+  CHECK(with_branch_hysteresis(options, 0.05, metric).hysteresis_cost ==
+        doctest::Approx(0.0025 * lightest).epsilon(1e-15));
+  options.hysteresis_cost = 1.0;  // a larger one is kept
+  CHECK(with_branch_hysteresis(options, 0.05, metric).hysteresis_cost == 1.0);
+  // The model's projector is built with it.
+  ControllerConfig config;
+  config.branch_hysteresis = 0.1;
+  const auto model = ManeuverModel::make(unit_line(), config);
+  CHECK(model->projector().options().hysteresis_cost ==
+        doctest::Approx(std::max(config.projector.hysteresis_cost, 0.01 * model->metric().P_z.diagonal().head<3>().minCoeff())));
 }

@@ -3,6 +3,7 @@
 // cross products over the motor positions, the firmware's mixer formula.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <limits>
@@ -382,6 +383,71 @@ TEST_CASE("closed loop: mocap latency delays what the outer loop sees by exactly
     CHECK(log.pitch_cmd[k] == doctest::Approx(expected.pitch).epsilon(1e-12));
     CHECK(log.thrust_cmd[k] == doctest::Approx(expected.thrust).epsilon(1e-12));
   }
+}
+
+TEST_CASE("the hover phase is a Controller on Trajectory::hover at p_d(0), tau logged as 0") {
+  // Displaced and pushed by a steady wind, so the observer and the integrator both work.
+  SimulatorConfig config;
+  config.controller_start = 1.5;
+  Wind wind;
+  wind.mean = Vec3(1.0, -0.5, 0.0);
+  for (DisturbanceRejection rejection : {DisturbanceRejection::observer, DisturbanceRejection::paper}) {
+    ControllerConfig cc = controller_config(TimeSource::projection);
+    cc.disturbance_rejection = rejection;
+    Simulator sim(paper_circle(), cc, config, {wind});
+    RigidBodyState x0 = sim.state();
+    x0.p += Vec3(0.03, 0.02, -0.02);
+    sim.reset(x0);
+    const SimLog log = sim.run(1.4);
+    // The reference: the same configuration by the clock on a hover at p_d(0), fed the same
+    // measurements (no latency, no noise: z is the logged state of each outer-loop step).
+    ControllerConfig hover_config = cc;
+    hover_config.time_source = TimeSource::clock;
+    const Vec7 z0 = paper_circle().state(0.0);
+    Controller hover(Trajectory::hover(z0.head<3>(), z0[zi::psi]), hover_config);
+    hover.reset(0.0);
+    ControlOutput out;
+    int steps = 0;
+    for (int k = 0; k < log.size(); k += 10) {
+      Vec7 z;
+      z << row3(log.p, k), row3(log.v, k), wrap_angle(log.rpy[3 * k + 2]);
+      hover.step(log.t[k], z, out);
+      ++steps;
+      CHECK(log.thrust_cmd[k] == out.command.thrust);
+      CHECK(log.roll_cmd[k] == out.command.roll);
+      CHECK(log.pitch_cmd[k] == out.command.pitch);
+      CHECK(log.yaw_rate_cmd[k] == out.command.yaw_rate);
+      CHECK(log.lyapunov[k] == out.lyapunov);
+      CHECK(log.status[k] == static_cast<std::uint32_t>(out.status));
+      CHECK(log.tau[k] == 0.0);
+      CHECK(row3(log.p_ref, k) == z0.head<3>());
+    }
+    CHECK(steps == 140);
+    CHECK(out.feedforward.norm() + out.integral.norm() > 1e-3);  // the wind was being rejected
+  }
+}
+
+TEST_CASE("the hover phase commands no more than max_thrust") {
+  // Dropped 30 cm below p_d(0) and falling: the law asks for more than the ceiling.
+  SimulatorConfig config;
+  config.controller_start = 10.0;
+  ControllerConfig cc = controller_config(TimeSource::projection);
+  cc.max_thrust = 1.05 * cc.vehicle.hover_thrust();
+  Simulator sim(paper_circle(), cc, config);
+  RigidBodyState x0 = sim.state();
+  x0.p.z() += 0.3;  // NED: below
+  x0.v.z() = 0.5;
+  sim.reset(x0);
+  const SimLog log = sim.run(0.5);
+  double peak = 0.0;
+  bool saturated = false;
+  for (int k = 0; k < log.size(); ++k) {
+    peak = std::max(peak, log.thrust_cmd[k]);
+    saturated = saturated || has(static_cast<Status>(log.status[k]), Status::thrust_saturated_high);
+  }
+  CHECK(saturated);
+  CHECK(peak <= cc.max_thrust * (1.0 + 1e-12));
+  CHECK(peak >= cc.max_thrust * (1.0 - 1e-12));
 }
 
 TEST_CASE("motor lag: the thrust relaxes exponentially toward a constant target") {

@@ -1,11 +1,14 @@
-// Shared helpers for the C++ tests: data location, random numbers, an allocation counter.
+// Shared helpers for the C++ tests: data location, random numbers, an allocation counter,
+// the reduced model integrated by RK4.
 #pragma once
 
 #include <cstdlib>
 #include <random>
 #include <string>
 
+#include "manreg/model.hpp"
 #include "manreg/types.hpp"
+#include "manreg/vehicle.hpp"
 
 namespace manreg_test {
 
@@ -25,6 +28,17 @@ inline double uniform(double lo, double hi) {
 
 inline manreg::Vec3 uniform3(double lo, double hi) {
   return {uniform(lo, hi), uniform(lo, hi), uniform(lo, hi)};
+}
+
+// One RK4 step of dt on the reduced model (paper eq. 1) with the command u held over it.
+inline manreg::Vec7 rk4(const manreg::VehicleParams& v, const manreg::Vec7& x, const manreg::Vec4& u,
+                        double dt) {
+  using manreg::reduced_dynamics;
+  const manreg::Vec7 k1 = reduced_dynamics(v, x, u);
+  const manreg::Vec7 k2 = reduced_dynamics(v, x + 0.5 * dt * k1, u);
+  const manreg::Vec7 k3 = reduced_dynamics(v, x + 0.5 * dt * k2, u);
+  const manreg::Vec7 k4 = reduced_dynamics(v, x + dt * k3, u);
+  return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4);
 }
 
 // Number of global operator new calls so far (defined in test_allocation.cpp).
