@@ -7,9 +7,11 @@
 
 #include "strict_arrays.hpp"  // before any use of the Eigen casters
 
+#include <memory>
 #include <sstream>
 
 #include "manreg/controller.hpp"
+#include "manreg/maneuver_model.hpp"
 
 namespace py = pybind11;
 using namespace manreg;
@@ -199,4 +201,23 @@ void bind_controller(py::module_& m) {
           "d tau / dt of the last step")
       .def("remaining_length", &Controller::remaining_length, py::arg("tau"),
            "Path length of a finite maneuver from tau to its end (0 for a periodic one), m.");
+
+  // ---- ManeuverModel: one maneuver shared by any number of Controllers --------------------
+  // (Kept apart from the field tables above: the class and the Controller(model) constructor.)
+  py::class_<ManeuverModel, std::shared_ptr<ManeuverModel>>(
+      m, "ManeuverModel",
+      "What is fixed for a maneuver flown with one configuration (trajectory, metric P, the "
+      "projector's table, the arc-length table), built once and shared by Controller(model).")
+      .def(py::init([](Trajectory trajectory, const ControllerConfig& config) {
+             return std::make_shared<ManeuverModel>(std::move(trajectory), config);
+           }),
+           py::arg("trajectory"), py::arg_v("config", ControllerConfig{}, "ControllerConfig()"))
+      .def_property_readonly("config", [](const ManeuverModel& model) { return model.config(); })
+      .def_property_readonly("trajectory", &ManeuverModel::trajectory,
+                             py::return_value_policy::reference_internal)
+      .def("remaining_length", &ManeuverModel::remaining_length, py::arg("tau"),
+           "Path length of a finite maneuver from tau to its end (0 for a periodic one), m.");
+  py::class_<Controller>(m.attr("Controller"))
+      .def(py::init([](std::shared_ptr<ManeuverModel> model) { return Controller(std::move(model)); }),
+           py::arg("model"), "One more flight of a shared ManeuverModel: builds no table.");
 }

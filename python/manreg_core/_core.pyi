@@ -7,7 +7,7 @@ import enum
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['AttitudeCommand', 'AttitudeController', 'AttitudeGains', 'AttitudeOutput', 'ControlOutput', 'Controller', 'ControllerConfig', 'ControllerPrototype', 'DisturbanceRejection', 'FlatOutput', 'FlightMetrics', 'FlightMetricsOptions', 'FlightSpec', 'Gains', 'Hold', 'LyapunovMetric', 'Mixer', 'MixerOutput', 'MixerStatus', 'ModelMismatch', 'PathDistance', 'Payload', 'ProjectionResult', 'ProjectionStatus', 'Projector', 'ProjectorOptions', 'RigidBody', 'RigidBodyState', 'SimLog', 'Simulator', 'SimulatorConfig', 'Status', 'TimeSource', 'Trajectory', 'TrajectoryKind', 'UniquenessTube', 'VehicleParams', 'Wind', 'achieved_virtual_input', 'body_z_axis', 'failed', 'feedback_linearize', 'feedback_linearize_exact', 'fly_batch', 'lyapunov_metric', 'pd_axis_metric', 'pid_axis_metric', 'reduced_dynamics', 'rigid_body_dynamics', 'rotation_from_rpy', 'rpy_from_rotation', 'wrap_angle']
+__all__: list[str] = ['AttitudeCommand', 'AttitudeController', 'AttitudeGains', 'AttitudeOutput', 'ControlOutput', 'Controller', 'ControllerConfig', 'ControllerPrototype', 'DisturbanceRejection', 'FlatOutput', 'FlightMetrics', 'FlightMetricsOptions', 'FlightSpec', 'Gains', 'Hold', 'LyapunovMetric', 'ManeuverModel', 'Mixer', 'MixerOutput', 'MixerStatus', 'ModelMismatch', 'PathDistance', 'Payload', 'ProjectionResult', 'ProjectionStatus', 'Projector', 'ProjectorOptions', 'RigidBody', 'RigidBodyState', 'SimLog', 'Simulator', 'SimulatorConfig', 'Status', 'TimeSource', 'Trajectory', 'TrajectoryKind', 'UniquenessTube', 'VehicleParams', 'Wind', 'achieved_virtual_input', 'body_z_axis', 'failed', 'feedback_linearize', 'feedback_linearize_exact', 'fly_batch', 'lyapunov_metric', 'pd_axis_metric', 'pid_axis_metric', 'reduced_dynamics', 'rigid_body_dynamics', 'rotation_from_rpy', 'rpy_from_rotation', 'wrap_angle']
 class Status(enum.IntFlag):
     """
     Flags returned by the real-time calls; several can be set at once.
@@ -907,8 +907,14 @@ class Controller:
     The paper's tracking law and its maneuver-regulation form: the same gains, the time source is the clock or the projection pi(z).
     """
     time_source: TimeSource
+    @typing.overload
     def __init__(self, trajectory: Trajectory, config: ControllerConfig = ...) -> None:
         ...
+    @typing.overload
+    def __init__(self, model: ManeuverModel) -> None:
+        """
+        One more flight of a shared ManeuverModel: builds no table.
+        """
     def remaining_length(self, tau: typing.SupportsFloat | typing.SupportsIndex) -> float:
         """
         Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
@@ -935,6 +941,22 @@ class Controller:
         """
         d tau / dt of the last step
         """
+    @property
+    def trajectory(self) -> Trajectory:
+        ...
+class ManeuverModel:
+    """
+    What is fixed for a maneuver flown with one configuration (trajectory, metric P, the projector's table, the arc-length table), built once and shared by Controller(model).
+    """
+    def __init__(self, trajectory: Trajectory, config: ControllerConfig = ...) -> None:
+        ...
+    def remaining_length(self, tau: typing.SupportsFloat | typing.SupportsIndex) -> float:
+        """
+        Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
+        """
+    @property
+    def config(self) -> ControllerConfig:
+        ...
     @property
     def trajectory(self) -> Trajectory:
         ...
