@@ -2,8 +2,7 @@
 #include "require.hpp"
 
 #include <Eigen/Cholesky>
-#include <sstream>
-#include <stdexcept>
+#include <cmath>
 #include <string>
 
 namespace manreg {

@@ -1,6 +1,8 @@
 // Trajectory: analytic curves and piecewise polynomials, evaluated with Horner.
 #include "manreg/trajectory.hpp"
 
+#include "require.hpp"
+
 #include <Eigen/Dense>
 #include <Eigen/Sparse>
 #include <Eigen/SparseLU>
@@ -21,15 +23,12 @@ namespace {
 constexpr int kC = Trajectory::kCoefficients;
 constexpr int kCh = Trajectory::kChannels;
 
-// Shortest text that reads back as x (1e+200, not 9.9999999999999997e+199).
-std::string num(double x) {
-  char buf[64];
-  const auto r = std::to_chars(buf, buf + sizeof buf, x);
-  return std::string(buf, r.ptr);
-}
+// The checks of this file (require.hpp) say "Trajectory::<where>: <what>", numbers in their
+// shortest form (1e+200, not 9.9999999999999997e+199).
+std::string num(double x) { return detail::shortest(x); }
 
 [[noreturn]] void fail(const std::string& where, const std::string& what) {
-  throw std::invalid_argument("Trajectory::" + where + ": " + what);
+  detail::fail("Trajectory::", where, ": ", what);
 }
 
 void require_finite(const std::string& where, const char* name, double x) {

@@ -1,8 +1,8 @@
 #include "manreg/vehicle.hpp"
 #include "require.hpp"
 
-#include <sstream>
-#include <stdexcept>
+#include <cmath>
+#include <string>
 
 namespace manreg {
 

@@ -143,7 +143,7 @@ DisturbanceSet::DisturbanceSet(const std::vector<Disturbance>& list, const Vehic
     try {
       std::visit([](const auto& d) { d.validate(); }, list[i]);
     } catch (const std::invalid_argument& e) {
-      throw std::invalid_argument("disturbances[" + std::to_string(i) + "]: " + e.what());
+      detail::fail("disturbances[", i, "]: ", e.what());
     }
     if (const auto* m = std::get_if<ModelMismatch>(&list[i])) {
       mass_scale_ *= m->mass_scale;
@@ -163,10 +163,8 @@ DisturbanceSet::DisturbanceSet(const std::vector<Disturbance>& list, const Vehic
     const std::string where = "disturbances[" + std::to_string(i) + "] (" + kind_name(list[i]) + ").";
     auto too_fast = [&](const char* field, double value, double speed) {
       if (speed * dt <= 1.0) return;
-      std::ostringstream msg;
-      msg << where << field << " = " << value << ": too stiff for the physics step " << dt
-          << " s (mode at " << speed << " rad/s needs speed * dt <= 1; lower it or raise physics_rate)";
-      throw std::invalid_argument(msg.str());
+      detail::fail(where, field, " = ", value, ": too stiff for the physics step ", dt, " s (mode at ",
+                   speed, " rad/s needs speed * dt <= 1; lower it or raise physics_rate)");
     };
     if (const auto* h = std::get_if<Hold>(&list[i])) {
       too_fast("stiffness", h->stiffness, spring_damper_speed(h->stiffness, h->damping, mass));
@@ -175,10 +173,8 @@ DisturbanceSet::DisturbanceSet(const std::vector<Disturbance>& list, const Vehic
       r.config = *h;
       holds_.push_back(r);
     } else if (const auto* p = std::get_if<Payload>(&list[i])) {
-      if (static_cast<int>(payloads_.size()) == kMaxPayloads) {
-        throw std::invalid_argument(where + "count: at most " + std::to_string(kMaxPayloads) +
-                                    " payloads are supported");
-      }
+      if (static_cast<int>(payloads_.size()) == kMaxPayloads)
+        detail::fail(where, "count: at most ", kMaxPayloads, " payloads are supported");
       PayloadRuntime r;
       r.config = *p;
       const double reduced = p->mass * mass / (p->mass + mass);
@@ -207,12 +203,9 @@ void DisturbanceSet::reset(const Vec3& vehicle_position, Boxes& boxes) {
     const PayloadRuntime& pl = payloads_[i];
     BoxState& box = initial[i];
     box.p = pl.config.box_position.value_or(Vec3(vehicle_position.x(), vehicle_position.y(), pl.floor_z));
-    if (box.p.z() > pl.floor_z + floor_tolerance) {
-      std::ostringstream msg;
-      msg << "Payload.box_position = [" << box.p.transpose() << "]: below its floor (floor_altitude "
-          << pl.config.floor_altitude << ")";
-      throw std::invalid_argument(msg.str());
-    }
+    if (box.p.z() > pl.floor_z + floor_tolerance)
+      detail::fail("Payload.box_position = [", box.p.transpose(), "]: below its floor (floor_altitude ",
+                   pl.config.floor_altitude, ")");
     if (box.p.z() >= pl.floor_z - floor_tolerance) {
       box.p.z() = pl.floor_z;
       contact[i] = BoxContact::stuck;
@@ -220,13 +213,10 @@ void DisturbanceSet::reset(const Vec3& vehicle_position, Boxes& boxes) {
       contact[i] = BoxContact::airborne;
     }
     const double distance = (box.p - vehicle_position).norm();
-    if (distance > pl.config.thread_length * (1.0 + 1e-9)) {
-      std::ostringstream msg;
-      msg << "Payload.thread_length = " << pl.config.thread_length
-          << ": shorter than the initial vehicle-box distance " << distance
-          << " m (the thread would start stretched)";
-      throw std::invalid_argument(msg.str());
-    }
+    if (distance > pl.config.thread_length * (1.0 + 1e-9))
+      detail::fail("Payload.thread_length = ", pl.config.thread_length,
+                   ": shorter than the initial vehicle-box distance ", distance,
+                   " m (the thread would start stretched)");
   }
 
   boxes = initial;

@@ -1,4 +1,5 @@
 #include "manreg/flight_metrics.hpp"
+#include "require.hpp"
 
 #include <algorithm>
 #include <atomic>
@@ -7,6 +8,7 @@
 #include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <string>
 #include <thread>
 
 namespace manreg {
@@ -19,22 +21,16 @@ constexpr std::uint32_t kCommandSaturated =
     static_cast<std::uint32_t>(Status::thrust_saturated_high | Status::thrust_saturated_low);
 constexpr std::uint32_t kTiltSaturated = static_cast<std::uint32_t>(Status::tilt_saturated);
 
-[[noreturn]] void reject(const std::string& what) { throw std::invalid_argument(what); }
-
 }  // namespace
 
 // --- PathDistance ------------------------------------------------------------------------
 
 PathDistance::PathDistance(const double* vertices, int count) {
-  if (count < 1) reject("PathDistance: the path needs at least one vertex");
+  if (count < 1) detail::fail("PathDistance: the path needs at least one vertex");
   vertices_.resize(static_cast<std::size_t>(count));
   for (int i = 0; i < count; ++i) {
     const Vec3 v(vertices[3 * i], vertices[3 * i + 1], vertices[3 * i + 2]);
-    if (!v.allFinite()) {
-      std::ostringstream msg;
-      msg << "PathDistance: vertex " << i << " is not finite";
-      reject(msg.str());
-    }
+    if (!v.allFinite()) detail::fail("PathDistance: vertex ", i, " is not finite");
     vertices_[static_cast<std::size_t>(i)] = v;
   }
   if (count >= 2) {
@@ -122,23 +118,17 @@ double PathDistance::distance(const Vec3& q, int& hint) const noexcept {
 
 void FlightMetricsOptions::validate() const {
   auto check = [](const char* name, double value, bool positive) {
-    if (std::isfinite(value) && (positive ? value > 0.0 : value >= 0.0)) return;
-    std::ostringstream msg;
-    msg << "FlightMetricsOptions." << name << " = " << value << ": must be finite and "
-        << (positive ? "> 0" : ">= 0");
-    reject(msg.str());
+    detail::require(std::isfinite(value) && (positive ? value > 0.0 : value >= 0.0),
+                    std::string("FlightMetricsOptions.") + name, value,
+                    positive ? "must be finite and > 0" : "must be finite and >= 0");
   };
-  if (!std::isfinite(t_eval)) reject("FlightMetricsOptions.t_eval must be finite");
+  if (!std::isfinite(t_eval)) detail::fail("FlightMetricsOptions.t_eval must be finite");
   check("distance_tolerance", distance_tolerance, false);
   check("speed_tolerance", speed_tolerance, false);
   check("speed_floor", speed_floor, false);
   check("final_window", final_window, false);
   check("finish_radius", finish_radius, false);
-  if (sample_every < 1) {
-    std::ostringstream msg;
-    msg << "FlightMetricsOptions.sample_every = " << sample_every << ": must be >= 1";
-    reject(msg.str());
-  }
+  detail::require(sample_every >= 1, "FlightMetricsOptions.sample_every", sample_every, "must be >= 1");
 }
 
 // --- FlightRecorder ----------------------------------------------------------------------
@@ -307,19 +297,14 @@ namespace {
 
 void check_spec(const FlightSpec& spec, std::size_t index) {
   try {
-    if (!spec.path) reject("path: missing (a PathDistance of the desired path)");
-    if (!std::isfinite(spec.duration) || spec.duration <= 0.0 || spec.duration > 1e6) {
-      std::ostringstream msg;
-      msg << "duration = " << spec.duration << ": must be finite, > 0 and <= 1e6 s";
-      reject(msg.str());
-    }
+    if (!spec.path) detail::fail("path: missing (a PathDistance of the desired path)");
+    detail::require(std::isfinite(spec.duration) && spec.duration > 0.0 && spec.duration <= 1e6,
+                    "duration", spec.duration, "must be finite, > 0 and <= 1e6 s");
     spec.controller.validate();
     spec.simulator.validate();
     spec.metrics.validate();
   } catch (const std::invalid_argument& e) {
-    std::ostringstream msg;
-    msg << "flight " << index << ": " << e.what();
-    throw std::invalid_argument(msg.str());
+    detail::fail("flight ", index, ": ", e.what());
   }
 }
 

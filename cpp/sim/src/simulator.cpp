@@ -211,7 +211,7 @@ void SimulatorConfig::validate() const {
   try {
     attitude_gains.validate();
   } catch (const std::invalid_argument& e) {
-    throw std::invalid_argument(s + "attitude_gains: " + e.what());
+    detail::fail(s, "attitude_gains: ", e.what());
   }
 }
 
