@@ -6,6 +6,8 @@
 #include <cstdio>
 #include <fstream>
 #include <iomanip>
+#include <memory>
+#include <mutex>
 #include <sstream>
 #include <stdexcept>
 
@@ -339,12 +341,35 @@ VehicleParams validated(const VehicleParams& v) {
 }
 // The hover phase: the maneuver's law and configuration on a hover at p_d(0) (level, yaw
 // psi_d(0)) by the clock. The clock reads no table: the projector's is the smallest.
-Controller hover_controller(const Controller& maneuver) {
+std::shared_ptr<const ManeuverModel> build_hover_model(const ManeuverModel& maneuver) {
   ControllerConfig config = maneuver.config();
   config.time_source = TimeSource::clock;
   config.projector.table_size = 8;
   const Vec7 z0 = maneuver.trajectory().state(0.0);
-  return Controller(Trajectory::hover(z0.segment<3>(zi::p), z0[zi::psi]), config);
+  return ManeuverModel::make(Trajectory::hover(z0.segment<3>(zi::p), z0[zi::psi]), config);
+}
+
+// Building a projector costs milliseconds even on a hover: the simulators of one maneuver
+// model (a batch of flights copying one prototype controller) share one hover model.
+std::shared_ptr<const ManeuverModel> hover_model(const std::shared_ptr<const ManeuverModel>& maneuver) {
+  struct Entry {
+    std::weak_ptr<const ManeuverModel> maneuver;
+    std::shared_ptr<const ManeuverModel> hover;
+  };
+  static std::mutex mutex;
+  static std::vector<Entry> cache;
+  {
+    const std::lock_guard<std::mutex> lock(mutex);
+    cache.erase(std::remove_if(cache.begin(), cache.end(),
+                               [](const Entry& e) { return e.maneuver.expired(); }),
+                cache.end());
+    for (const Entry& e : cache)
+      if (e.maneuver.lock() == maneuver) return e.hover;
+  }
+  std::shared_ptr<const ManeuverModel> hover = build_hover_model(*maneuver);  // may throw
+  const std::lock_guard<std::mutex> lock(mutex);
+  cache.push_back({maneuver, hover});
+  return hover;
 }
 }  // namespace
 
@@ -360,7 +385,7 @@ Simulator::Simulator(Controller controller, const SimulatorConfig& config,
                      const std::optional<VehicleParams>& true_vehicle)
     : config_(validated(config)),
       controller_(std::move(controller)),
-      hover_(hover_controller(controller_)),
+      hover_(hover_model(controller_.shared_model())),
       nominal_(controller_.config().vehicle),
       true_vehicle_(validated(true_vehicle.value_or(controller_.config().vehicle))),
       attitude_(nominal_, config_.attitude_gains, config_.attitude_rate),
