@@ -149,7 +149,8 @@ class Simulator {
             const SimulatorConfig& config = {}, const std::vector<Disturbance>& disturbances = {},
             const std::optional<VehicleParams>& true_vehicle = std::nullopt);
   // The same with the outer controller given: many flights of one maneuver copy one
-  // controller instead of building its projection tables again.
+  // controller, and the copies share its ManeuverModel (no table built or copied) and one
+  // hover model.
   explicit Simulator(Controller controller, const SimulatorConfig& config = {},
                      const std::vector<Disturbance>& disturbances = {},
                      const std::optional<VehicleParams>& true_vehicle = std::nullopt);
