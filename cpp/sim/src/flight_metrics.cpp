@@ -9,6 +9,8 @@
 #include <stdexcept>
 #include <thread>
 
+#include <Eigen/Geometry>
+
 namespace manreg {
 
 namespace {
@@ -118,6 +120,44 @@ double PathDistance::distance(const Vec3& q, int& hint) const noexcept {
   return std::sqrt(best2);
 }
 
+double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept {
+  if (nodes_.empty()) return (q - vertices_[0]).norm();
+  if (cursor.radius2 >= 0.0 && (q - cursor.center).squaredNorm() <= cursor.radius2) {
+    double best2 = std::numeric_limits<double>::infinity();
+    for (int k = 0; k < cursor.count; ++k) best2 = std::min(best2, segment_distance2(q, cursor.segments[static_cast<std::size_t>(k)]));
+    return std::sqrt(best2);
+  }
+  const double b = distance(q, cursor.hint);
+  const double rho = std::max(0.125 * b, 2e-3);
+  const double reach = (b + 2.0 * rho) * (1.0 + 1e-9) + 1e-12;  // the margin covers rounding
+  cursor.center = q;
+  cursor.count = 0;
+  cursor.radius2 = collect(q, reach * reach, cursor) ? rho * rho * (1.0 - 1e-9) : -1.0;
+  return b;
+}
+
+bool PathDistance::collect(const Vec3& q, double reach2, PathCursor& cursor) const noexcept {
+  const double reach = std::sqrt(reach2);
+  int stack[64];
+  int top = 0;
+  stack[top++] = 0;
+  while (top > 0) {
+    const Node& n = nodes_[static_cast<std::size_t>(stack[--top])];
+    if ((q - n.center).norm() - n.radius > reach) continue;
+    if (n.left < 0 || top + 2 > 64) {
+      for (int i = n.first; i < n.last; ++i) {
+        if (segment_distance2(q, i) > reach2) continue;
+        if (cursor.count == PathCursor::kMaxCandidates) return false;
+        cursor.segments[static_cast<std::size_t>(cursor.count++)] = i;
+      }
+    } else {
+      stack[top++] = n.left;
+      stack[top++] = n.right;
+    }
+  }
+  return true;
+}
+
 // --- options -----------------------------------------------------------------------------
 
 void FlightMetricsOptions::validate() const {
@@ -151,7 +191,7 @@ void FlightRecorder::begin(const FlightMetricsOptions& options, const PathDistan
   periodic_ = periodic;
   T_ = duration_T;
   end_point_ = end_point;
-  hint_ = 0;
+  cursor_ = PathCursor{};
   const std::size_t n = static_cast<std::size_t>(std::max(expected_samples, 0.0)) + 2;
   t_.clear();
   speed_.clear();
@@ -160,6 +200,7 @@ void FlightRecorder::begin(const FlightMetricsOptions& options, const PathDistan
   speed_.reserve(n);
   ref_speed_.reserve(n);
   peak_speed_ = max_distance_ = peak_thrust_ = peak_tilt_ = -std::numeric_limits<double>::infinity();
+  min_tilt_cos_ = 2.0;
   any_after_ = false;
   distance_sum_ = weight_sum_ = 0.0;
   last_distance_ = 0.0;
@@ -177,6 +218,20 @@ void FlightRecorder::begin(const FlightMetricsOptions& options, const PathDistan
 void FlightRecorder::add(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref,
                          const Vec3& v_ref, std::uint32_t status, bool motor_saturated,
                          double thrust, double tilt, double tau) noexcept {
+  if (add_common(t, p, v, p_ref, v_ref, status, motor_saturated, thrust, tau))
+    peak_tilt_ = std::max(peak_tilt_, tilt);
+}
+
+void FlightRecorder::add_tilt_cos(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref,
+                                  const Vec3& v_ref, std::uint32_t status, bool motor_saturated,
+                                  double thrust, double tilt_cos, double tau) noexcept {
+  if (add_common(t, p, v, p_ref, v_ref, status, motor_saturated, thrust, tau))
+    min_tilt_cos_ = std::min(min_tilt_cos_, std::min(std::max(tilt_cos, -1.0), 1.0));
+}
+
+bool FlightRecorder::add_common(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref,
+                                const Vec3& v_ref, std::uint32_t status, bool motor_saturated,
+                                double thrust, double tau) noexcept {
   if (!t_.empty()) {  // the previous sample's weight is the step to this one
     const double w = t - t_.back();
     if (last_flags_ & 1) command_time_ += w;
@@ -189,7 +244,7 @@ void FlightRecorder::add(double t, const Vec3& p, const Vec3& v, const Vec3& p_r
     }
   }
   const double speed = v.norm(), ref_speed = v_ref.norm();
-  const double d = path_->distance(p, hint_);
+  const double d = path_->distance(p, cursor_);
   const bool after = t >= options_.t_eval;
   t_.push_back(t);  // capacity reserved in begin()
   speed_.push_back(speed);
@@ -205,7 +260,6 @@ void FlightRecorder::add(double t, const Vec3& p, const Vec3& v, const Vec3& p_r
     peak_speed_ = std::max(peak_speed_, speed);
     max_distance_ = std::max(max_distance_, d);
     peak_thrust_ = std::max(peak_thrust_, thrust);
-    peak_tilt_ = std::max(peak_tilt_, tilt);
     if (!last_ok_) {
       bad_pending_ = true;
     } else if (bad_pending_) {
@@ -225,6 +279,7 @@ void FlightRecorder::add(double t, const Vec3& p, const Vec3& v, const Vec3& p_r
     }
   }
   last_tau_ = tau;
+  return after;
 }
 
 FlightMetrics FlightRecorder::finish(bool crashed, double crash_time, CrashReason reason) {
@@ -260,7 +315,8 @@ FlightMetrics FlightRecorder::finish(bool crashed, double crash_time, CrashReaso
   m.peak_speed = any_after_ ? peak_speed_ : kNaN;
   m.max_path_distance = any_after_ ? max_distance_ : kNaN;
   m.peak_thrust = any_after_ ? peak_thrust_ : kNaN;
-  m.peak_tilt = any_after_ ? peak_tilt_ : kNaN;
+  const double tilt = min_tilt_cos_ <= 1.0 ? std::max(peak_tilt_, std::acos(min_tilt_cos_)) : peak_tilt_;
+  m.peak_tilt = any_after_ ? tilt : kNaN;
   if (crashed || !any_after_ || !last_ok_) {
     m.reconverge_time = kNaN;
   } else {
@@ -323,8 +379,9 @@ void check_spec(const FlightSpec& spec, std::size_t index) {
   }
 }
 
-double tilt_of(const Mat3& R) noexcept {
-  return std::acos(std::min(std::max(R(2, 2), -1.0), 1.0));
+// R33 of Simulator::state()'s R (the same normalization and formula), without the rest of R.
+double tilt_cos_of(const Vec4& q) noexcept {
+  return Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix()(2, 2);
 }
 
 }  // namespace
@@ -344,25 +401,30 @@ FlightMetrics fly(const FlightSpec& spec, FlightRecorder& recorder) {
                  trajectory.state(trajectory.duration()).head<3>(),
                  static_cast<double>(steps) / every + 1.0);
   const ControlOutput& control = sim.control_output();
+  const RigidBody::State& body = sim.body_state();
+  long countdown = 0;  // steps to the next sample
   for (long i = 0; i < steps; ++i) {
-    const bool sample = i % every == 0;  // SimLog rows: the state before the step, the
-    RigidBodyState before;               // command and forces applied over it
-    double t = 0.0;
+    const bool sample = countdown == 0;  // SimLog rows: the state before the step, the
+    Vec3 p = Vec3::Zero(), v = Vec3::Zero();  // command and forces applied over it
+    double t = 0.0, tilt_cos = 1.0;
     if (sample) {
-      before = sim.state();
+      p = body.p;
+      v = body.v;
+      tilt_cos = tilt_cos_of(body.q);
       t = sim.time();
+      countdown = every;
     }
+    --countdown;
     const bool was_crashed = sim.crashed();
     if (!sim.step()) break;
     if (sample)
-      recorder.add(t, before.p, before.v, control.z_ref.segment<3>(zi::p), control.z_ref.segment<3>(zi::v),
-                   static_cast<std::uint32_t>(control.status), sim.motor_saturated(),
-                   sim.motor_forces().sum(), tilt_of(before.R), control.tau);
+      recorder.add_tilt_cos(t, p, v, control.z_ref.segment<3>(zi::p), control.z_ref.segment<3>(zi::v),
+                            static_cast<std::uint32_t>(control.status), sim.motor_saturated(),
+                            sim.motor_forces().sum(), tilt_cos, control.tau);
     if (!was_crashed && sim.crashed()) {  // SimLog's extra row where the crash was detected
-      const RigidBodyState now = sim.state();
-      recorder.add(sim.time(), now.p, now.v, control.z_ref.segment<3>(zi::p), control.z_ref.segment<3>(zi::v),
-                   static_cast<std::uint32_t>(control.status), sim.motor_saturated(),
-                   sim.motor_forces().sum(), tilt_of(now.R), control.tau);
+      recorder.add_tilt_cos(sim.time(), body.p, body.v, control.z_ref.segment<3>(zi::p),
+                            control.z_ref.segment<3>(zi::v), static_cast<std::uint32_t>(control.status),
+                            sim.motor_saturated(), sim.motor_forces().sum(), tilt_cos_of(body.q), control.tau);
     }
   }
   return recorder.finish(sim.crashed(), sim.crash_time(), sim.crash_reason());

@@ -4,6 +4,7 @@
 // (for the cruise ratio, the final window and the median sample weight); the rest is summed.
 #pragma once
 
+#include <array>
 #include <memory>
 #include <optional>
 #include <vector>
@@ -16,6 +17,17 @@
 
 namespace manreg {
 
+// Repeated queries along a flight: the segments within reach of the last full search.
+// Exact while the query stays within `radius` of `center` (see PathDistance::distance).
+struct PathCursor {
+  static constexpr int kMaxCandidates = 48;
+  Vec3 center = Vec3::Zero();
+  double radius2 = -1.0;  // squared; < 0: no candidate set (the next query searches)
+  int count = 0;
+  int hint = 0;  // nearest segment of the last full search
+  std::array<int, kMaxCandidates> segments{};
+};
+
 // Exact Euclidean distance from a point to a polyline, by branch and bound over a tree of
 // bounding spheres of vertex ranges, warm-started at the last nearest segment.
 class PathDistance {
@@ -26,6 +38,12 @@ class PathDistance {
 
   // min over the segments of ||q - segment||; `hint` (in/out) is the segment found last.
   double distance(const Vec3& q, int& hint) const noexcept;
+  // The same value, from the cursor's candidates when q is within its radius of its centre.
+  // Why exact: with b the distance at the centre c and |q - c| <= rho, d(q) <= b + rho, so
+  // every segment as near to q as d(q) is within b + 2 rho of c: the candidates are all the
+  // segments within b + 2 rho of c (plus a rounding margin). Otherwise a full search that
+  // refreshes the cursor (rho = max(b / 8, 2 mm)); more than kMaxCandidates: none kept.
+  double distance(const Vec3& q, PathCursor& cursor) const noexcept;
   int size() const noexcept { return static_cast<int>(vertices_.size()); }
 
  private:
@@ -36,6 +54,9 @@ class PathDistance {
     int left = -1, right = -1;  // children, -1 for a leaf
   };
   int build(int first, int last);
+  // Appends to cursor.segments every segment with squared distance <= reach2 from q; false
+  // (count undefined) when there are more than kMaxCandidates.
+  bool collect(const Vec3& q, double reach2, PathCursor& cursor) const noexcept;
   double segment_distance2(const Vec3& q, int i) const noexcept;
 
   std::vector<Vec3> vertices_;
@@ -108,18 +129,28 @@ class FlightRecorder {
   void add(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref, const Vec3& v_ref,
            std::uint32_t status, bool motor_saturated, double thrust, double tilt,
            double tau) noexcept;
+  // The same with cos(tilt) (R33, clipped to [-1, 1] here) instead of the tilt: the peak tilt
+  // is acos of the smallest (acos decreases), one acos per flight instead of one per sample.
+  void add_tilt_cos(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref, const Vec3& v_ref,
+                    std::uint32_t status, bool motor_saturated, double thrust, double tilt_cos,
+                    double tau) noexcept;
   FlightMetrics finish(bool crashed, double crash_time, CrashReason reason);
 
  private:
+  // Everything but the tilt; true when the sample is after t_eval.
+  bool add_common(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref, const Vec3& v_ref,
+                  std::uint32_t status, bool motor_saturated, double thrust, double tau) noexcept;
+
   FlightMetricsOptions options_{};
   const PathDistance* path_ = nullptr;
   bool periodic_ = false;
   double T_ = 0.0;
   Vec3 end_point_ = Vec3::Zero();
-  int hint_ = 0;
+  PathCursor cursor_{};
   std::vector<double> t_, speed_, ref_speed_, steps_;  // steps_: finish()'s workspace
   // Running sums and extrema over t >= t_eval, weights from the previous sample's dt.
   double peak_speed_ = 0.0, max_distance_ = 0.0, peak_thrust_ = 0.0, peak_tilt_ = 0.0;
+  double min_tilt_cos_ = 2.0;  // of add_tilt_cos samples; 2: none
   bool any_after_ = false;
   double distance_sum_ = 0.0, weight_sum_ = 0.0;  // all but the last sample after t_eval
   double last_distance_ = 0.0;                    // the last sample's (weight: the median dt)

@@ -173,6 +173,8 @@ class Simulator {
   double time() const noexcept { return static_cast<double>(step_count_) * dt_; }
   long step_count() const noexcept { return step_count_; }
   RigidBodyState state() const noexcept;
+  // The integrated state itself (unit quaternion): no R formed.
+  const RigidBody::State& body_state() const noexcept { return body_; }
   const Vec4& motor_forces() const noexcept { return motor_force_; }  // N, after thrust_scale
   bool motor_saturated() const noexcept { return motor_saturated_; }  // a motor at its limit
   const ControlOutput& control_output() const noexcept { return control_; }
