@@ -63,7 +63,7 @@ PARAMETERS: Dict[str, SweepParam] = {
     "payload_mass": SweepParam(0.0, "kg, a box dragged on a 1.05 m thread; 0 = none", 0.0, 0.02),
     "mass_scale": SweepParam(1.0, "true mass / the controller's", 0.5, 2.0),
     "thrust_scale": SweepParam(1.0, "true thrust / commanded", 0.5, 2.0),
-    "latency": SweepParam(0.0, "s, mocap delay (rounded to the 1 ms physics step)", 0.0, 0.2),
+    "latency": SweepParam(0.0, "s, mocap delay (rounded to the physics step, 2 ms by default)", 0.0, 0.2),
     "position_noise": SweepParam(0.0, "m, std of the mocap position", 0.0, 0.1),
     "velocity_noise": SweepParam(0.0, "m/s, std of the mocap velocity", 0.0, 1.0),
     "gain_scale": SweepParam(1.0, "factor on kp, kd, ki of the position loop", 0.3, 3.0),
@@ -147,7 +147,10 @@ class SweepSpec:
     seeds: Sequence[int] = (0,)
     data_dir: Optional[str] = None
     duration: Optional[float] = None  # s, replaces the scenario's
-    physics_rate: float = 1000.0
+    # Hz. 500 (the attitude loop's rate) by default: RK4 at 2 ms matches the 1 kHz of
+    # `manreg paper` to about 1e-12 on gust-free flights (docs/sweep.md) at half the cost; gusts
+    # are the same process drawn at the physics step, so a seed's gust history depends on it.
+    physics_rate: float = 500.0
     metrics_rate: float = 500.0  # Hz, samples measured (500: the SimLog rows of manreg paper)
 
 
@@ -712,6 +715,8 @@ def add_parser(sub) -> None:
     p.add_argument("--design-seed", type=int, default=0)
     p.add_argument("--seeds", type=int, default=None, metavar="N", help="seeds 0..N-1 (default 1)")
     p.add_argument("--duration", type=float, default=None, help="s, replaces each scenario's length")
+    p.add_argument("--physics-rate", type=float, default=None, choices=(500.0, 1000.0, 2000.0),
+                   help="Hz (default 500; 1000 is manreg paper's)")
     p.add_argument("--data", default=None, metavar="DIR",
                    help="folder of Crazyswarm CSV files (default: the bundled tests/data/crazyswarm)")
     p.add_argument("--out", default="manreg-sweep", help="output folder (resumes what is there)")
@@ -782,6 +787,8 @@ def spec_from_args(args) -> SweepSpec:
         spec.seeds = tuple(range(args.seeds))
     if args.duration is not None:
         spec.duration = args.duration
+    if args.physics_rate is not None:
+        spec.physics_rate = args.physics_rate
     return spec
 
 

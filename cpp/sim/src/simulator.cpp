@@ -84,8 +84,14 @@ void rk_weights(double h, Packed& half, Packed& full, Packed& sixth) noexcept {
 // stages carry slightly non-unit quaternions), 2 q' = q (0, omega), omega' = I^-1 (tau - omega x
 // I omega). kForce = false is the same with F = 0, without its arithmetic: 0 - y is never -0,
 // so g 0 + (0 - y) / m is exactly (0 - y) / m.
+#if defined(__GNUC__)
+#define MANREG_HOT_INLINE inline __attribute__((always_inline))
+#else
+#define MANREG_HOT_INLINE inline
+#endif
+
 template <bool kForce>
-inline void packed_rate(const VehicleParams& vehicle, const Packed& x, double thrust, const Vec3& torque,
+MANREG_HOT_INLINE void packed_rate(const VehicleParams& vehicle, const Packed& x, double thrust, const Vec3& torque,
                         const Vec3& force, Packed& k) noexcept {
   const Vec4 q = x.segment<4>(pk::q);
   const double qw = q[0], qx = q[1], qy = q[2], qz = q[3];
@@ -114,7 +120,7 @@ inline void packed_rate(const VehicleParams& vehicle, const Packed& x, double th
 // One RK4 step of x; rate(x, stage, k) writes the derivative at stage 0..3 (t, t + h/2 twice,
 // t + h). The sum k1 + 2 k2 + 2 k3 + k4 accumulates in that order. Then q is renormalized.
 template <class Rate>
-inline void rk4_step(Packed& x, const Packed& half, const Packed& full, const Packed& sixth,
+MANREG_HOT_INLINE void rk4_step(Packed& x, const Packed& half, const Packed& full, const Packed& sixth,
                      Rate&& rate) noexcept {
   Packed k, sum, y;
   rate(x, 0, k);
@@ -367,6 +373,9 @@ Simulator::Simulator(Controller controller, const SimulatorConfig& config,
     motor_decay_full_ = std::exp(-dt_ / config_.motor_time_constant);
   }
   cos_max_tilt_ = std::cos(config_.max_tilt_crash);
+  // Strictly inside: sqrt(x) <= sqrt(max2) < max, so the norm is needed only beyond.
+  max_distance2_ = config_.max_distance * config_.max_distance * (1.0 - 1e-10);
+  max_speed2_ = config_.max_speed * config_.max_speed * (1.0 - 1e-10);
   has_disturbance_state_ = disturbances_.hold_count() + disturbances_.payload_count() + disturbances_.wind_count() > 0;
   rk_weights(dt_, rk_half_, rk_full_, rk_sixth_);
   true_vehicle_.mass *= disturbances_.mass_scale();
@@ -556,6 +565,15 @@ void Simulator::integrate(bool with_disturbances) noexcept {
       const Vec4& w = *wrench[stage];
       packed_rate<true>(true_vehicle_, y, w[0], w.tail<3>(), force, k);
     });
+  } else if (disturbances_.payload_count() == 0 && !disturbances_.any_hold_active()) {
+    // Winds alone: evaluate() without its call and loops (the same force; torque + 0 as there).
+    rk4_step(x, rk_half_, rk_full_, rk_sixth_, [&](const Packed& y, int stage, Packed& k) {
+      Vec3 force = Vec3::Zero();
+      disturbances_.add_wind_force(y.segment<3>(pk::v), force);
+      if (drag) add_rotor_drag(y, force);
+      const Vec4& w = *wrench[stage];
+      packed_rate<true>(true_vehicle_, y, w[0], w.tail<3>() + Vec3::Zero(), force, k);
+    });
   } else {
     // The boxes ride along: stage point boxes_ + c k_{stage-1}, rates into box_stages_[stage].
     const int boxes = disturbances_.payload_count();
@@ -665,7 +683,8 @@ bool Simulator::advance(SimLog* log) noexcept {
                         body_.omega.allFinite();
     if (!finite) {
       crash_reason_ = CrashReason::non_finite;
-    } else if (!(body_.p.norm() <= config_.max_distance) || !(body_.v.norm() <= config_.max_speed)) {
+    } else if ((!(body_.p.squaredNorm() <= max_distance2_) && !(body_.p.norm() <= config_.max_distance)) ||
+               (!(body_.v.squaredNorm() <= max_speed2_) && !(body_.v.norm() <= config_.max_speed))) {
       crash_reason_ = CrashReason::out_of_bounds;
     } else if (-body_.p.z() < config_.floor_altitude) {
       crash_reason_ = CrashReason::floor;

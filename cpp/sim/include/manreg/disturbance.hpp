@@ -166,6 +166,16 @@ class DisturbanceSet {
   BoxContact box_contact(int payload) const noexcept { return payloads_[payload].contact; }
   Vec3 air_velocity(int wind) const noexcept { return winds_[wind].config.mean + winds_[wind].gust; }
   bool hold_active(int hold) const noexcept { return holds_[hold].active; }
+  bool any_hold_active() const noexcept {
+    for (const auto& h : holds_)
+      if (h.active) return true;
+    return false;
+  }
+  // evaluate()'s force when no hold is active and there is no payload (its torque is then 0):
+  // the winds' drag, the same sum in the same order. Inline: the physics step's hot path.
+  void add_wind_force(const Vec3& v, Vec3& force) const noexcept {
+    for (const auto& w : winds_) force += w.config.drag_coefficient * (w.config.mean + w.gust - v);
+  }
 
  private:
   struct HoldRuntime {

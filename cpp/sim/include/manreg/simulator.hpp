@@ -217,6 +217,7 @@ class Simulator {
   double motor_decay_half_ = 0.0;  // exp(-dt / (2 T)), 0 without lag
   double motor_decay_full_ = 0.0;
   double cos_max_tilt_ = 0.0;  // cos(config_.max_tilt_crash)
+  double max_distance2_ = 0.0, max_speed2_ = 0.0;  // squared limits, just inside
   bool has_disturbance_state_ = false;  // any hold, payload or wind (begin_step / end_step)
   Vec7 hover_reference_ = Vec7::Zero();
   // RK4 weights of dt_: h/2, h, h/6 per packed coordinate (see simulator.cpp).
