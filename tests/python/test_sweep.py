@@ -19,9 +19,12 @@ COMPARED = ("peak_speed", "max_path_distance", "mean_path_distance", "thrust_sat
 
 
 def cell(**kw):
+    """One sweep cell; physics at 1 kHz (manreg paper's rate, what run_scenario flies) unless
+    physics_rate says otherwise."""
     spec = sweep.SweepSpec(trajectories=[kw.pop("trajectory", "hold-circle")],
                            laws=[kw.pop("law", "projection")], seeds=[kw.pop("seed", 0)],
-                           fixed=kw, data_dir=kw.pop("data_dir", None))
+                           physics_rate=kw.pop("physics_rate", 1000.0),
+                           data_dir=kw.pop("data_dir", None), fixed=kw)
     return sweep.cells(spec)[0]
 
 
@@ -49,6 +52,40 @@ def test_cpp_metrics_equal_metrics_py_on_the_full_log(case):
     got = sweep.fly_cells([cell(**cell_params)])[0]
     for key in COMPARED:
         assert same(got[key], reference[key]), (key, got[key], reference[key])
+
+
+def test_cpp_metrics_at_the_default_500_hz_equal_metrics_py_on_its_full_log():
+    # The sweep's default physics rate, every physics step a metrics sample (500 Hz).
+    assert sweep.SweepSpec().physics_rate == 500.0
+    params = {"wind_mean": (1.5, 0.0, 0.0), "gust": 0.4, "seed": 2}
+    reference = scenarios.run_scenario("figure8", "tracking", controller_options=scenarios.PAPER_SETUP["controller_options"],
+                                       sim={"rotor_drag": False, "physics_rate": 500.0, "log_decimation": 1},
+                                       **params).metrics
+    got = sweep.fly_cells([cell(trajectory="figure8", law="clock", wind_speed=1.5, gust=0.4, seed=2,
+                                physics_rate=500.0)])[0]
+    for key in COMPARED:
+        assert same(got[key], reference[key]), (key, got[key], reference[key])
+
+
+def test_500_hz_physics_matches_1_khz_on_gust_free_flights():
+    # RK4 at 2 ms against the reference 1 ms (manreg paper's). Without gusts both rates see the
+    # same disturbances and the same noise draws (at the controller's steps), so what differs
+    # is the integration: observed median differences ~1e-12, the largest a few mm or mm/s.
+    spec = dict(trajectories=["hold-circle", "figure8", "payload-turn"],
+                laws=["clock", "projection", "update_law"],
+                grid={"wind_speed": [0.0, 2.0], "hold_time": [0.0, 4.0]},
+                fixed={"position_noise": 0.002}, seeds=[0], duration=8.0)
+    cells = {rate: sweep.cells(sweep.SweepSpec(physics_rate=rate, **spec)) for rate in (500.0, 1000.0)}
+    fast, ref = (sweep.fly_cells(cells[rate], threads=2) for rate in (500.0, 1000.0))
+    assert len(fast) == len(ref) == 36
+    tolerance = {"peak_speed": 0.01, "max_path_distance": 1e-3, "mean_path_distance": 5e-4,
+                 "peak_tilt": 0.01, "peak_thrust": 0.02, "final_speed": 0.005}
+    for a, b in zip(fast, ref):
+        assert a["finished"] == b["finished"] and a["crashed"] == b["crashed"]
+        for key, tol in tolerance.items():
+            assert abs(a[key] - b[key]) <= tol, (key, a[key], b[key])
+    for key in tolerance:
+        assert np.median([abs(a[key] - b[key]) for a, b in zip(fast, ref)]) < 1e-6, key
 
 
 def test_cpp_metrics_of_a_crash_equal_metrics_py():
