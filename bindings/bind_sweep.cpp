@@ -119,6 +119,8 @@ void bind_sweep(py::module_& m) {
       m, "ControllerPrototype",
       "A Controller built once (projection tables and all) that FlightSpecs copy.")
       .def(py::init([](const Trajectory& trajectory, const ControllerConfig& config) {
+             // Its projection tables take milliseconds: other threads fly (or build) meanwhile.
+             py::gil_scoped_release release;
              return ControllerPrototype{std::make_shared<const Controller>(trajectory, config)};
            }),
            py::arg("trajectory"), py::arg("config"));

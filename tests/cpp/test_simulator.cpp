@@ -3,16 +3,20 @@
 // cross products over the motor positions, the firmware's mixer formula.
 #include <doctest/doctest.h>
 
+#include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <Eigen/Geometry>
 
 #include "manreg/attitude_controller.hpp"
 #include "manreg/disturbance.hpp"
+#include "manreg/flight_metrics.hpp"
 #include "manreg/mixer.hpp"
 #include "manreg/model.hpp"
 #include "manreg/simulator.hpp"
@@ -800,4 +804,46 @@ TEST_CASE("log decimation keeps every N-th sample of the same run") {
     CHECK(b.t[k] == a.t[5 * k]);
     CHECK(row3(b.p, k) == row3(a.p, 5 * k));
   }
+}
+
+TEST_CASE("path distance: the cursor's candidates give the full search's value on walks near, across and far from the path") {
+  // A figure-eight polyline (it crosses itself at the origin), 5 mm apart like metrics.sample_path.
+  std::vector<manreg::Vec3> vertices;
+  const int m = 700;
+  for (int i = 0; i < m; ++i) {
+    const double s = 2.0 * manreg::kPi * i / (m - 1);
+    vertices.emplace_back(0.5 * std::sin(s), 0.25 * std::sin(2.0 * s), -1.0 + 0.05 * std::cos(s));
+  }
+  const manreg::PathDistance path(vertices);
+  auto brute_force = [&](const manreg::Vec3& q) {
+    double best = std::numeric_limits<double>::infinity();
+    for (int i = 0; i + 1 < m; ++i) {
+      const manreg::Vec3 a = vertices[i], b = vertices[i + 1];
+      const double s = std::clamp((q - a).dot(b - a) / (b - a).squaredNorm(), 0.0, 1.0);
+      best = std::min(best, (q - (a + s * (b - a))).norm());
+    }
+    return best;
+  };
+  // Walks: along the path 1 cm off it, through the crossing, 0.5-2 m away (past the cursor's
+  // candidate limit), and a jump.
+  std::uint64_t state = 7;
+  auto uniform = [&state] {
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return static_cast<double>(state >> 11) * 0x1.0p-53 - 0.5;
+  };
+  manreg::PathCursor cursor;
+  int hint = 0, queries = 0;
+  for (int walk = 0; walk < 4; ++walk) {
+    const double offset = walk == 0 ? 0.01 : walk == 1 ? 0.002 : walk == 2 ? 0.8 : 0.03;
+    for (int k = 0; k < 1500; ++k) {
+      const double s = 2.0 * manreg::kPi * (walk == 3 ? (k % 50) / 50.0 + 0.3 * (k / 50 % 2) : k / 1500.0);
+      manreg::Vec3 q(0.5 * std::sin(s), 0.25 * std::sin(2.0 * s), -1.0 + 0.05 * std::cos(s));
+      q += offset * manreg::Vec3(1.0 + uniform(), uniform(), 0.5 + uniform());
+      const double got = path.distance(q, cursor);
+      CHECK(got == path.distance(q, hint));  // the full search, bit for bit
+      CHECK(got == doctest::Approx(brute_force(q)).epsilon(1e-12));
+      ++queries;
+    }
+  }
+  CHECK(queries == 6000);
 }
