@@ -122,21 +122,32 @@ double PathDistance::distance(const Vec3& q, int& hint) const noexcept {
 
 double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept {
   if (nodes_.empty()) return (q - vertices_[0]).norm();
+  const double moved = (q - cursor.last).norm();
+  cursor.last = q;
   if (cursor.radius2 >= 0.0 && (q - cursor.center).squaredNorm() <= cursor.radius2) {
     double best2 = std::numeric_limits<double>::infinity();
     for (int k = 0; k < cursor.count; ++k) best2 = std::min(best2, segment_distance2(q, cursor.segments[static_cast<std::size_t>(k)]));
     return std::sqrt(best2);
   }
-  const double b = distance(q, cursor.hint);
-  const double rho = std::max(0.125 * b, 2e-3);
-  const double reach = (b + 2.0 * rho) * (1.0 + 1e-9) + 1e-12;  // the margin covers rounding
+  // u >= d(q), so the segments within u + 2 rho hold the nearest one and the new candidates.
+  // rho: at least 2 mm and four of the last moves, so a fast flight does not refresh each time.
+  const int segments = size() - 1;
+  cursor.hint = std::min(std::max(cursor.hint, 0), segments - 1);
+  const double u = std::sqrt(segment_distance2(q, cursor.hint));
+  const double rho = std::max({0.125 * u, 2e-3, 4.0 * moved});
+  const double reach = (u + 2.0 * rho) * (1.0 + 1e-9) + 1e-12;  // the margin covers rounding
   cursor.center = q;
   cursor.count = 0;
-  cursor.radius2 = collect(q, reach * reach, cursor) ? rho * rho * (1.0 - 1e-9) : -1.0;
-  return b;
+  double best2 = std::numeric_limits<double>::infinity();
+  if (collect(q, reach * reach, cursor, best2)) {
+    cursor.radius2 = rho * rho * (1.0 - 1e-9);
+    return std::sqrt(best2);
+  }
+  cursor.radius2 = -1.0;
+  return distance(q, cursor.hint);
 }
 
-bool PathDistance::collect(const Vec3& q, double reach2, PathCursor& cursor) const noexcept {
+bool PathDistance::collect(const Vec3& q, double reach2, PathCursor& cursor, double& best2) const noexcept {
   const double reach = std::sqrt(reach2);
   int stack[64];
   int top = 0;
@@ -146,9 +157,11 @@ bool PathDistance::collect(const Vec3& q, double reach2, PathCursor& cursor) con
     if ((q - n.center).norm() - n.radius > reach) continue;
     if (n.left < 0 || top + 2 > 64) {
       for (int i = n.first; i < n.last; ++i) {
-        if (segment_distance2(q, i) > reach2) continue;
+        const double d2 = segment_distance2(q, i);
+        if (d2 > reach2) continue;
         if (cursor.count == PathCursor::kMaxCandidates) return false;
         cursor.segments[static_cast<std::size_t>(cursor.count++)] = i;
+        if (d2 < best2) best2 = d2, cursor.hint = i;
       }
     } else {
       stack[top++] = n.left;

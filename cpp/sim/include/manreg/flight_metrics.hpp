@@ -24,7 +24,8 @@ struct PathCursor {
   Vec3 center = Vec3::Zero();
   double radius2 = -1.0;  // squared; < 0: no candidate set (the next query searches)
   int count = 0;
-  int hint = 0;  // nearest segment of the last full search
+  int hint = 0;  // nearest segment at the last refresh
+  Vec3 last = Vec3::Zero();  // the last query
   std::array<int, kMaxCandidates> segments{};
 };
 
@@ -41,8 +42,8 @@ class PathDistance {
   // The same value, from the cursor's candidates when q is within its radius of its centre.
   // Why exact: with b the distance at the centre c and |q - c| <= rho, d(q) <= b + rho, so
   // every segment as near to q as d(q) is within b + 2 rho of c: the candidates are all the
-  // segments within b + 2 rho of c (plus a rounding margin). Otherwise a full search that
-  // refreshes the cursor (rho = max(b / 8, 2 mm)); more than kMaxCandidates: none kept.
+  // segments within u + 2 rho of c for some u >= b (plus a rounding margin). Otherwise one
+  // tree walk gathers them and their minimum; more than kMaxCandidates: a full search, no set.
   double distance(const Vec3& q, PathCursor& cursor) const noexcept;
   int size() const noexcept { return static_cast<int>(vertices_.size()); }
 
@@ -54,9 +55,10 @@ class PathDistance {
     int left = -1, right = -1;  // children, -1 for a leaf
   };
   int build(int first, int last);
-  // Appends to cursor.segments every segment with squared distance <= reach2 from q; false
-  // (count undefined) when there are more than kMaxCandidates.
-  bool collect(const Vec3& q, double reach2, PathCursor& cursor) const noexcept;
+  // Appends to cursor.segments every segment with squared distance <= reach2 from q, the
+  // smallest in best2 and its segment in cursor.hint; false when there are more than
+  // kMaxCandidates (count and best2 then undefined).
+  bool collect(const Vec3& q, double reach2, PathCursor& cursor, double& best2) const noexcept;
   double segment_distance2(const Vec3& q, int i) const noexcept;
 
   std::vector<Vec3> vertices_;
