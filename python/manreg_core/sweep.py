@@ -645,13 +645,15 @@ def robustness_map(rows: Sequence[Mapping[str, Any]], parameter: str, metric: st
 
 
 def preset(name: str, data_dir: Optional[str] = None) -> SweepSpec:
-    """Named sweeps: paper-robustness (under a minute on two cores)."""
+    """Named sweeps: paper-robustness (400 flights at 1 kHz, the physics of manreg paper) and
+    crazyswarm-wind (9,060 flights at the default 500 Hz)."""
     laws = ("clock", "projection", "time_stretch", "leash", "update_law")
     if name == "paper-robustness":
         return SweepSpec(trajectories=("hold-circle", "figure8"), laws=laws,
                          grid={"hold_time": [0.0, 2.5, 5.0, 7.5, 10.0],
                                "wind_speed": [0.0, 2.0, 4.0, 6.0]},
-                         fixed={"gust": 0.3}, seeds=(0, 1), data_dir=data_dir)
+                         fixed={"gust": 0.3}, seeds=(0, 1), data_dir=data_dir,
+                         physics_rate=1000.0)  # manreg paper's rate: the README's table
     if name == "crazyswarm-wind":
         return SweepSpec(trajectories=("cs:*",), laws=("clock", "projection", "time_stretch", "update_law"),
                          grid={"wind_speed": [0.0, 0.5, 1.0, 1.5, 2.0]}, fixed={"gust": 0.2},
