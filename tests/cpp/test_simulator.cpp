@@ -847,3 +847,25 @@ TEST_CASE("path distance: the cursor's candidates give the full search's value o
   }
   CHECK(queries == 6000);
 }
+
+TEST_CASE("wind: at 500 Hz the gust path is the 1 kHz one, each step's gust the mean of the two 1 ms values") {
+  Wind wind;
+  wind.mean = Vec3(1.5, -0.5, 0.0);
+  wind.gust_intensity = 0.3;
+  wind.seed = 11;
+  const VehicleParams vehicle;
+  DisturbanceSet fine({wind}, vehicle, 1.0 / 1000.0), coarse({wind}, vehicle, 1.0 / 500.0);
+  DisturbanceSet::Boxes boxes{};
+  const Vec3 p(0.0, 0.0, -1.0), v = Vec3::Zero();
+  fine.reset(p, boxes);
+  coarse.reset(p, boxes);
+  for (int k = 0; k < 500; ++k) {
+    const Vec3 first = fine.air_velocity(0) - wind.mean;  // the 1 kHz gust over [2k, 2k + 1] ms
+    fine.end_step(boxes);
+    const Vec3 second = fine.air_velocity(0) - wind.mean;
+    fine.end_step(boxes);
+    const Vec3 expected = wind.mean + (first + second) / 2.0;
+    for (int a = 0; a < 3; ++a) CHECK(coarse.air_velocity(0)[a] == doctest::Approx(expected[a]).epsilon(1e-15));
+    coarse.end_step(boxes);
+  }
+}

@@ -67,14 +67,14 @@ def test_cpp_metrics_at_the_default_500_hz_equal_metrics_py_on_its_full_log():
         assert same(got[key], reference[key]), (key, got[key], reference[key])
 
 
-def test_500_hz_physics_matches_1_khz_on_gust_free_flights():
-    # RK4 at 2 ms against the reference 1 ms (manreg paper's). Without gusts both rates see the
-    # same disturbances and the same noise draws (at the controller's steps), so what differs
-    # is the integration: observed median differences ~1e-12, the largest a few mm or mm/s.
+def test_500_hz_physics_matches_1_khz_flight_by_flight():
+    # RK4 at 2 ms against the reference 1 ms (manreg paper's). Both rates meet the same gust path
+    # (each 2 ms step the mean of its two 1 ms values) and the same noise draws (at the
+    # controller's steps): observed median differences ~1e-8, the largest a few mm or mm/s.
     spec = dict(trajectories=["hold-circle", "figure8", "payload-turn"],
                 laws=["clock", "projection", "update_law"],
                 grid={"wind_speed": [0.0, 2.0], "hold_time": [0.0, 4.0]},
-                fixed={"position_noise": 0.002}, seeds=[0], duration=8.0)
+                fixed={"position_noise": 0.002, "gust": 0.3}, seeds=[0], duration=8.0)
     cells = {rate: sweep.cells(sweep.SweepSpec(physics_rate=rate, **spec)) for rate in (500.0, 1000.0)}
     fast, ref = (sweep.fly_cells(cells[rate], threads=2) for rate in (500.0, 1000.0))
     assert len(fast) == len(ref) == 36

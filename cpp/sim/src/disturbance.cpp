@@ -191,7 +191,10 @@ DisturbanceSet::DisturbanceSet(const std::vector<Disturbance>& list, const Vehic
       WindRuntime r;
       r.config = *w;
       const double correlation_time = w->length_scale / std::max(w->mean.norm(), 1.0);
-      r.decay = std::exp(-dt / correlation_time);
+      // Sub-steps of at most 1 ms (1 us of slack for a rounded dt); h = dt at 1 kHz and above.
+      r.substeps = std::min(kMaxGustSubsteps, std::max(1, static_cast<int>(std::ceil(dt / 1e-3 - 1e-3))));
+      const double h = dt / r.substeps;
+      r.decay = std::exp(-h / correlation_time);
       r.innovation = w->gust_intensity * std::sqrt(std::max(0.0, 1.0 - r.decay * r.decay));
       winds_.push_back(r);
     }
@@ -242,8 +245,11 @@ void DisturbanceSet::reset(const Vec3& vehicle_position, Boxes& boxes) {
   for (auto& w : winds_) {
     w.rng.reseed(w.config.seed);
     w.gust.setZero();
+    for (auto& g : w.path) g.setZero();
     if (w.config.gust_intensity > 0.0) {
-      for (int a = 0; a < 3; ++a) w.gust[a] = w.config.gust_intensity * w.rng.normal();
+      for (int a = 0; a < 3; ++a) w.path[0][a] = w.config.gust_intensity * w.rng.normal();
+      if (w.innovation > 0.0) advance_gust(w, w.path[0], 1);
+      else w.gust = w.path[0];
     }
   }
 }
@@ -368,10 +374,23 @@ void DisturbanceSet::end_step(Boxes& boxes) noexcept {
     }
   }
   for (auto& w : winds_) {
-    if (w.innovation > 0.0) {
-      for (int a = 0; a < 3; ++a) w.gust[a] = w.decay * w.gust[a] + w.innovation * w.rng.normal();
-    }
+    if (w.innovation > 0.0) advance_gust(w, w.path[static_cast<std::size_t>(w.substeps - 1)], 0);
   }
+}
+
+void DisturbanceSet::advance_gust(WindRuntime& w, const Vec3& from, int first) noexcept {
+  Vec3 g = first == 0 ? from : w.path[static_cast<std::size_t>(first - 1)];
+  for (int j = first; j < w.substeps; ++j) {
+    for (int a = 0; a < 3; ++a) g[a] = w.decay * g[a] + w.innovation * w.rng.normal();
+    w.path[static_cast<std::size_t>(j)] = g;
+  }
+  if (w.substeps == 1) {
+    w.gust = w.path[0];
+    return;
+  }
+  Vec3 sum = w.path[0];
+  for (int j = 1; j < w.substeps; ++j) sum += w.path[static_cast<std::size_t>(j)];
+  w.gust = sum / static_cast<double>(w.substeps);
 }
 
 }  // namespace manreg

@@ -56,8 +56,11 @@ struct Payload {
 // vehicle velocity), linear drag. Gusts per axis are the first-order (exponentially
 // correlated) Dryden form: an Ornstein-Uhlenbeck process with standard deviation
 // gust_intensity and correlation time length_scale / V, V = max(|mean|, 1 m/s), discretized
-// exactly at the physics step, seeded. V does not depend on the vehicle, so every controller
-// meets the same gust history for a given seed.
+// exactly on a grid of at most 1 ms, seeded. V does not depend on the vehicle, so every
+// controller meets the same gust history for a given seed. A physics step longer than 1 ms is
+// split into n equal sub-steps of the grid (n = ceil(dt / 1 ms), at most kMaxGustSubsteps) and
+// the gust over the step is their mean: at 500 Hz the gust path is the 1 kHz one, bit for bit,
+// and each step's gust impulse is that of the two 1 kHz steps it spans.
 // The air velocity also enters the simulator's rotor drag (SimulatorConfig.rotor_drag, on by
 // default), which is the Crazyflie's main aerodynamic force; drag_coefficient is an
 // isotropic drag on top of it (0 by default, as rotorpy's parasitic c_D). Without rotor drag,
@@ -191,13 +194,19 @@ class DisturbanceSet {
     BoxContact contact = BoxContact::stuck;
     Vec3 slide_direction = Vec3::Zero();  // horizontal unit vector while sliding
   };
+  static constexpr int kMaxGustSubsteps = 16;
   struct WindRuntime {
     Wind config;
-    double decay = 0.0;       // exp(-dt / correlation time)
+    double decay = 0.0;       // exp(-h / correlation time), h = dt / substeps
     double innovation = 0.0;  // gust_intensity sqrt(1 - decay^2)
-    Vec3 gust = Vec3::Zero();
+    int substeps = 1;
+    std::array<Vec3, kMaxGustSubsteps> path{};  // the gust at t + j h, j < substeps
+    Vec3 gust = Vec3::Zero();  // what acts over this step: the mean of path (path[0] when 1)
     NormalRng rng;
   };
+  // Fills path[first..substeps) by the exact OU step from path[first - 1] (from `from` when
+  // first = 0), then gust.
+  static void advance_gust(WindRuntime& w, const Vec3& from, int first) noexcept;
 
   // Force of the thread on the box (the vehicle gets its opposite).
   Vec3 thread_force_on_box(const PayloadRuntime& payload, const Vec3& p, const Vec3& v,
