@@ -148,7 +148,7 @@ class SweepSpec:
     data_dir: Optional[str] = None
     duration: Optional[float] = None  # s, replaces the scenario's
     # Hz. 500 (the attitude loop's rate) by default: RK4 at 2 ms matches the 1 kHz of
-    # `manreg paper` (docs/sweep.md) at about half the cost; a seed's gusts are the same path.
+    # `manreg paper` (docs/sweep.md) at three quarters of the cost; a seed's gusts are the same path.
     physics_rate: float = 500.0
     metrics_rate: float = 500.0  # Hz, samples measured (500: the SimLog rows of manreg paper)
 
