@@ -63,7 +63,7 @@ PARAMETERS: Dict[str, SweepParam] = {
     "payload_mass": SweepParam(0.0, "kg, a box dragged on a 1.05 m thread; 0 = none", 0.0, 0.02),
     "mass_scale": SweepParam(1.0, "true mass / the controller's", 0.5, 2.0),
     "thrust_scale": SweepParam(1.0, "true thrust / commanded", 0.5, 2.0),
-    "latency": SweepParam(0.0, "s, mocap delay (rounded to the 1 ms physics step)", 0.0, 0.2),
+    "latency": SweepParam(0.0, "s, mocap delay (rounded to the physics step, 2 ms by default)", 0.0, 0.2),
     "position_noise": SweepParam(0.0, "m, std of the mocap position", 0.0, 0.1),
     "velocity_noise": SweepParam(0.0, "m/s, std of the mocap velocity", 0.0, 1.0),
     "gain_scale": SweepParam(1.0, "factor on kp, kd, ki of the position loop", 0.3, 3.0),
@@ -147,7 +147,9 @@ class SweepSpec:
     seeds: Sequence[int] = (0,)
     data_dir: Optional[str] = None
     duration: Optional[float] = None  # s, replaces the scenario's
-    physics_rate: float = 1000.0
+    # Hz. 500 (the attitude loop's rate) by default: RK4 at 2 ms matches the 1 kHz of
+    # `manreg paper` (docs/sweep.md) at three quarters of the cost; a seed's gusts are the same path.
+    physics_rate: float = 500.0
     metrics_rate: float = 500.0  # Hz, samples measured (500: the SimLog rows of manreg paper)
 
 
@@ -641,13 +643,15 @@ def robustness_map(rows: Sequence[Mapping[str, Any]], parameter: str, metric: st
 
 
 def preset(name: str, data_dir: Optional[str] = None) -> SweepSpec:
-    """Named sweeps: paper-robustness (under a minute on two cores)."""
+    """Named sweeps: paper-robustness (400 flights at 1 kHz, the physics of manreg paper) and
+    crazyswarm-wind (9,060 flights at the default 500 Hz)."""
     laws = ("clock", "projection", "time_stretch", "leash", "update_law")
     if name == "paper-robustness":
         return SweepSpec(trajectories=("hold-circle", "figure8"), laws=laws,
                          grid={"hold_time": [0.0, 2.5, 5.0, 7.5, 10.0],
                                "wind_speed": [0.0, 2.0, 4.0, 6.0]},
-                         fixed={"gust": 0.3}, seeds=(0, 1), data_dir=data_dir)
+                         fixed={"gust": 0.3}, seeds=(0, 1), data_dir=data_dir,
+                         physics_rate=1000.0)  # manreg paper's rate: the README's table
     if name == "crazyswarm-wind":
         return SweepSpec(trajectories=("cs:*",), laws=("clock", "projection", "time_stretch", "update_law"),
                          grid={"wind_speed": [0.0, 0.5, 1.0, 1.5, 2.0]}, fixed={"gust": 0.2},
@@ -711,6 +715,8 @@ def add_parser(sub) -> None:
     p.add_argument("--design-seed", type=int, default=0)
     p.add_argument("--seeds", type=int, default=None, metavar="N", help="seeds 0..N-1 (default 1)")
     p.add_argument("--duration", type=float, default=None, help="s, replaces each scenario's length")
+    p.add_argument("--physics-rate", type=float, default=None, choices=(500.0, 1000.0, 2000.0),
+                   help="Hz (default 500; 1000 is manreg paper's)")
     p.add_argument("--data", default=None, metavar="DIR",
                    help="folder of Crazyswarm CSV files (default: the bundled tests/data/crazyswarm)")
     p.add_argument("--out", default="manreg-sweep", help="output folder (resumes what is there)")
@@ -781,6 +787,8 @@ def spec_from_args(args) -> SweepSpec:
         spec.seeds = tuple(range(args.seeds))
     if args.duration is not None:
         spec.duration = args.duration
+    if args.physics_rate is not None:
+        spec.physics_rate = args.physics_rate
     return spec
 
 

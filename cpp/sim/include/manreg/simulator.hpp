@@ -175,6 +175,8 @@ class Simulator {
   double time() const noexcept { return static_cast<double>(step_count_) * dt_; }
   long step_count() const noexcept { return step_count_; }
   RigidBodyState state() const noexcept;
+  // The integrated state itself (unit quaternion): no R formed.
+  const RigidBody::State& body_state() const noexcept { return body_; }
   const Vec4& motor_forces() const noexcept { return motor_force_; }  // N, after thrust_scale
   bool motor_saturated() const noexcept { return motor_saturated_; }  // a motor at its limit
   const ControlOutput& control_output() const noexcept { return control_; }
@@ -217,6 +219,7 @@ class Simulator {
   double motor_decay_half_ = 0.0;  // exp(-dt / (2 T)), 0 without lag
   double motor_decay_full_ = 0.0;
   double cos_max_tilt_ = 0.0;  // cos(config_.max_tilt_crash)
+  double max_distance2_ = 0.0, max_speed2_ = 0.0;  // squared limits, just inside
   bool has_disturbance_state_ = false;  // any hold, payload or wind (begin_step / end_step)
   // RK4 weights of dt_: h/2, h, h/6 per packed coordinate (see simulator.cpp).
   Eigen::Matrix<double, 14, 1> rk_half_ = Eigen::Matrix<double, 14, 1>::Zero();
