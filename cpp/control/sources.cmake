@@ -12,4 +12,6 @@ set(MANREG_CONTROL_SOURCES
   ${MANREG_CONTROL_DIR}/src/projection.cpp
   ${MANREG_CONTROL_DIR}/src/reference_time.cpp
   ${MANREG_CONTROL_DIR}/src/trajectory.cpp
+  ${MANREG_CONTROL_DIR}/src/trajectory_data.cpp
+  ${MANREG_CONTROL_DIR}/src/trajectory_factories.cpp
   ${MANREG_CONTROL_DIR}/src/vehicle.cpp)

@@ -1,0 +1,321 @@
+// Trajectory factories: the analytic curves (circle, line, hover, lemniscate), piecewise
+// polynomials, and turns built from Hermite pieces.
+#include "manreg/trajectory.hpp"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "trajectory_internal.hpp"
+
+namespace manreg {
+
+using namespace trajectory_internal;
+
+namespace {
+
+// The coefficients of the degree-9 polynomial on [0, T] with the given p..s at both ends
+// (per channel, end[k] = k-th derivative).
+void hermite9(double T, const double* start, const double* end, double* c) {
+  // Normalized time x = t / T: q^(k) = T^k p^(k).
+  double q0[5], q1[5];
+  double Tk = 1.0;
+  for (int k = 0; k < 5; ++k) {
+    q0[k] = start[k] * Tk;
+    q1[k] = end[k] * Tk;
+    Tk *= T;
+  }
+  double b[10];
+  double factorial = 1.0;
+  for (int k = 0; k < 5; ++k) {
+    b[k] = q0[k] / factorial;
+    factorial *= (k + 1);
+  }
+  // Rows: k-th derivative at x = 1 of sum_i b_i x^i, unknowns b5..b9.
+  Eigen::Matrix<double, 5, 5> A;
+  Eigen::Matrix<double, 5, 1> rhs;
+  for (int k = 0; k < 5; ++k) {
+    double known = 0.0;
+    for (int i = k; i < 5; ++i) {
+      double f = 1.0;
+      for (int m = 0; m < k; ++m) f *= (i - m);
+      known += b[i] * f;
+    }
+    rhs(k) = q1[k] - known;
+    for (int i = 5; i < 10; ++i) {
+      double f = 1.0;
+      for (int m = 0; m < k; ++m) f *= (i - m);
+      A(k, i - 5) = f;
+    }
+  }
+  const Eigen::Matrix<double, 5, 1> hi = A.fullPivLu().solve(rhs);
+  for (int i = 5; i < 10; ++i) b[i] = hi(i - 5);
+  double Ti = 1.0;
+  for (int i = 0; i < 10; ++i) {
+    c[i] = b[i] / Ti;
+    Ti *= T;
+  }
+}
+
+
+// A 3-D Hermite piece: p, v, a, j, s at both ends, constant yaw.
+void add_hermite_piece(PieceList& list, double T, const Vec3 (&start)[5], const Vec3 (&end)[5],
+                       double yaw) {
+  double* piece = list.add(T);
+  for (int ch = 0; ch < 3; ++ch) {
+    double s[5], e[5];
+    for (int k = 0; k < 5; ++k) {
+      s[k] = start[k](ch);
+      e[k] = end[k](ch);
+    }
+    hermite9(T, s, e, piece + ch * kC);
+  }
+  piece[3 * kC] = yaw;
+}
+
+// Path length of a planar piece over [0, T] (composite Simpson on the speed, smooth).
+double piece_length(const double* piece, double T) {
+  constexpr int n = 256;
+  double sum = 0.0;
+  for (int i = 0; i <= n; ++i) {
+    const double t = T * i / n;
+    Vec3 v;
+    for (int ch = 0; ch < 3; ++ch) {
+      double d[2];
+      horner_jet<1>(piece + ch * kC, t, d);
+      v(ch) = d[1];
+    }
+    const double w = (i == 0 || i == n) ? 1.0 : (i % 2 ? 4.0 : 2.0);
+    sum += w * v.norm();
+  }
+  return sum * T / (3.0 * n);
+}
+
+void add_straight_piece(PieceList& list, const Vec3& from, const Vec3& velocity, double T,
+                        double yaw) {
+  double* piece = list.add(T);
+  for (int ch = 0; ch < 3; ++ch) {
+    piece[ch * kC] = from(ch);
+    piece[ch * kC + 1] = velocity(ch);
+  }
+  piece[3 * kC] = yaw;
+}
+
+}  // namespace
+
+// ---------------------------------------------------------------- analytic factories
+
+Trajectory Trajectory::circle(const Vec3& center, double radius, double speed, double yaw,
+                              double phase, int direction) {
+  const std::string w = "circle";
+  require_finite(w, "center", center);
+  require_positive(w, "radius", radius);
+  require_positive(w, "speed", speed);
+  require_finite(w, "yaw", yaw);
+  require_finite(w, "phase", phase);
+  if (direction != 1 && direction != -1)
+    fail(w, "direction must be +1 or -1, got " + std::to_string(direction));
+  Trajectory t;
+  t.kind_ = Kind::circle;
+  t.periodic_ = true;
+  t.origin_ = center;
+  t.radius_ = radius;
+  t.rate_ = direction * speed / radius;
+  t.phase_ = phase;
+  t.yaw_ = yaw;
+  t.duration_ = 2.0 * kPi * radius / speed;
+  t.check_evaluable(w);
+  return t;
+}
+
+Trajectory Trajectory::line(const Vec3& start, const Vec3& end, double speed, double yaw) {
+  const std::string w = "line";
+  require_finite(w, "start", start);
+  require_finite(w, "end", end);
+  require_positive(w, "speed", speed);
+  require_finite(w, "yaw", yaw);
+  const double length = (end - start).norm();
+  if (!(length > 0.0) || !std::isfinite(length))
+    fail(w, "end must differ from start (length " + num(length) + ")");
+  Trajectory t;
+  t.kind_ = Kind::line;
+  t.periodic_ = false;
+  t.origin_ = start;
+  t.direction_ = (end - start) / length;
+  t.rate_ = speed;
+  t.yaw_ = yaw;
+  t.duration_ = length / speed;
+  t.check_evaluable(w);
+  return t;
+}
+
+Trajectory Trajectory::hover(const Vec3& point, double yaw, double duration) {
+  const std::string w = "hover";
+  require_finite(w, "point", point);
+  require_finite(w, "yaw", yaw);
+  if (!(duration > 0.0)) fail(w, "duration must be positive (inf: periodic), got " + num(duration));
+  const bool periodic = std::isinf(duration);
+  std::vector<double> coefficients(kCh * kC, 0.0);
+  for (int c = 0; c < 3; ++c) coefficients[c * kC] = point[c];
+  coefficients[3 * kC] = yaw;
+  return piecewise_polynomial({periodic ? 1.0 : duration}, coefficients, periodic);
+}
+
+Trajectory Trajectory::lemniscate(const Vec3& center, double half_length_x, double half_width_y,
+                                  double period, double yaw) {
+  const std::string w = "lemniscate";
+  require_finite(w, "center", center);
+  require_positive(w, "half_length_x", half_length_x);
+  require_positive(w, "half_width_y", half_width_y);
+  require_positive(w, "period", period);
+  require_finite(w, "yaw", yaw);
+  Trajectory t;
+  t.kind_ = Kind::lemniscate;
+  t.periodic_ = true;
+  t.origin_ = center;
+  t.ax_ = half_length_x;
+  t.ay_ = half_width_y;
+  t.rate_ = 2.0 * kPi / period;
+  t.yaw_ = yaw;
+  t.duration_ = period;
+  t.check_evaluable(w);
+  return t;
+}
+
+// ---------------------------------------------------------------- piecewise polynomials
+
+Trajectory Trajectory::piecewise_polynomial(const std::vector<double>& durations,
+                                            const std::vector<double>& coefficients,
+                                            bool periodic) {
+  const std::string w = "piecewise_polynomial";
+  if (durations.empty()) fail(w, "durations must not be empty");
+  for (std::size_t i = 0; i < durations.size(); ++i)
+    if (!(std::isfinite(durations[i]) && durations[i] > 0.0))
+      fail(w, "durations[" + std::to_string(i) + "] must be positive and finite, got " +
+                  num(durations[i]));
+  const std::size_t expected = durations.size() * kCh * kC;
+  if (coefficients.size() != expected)
+    fail(w, "coefficients must have " + std::to_string(expected) + " entries (" +
+                std::to_string(durations.size()) + " pieces x 4 channels x 10 powers), got " +
+                std::to_string(coefficients.size()));
+  for (std::size_t i = 0; i < coefficients.size(); ++i)
+    if (!std::isfinite(coefficients[i]))
+      fail(w, "coefficients[" + std::to_string(i) + "] (piece " + std::to_string(i / (kCh * kC)) +
+                  ", channel " + std::to_string(i / kC % kCh) + ", power " +
+                  std::to_string(i % kC) + ") must be finite, got " + num(coefficients[i]));
+  Trajectory t;
+  t.kind_ = Kind::piecewise_polynomial;
+  t.periodic_ = periodic;
+  t.durations_ = durations;
+  t.coefficients_ = coefficients;
+  t.breaks_.resize(durations.size() + 1);
+  t.breaks_[0] = 0.0;
+  for (std::size_t i = 0; i < durations.size(); ++i)
+    t.breaks_[i + 1] = t.breaks_[i] + durations[i];
+  t.duration_ = t.breaks_.back();
+  if (!std::isfinite(t.duration_)) fail(w, "the total duration must be finite");
+  t.check_evaluable(w);
+
+  if (periodic) {
+    // The state must close: p, v, a at the end equal those at the start; yaw modulo 2 pi.
+    // The tolerance admits files printed with 6 decimals (Crazyswarm), not real gaps.
+    FlatOutput first, last;
+    t.evaluate_inside(0.0, first);
+    t.evaluate_inside(t.duration_, last);
+    const Vec3 ends[3][2] = {{first.p, last.p}, {first.v, last.v}, {first.a, last.a}};
+    const char* names[3] = {"position", "velocity", "acceleration"};
+    for (int k = 0; k < 3; ++k) {
+      const double scale = 1.0 + std::max(ends[k][0].norm(), ends[k][1].norm());
+      const double gap = (ends[k][0] - ends[k][1]).norm();
+      if (!(gap <= 1e-4 * scale))
+        fail(w, std::string("periodic curve does not close: ") + names[k] + " jumps by " +
+                    num(gap) + " across the wrap");
+    }
+    const double yaw_gap = std::abs(wrap_angle(last.yaw - first.yaw));
+    const double rate_gap = std::abs(last.yaw_rate - first.yaw_rate);
+    if (!(yaw_gap <= 1e-4) || !(rate_gap <= 1e-4 * (1.0 + std::abs(first.yaw_rate))))
+      fail(w, "periodic curve does not close: yaw jumps by " + num(yaw_gap) +
+                  " rad, yaw rate by " + num(rate_gap) + " rad/s across the wrap");
+  }
+  return t;
+}
+
+// ---------------------------------------------------------------- turn
+
+Trajectory Trajectory::turn(const Vec3& start, double heading, double turn_angle, double speed,
+                            double leg_in, double leg_out, double corner_radius,
+                            double ramp_time, double yaw) {
+  const std::string w = "turn";
+  require_finite(w, "start", start);
+  require_finite(w, "heading", heading);
+  require_finite(w, "turn_angle", turn_angle);
+  const double angle = std::abs(turn_angle);
+  if (!(angle > 1e-9 && angle < kPi - 1e-6))
+    fail(w, "turn_angle must satisfy 0 < |turn_angle| < pi, got " + num(turn_angle));
+  require_positive(w, "speed", speed);
+  require_positive(w, "leg_in", leg_in);
+  require_positive(w, "leg_out", leg_out);
+  require_positive(w, "corner_radius", corner_radius);
+  require_positive(w, "ramp_time", ramp_time);
+  require_finite(w, "yaw", yaw);
+
+  // NED: heading 0 = north (+x), pi/2 = east (+y); a positive turn goes clockwise from above.
+  const Vec3 d1(std::cos(heading), std::sin(heading), 0.0);
+  const Vec3 d2(std::cos(heading + turn_angle), std::sin(heading + turn_angle), 0.0);
+  const double ramp_length = 0.5 * speed * ramp_time;  // symmetric speed ramp
+  const double cut = corner_radius * std::tan(0.5 * angle);  // vertex to corner ends
+  const double straight_in = leg_in - ramp_length - cut;
+  const double straight_out = leg_out - ramp_length - cut;
+  const double tol = 1e-9 * (1.0 + leg_in + leg_out);
+  if (straight_in < -tol)
+    fail(w, "leg_in = " + num(leg_in) + " is shorter than the ramp (" + num(ramp_length) +
+                ") plus the corner cut (" + num(cut) + ")");
+  if (straight_out < -tol)
+    fail(w, "leg_out = " + num(leg_out) + " is shorter than the ramp (" + num(ramp_length) +
+                ") plus the corner cut (" + num(cut) + ")");
+
+  const Vec3 vertex = start + leg_in * d1;
+  const Vec3 finish = vertex + leg_out * d2;
+  const Vec3 zero = Vec3::Zero();
+  PieceList list;
+
+  // Ramp up from rest.
+  const Vec3 ramp_in_end = start + ramp_length * d1;
+  add_hermite_piece(list, ramp_time, {start, zero, zero, zero, zero},
+                    {ramp_in_end, speed * d1, zero, zero, zero}, yaw);
+  if (straight_in > tol)
+    add_straight_piece(list, ramp_in_end, speed * d1, straight_in / speed, yaw);
+  // Corner: a Hermite piece between the tangent points of the arc of radius corner_radius.
+  // Zero acceleration at its ends makes it longer than the arc (it lies between the arc and
+  // the vertex), so the duration starts from the arc's and is then fitted to the piece's
+  // own length: the mean speed is `speed`, and the speed stays within ~1% of it (90 deg).
+  const Vec3 corner_in = vertex - cut * d1;
+  const Vec3 corner_out = vertex + cut * d2;
+  const Vec3 corner_start[5] = {corner_in, speed * d1, zero, zero, zero};
+  const Vec3 corner_end[5] = {corner_out, speed * d2, zero, zero, zero};
+  double corner_time = corner_radius * angle / speed;
+  {
+    PieceList trial;
+    for (int iteration = 0; iteration < 60; ++iteration) {
+      trial = PieceList{};
+      add_hermite_piece(trial, corner_time, corner_start, corner_end, yaw);
+      const double next = piece_length(trial.coefficients.data(), corner_time) / speed;
+      const bool converged = std::abs(next - corner_time) <= 1e-13 * corner_time;
+      corner_time = next;  // contraction: the length grows slowly with the duration
+      if (converged) break;
+    }
+  }
+  add_hermite_piece(list, corner_time, corner_start, corner_end, yaw);
+  if (straight_out > tol)
+    add_straight_piece(list, corner_out, speed * d2, straight_out / speed, yaw);
+  // Ramp down to rest.
+  const Vec3 ramp_out_start = finish - ramp_length * d2;
+  add_hermite_piece(list, ramp_time, {ramp_out_start, speed * d2, zero, zero, zero},
+                    {finish, zero, zero, zero, zero}, yaw);
+
+  return piecewise_polynomial(list.durations, list.coefficients, false);
+}
+
+}  // namespace manreg

@@ -1,0 +1,75 @@
+// Internals shared by the trajectory sources (trajectory.cpp: checks and evaluation;
+// trajectory_factories.cpp: analytic curves, turns, piecewise polynomials;
+// trajectory_data.cpp: Crazyswarm files and sampled splines). Not installed.
+#pragma once
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "manreg/trajectory.hpp"
+#include "require.hpp"
+
+namespace manreg::trajectory_internal {
+
+constexpr int kC = Trajectory::kCoefficients;
+constexpr int kCh = Trajectory::kChannels;
+
+// The trajectory checks (require.hpp) say "Trajectory::<where>: <what>", numbers in their
+// shortest form (1e+200, not 9.9999999999999997e+199).
+inline std::string num(double x) { return detail::shortest(x); }
+
+[[noreturn]] inline void fail(const std::string& where, const std::string& what) {
+  detail::fail("Trajectory::", where, ": ", what);
+}
+
+inline void require_finite(const std::string& where, const char* name, double x) {
+  if (!std::isfinite(x)) fail(where, std::string(name) + " must be finite, got " + num(x));
+}
+
+inline void require_positive(const std::string& where, const char* name, double x) {
+  if (!(std::isfinite(x) && x > 0.0))
+    fail(where, std::string(name) + " must be positive and finite, got " + num(x));
+}
+
+inline void require_finite(const std::string& where, const char* name, const Vec3& v) {
+  if (!v.allFinite())
+    fail(where, std::string(name) + " must be finite, got [" + num(v.x()) + ", " + num(v.y()) +
+                    ", " + num(v.z()) + "]");
+}
+
+// Value and derivatives 0..Order of sum_i c[i] t^i by repeated synthetic division:
+// acc[k] ends as the k-th Taylor coefficient at t.
+template <int Order>
+inline void horner_jet(const double* c, double t, double* d) noexcept {
+  double acc[Order + 1] = {};
+  for (int i = kC - 1; i >= 0; --i) {
+    for (int k = Order; k >= 1; --k) acc[k] = acc[k] * t + acc[k - 1];
+    acc[0] = acc[0] * t + c[i];
+  }
+  double factorial = 1.0;
+  for (int k = 0; k <= Order; ++k) {
+    d[k] = acc[k] * factorial;
+    factorial *= static_cast<double>(k + 1);
+  }
+}
+
+// Builder for piecewise polynomials: appends pieces in order.
+struct PieceList {
+  std::vector<double> durations;
+  std::vector<double> coefficients;
+
+  double* add(double duration) {
+    durations.push_back(duration);
+    coefficients.resize(coefficients.size() + kCh * kC, 0.0);
+    return coefficients.data() + coefficients.size() - kCh * kC;
+  }
+};
+
+
+// One polynomial piece: its duration within the bounds and each channel's jet within
+// kMaxMagnitude. `what` names the piece in the message ("piece 3", "file.csv:7").
+void check_piece(const std::string& where, const std::string& what, const double* piece,
+                 double T);
+
+}  // namespace manreg::trajectory_internal
