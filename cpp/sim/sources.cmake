@@ -5,4 +5,5 @@ set(MANREG_SIM_SOURCES
   ${MANREG_SIM_DIR}/src/disturbance.cpp
   ${MANREG_SIM_DIR}/src/flight_metrics.cpp
   ${MANREG_SIM_DIR}/src/mixer.cpp
-  ${MANREG_SIM_DIR}/src/simulator.cpp)
+  ${MANREG_SIM_DIR}/src/simulator.cpp
+  ${MANREG_SIM_DIR}/src/simulator_config.cpp)
