@@ -7,7 +7,11 @@ set(MANREG_CONTROL_SOURCES
   ${MANREG_CONTROL_DIR}/src/feedback_linearization.cpp
   ${MANREG_CONTROL_DIR}/src/gains.cpp
   ${MANREG_CONTROL_DIR}/src/model.cpp
+  ${MANREG_CONTROL_DIR}/src/branch_and_bound.cpp
   ${MANREG_CONTROL_DIR}/src/projection.cpp
+  ${MANREG_CONTROL_DIR}/src/projection_refine.cpp
+  ${MANREG_CONTROL_DIR}/src/projection_table.cpp
+  ${MANREG_CONTROL_DIR}/src/projection_tube.cpp
   ${MANREG_CONTROL_DIR}/src/reference_time.cpp
   ${MANREG_CONTROL_DIR}/src/trajectory.cpp
   ${MANREG_CONTROL_DIR}/src/vehicle.cpp)

@@ -193,7 +193,7 @@ TEST_CASE("C API: bad buffers and configurations give an error code naming the v
   fails(good, bad, MANREG_ERROR_BAD_CONFIG, "config.offset_ned[0] = inf");
   bad = config;
   bad.table_size = -3;
-  fails(good, bad, MANREG_ERROR_BAD_CONFIG, "table_size must be 0 (auto) or in [8, ");
+  fails(good, bad, MANREG_ERROR_BAD_CONFIG, "table_size = -3: must be 0 (auto) or in [8, ");
   bad = config;
   bad.max_gap = std::numeric_limits<double>::quiet_NaN();
   fails(good, bad, MANREG_ERROR_BAD_CONFIG, "config.max_gap = nan");

@@ -11,6 +11,16 @@
 
 namespace manreg {
 
+class Projector;
+namespace projection {  // the projector's parts (cpp/control/src)
+struct Table;
+struct Refine;
+struct BranchAndBound;
+struct Tube;
+struct SampleJets;
+struct TubeGrid;
+}  // namespace projection
+
 enum class ProjectionStatus : std::uint8_t {
   converged = 0,        // interior minimum, |g| and |delta tau| small
   clamped_start,        // finite maneuver, KKT at tau = 0
@@ -107,8 +117,21 @@ class Projector {
   double table_spacing() const noexcept { return spacing_; }
 
  private:
-  struct Detail;  // the scan, Newton and table helpers (projection.cpp)
-  friend struct Detail;
+  friend struct projection::Table;           // the sample table and its scan
+  friend struct projection::Refine;          // the exact cost, Newton on it, knots
+  friend struct projection::BranchAndBound;  // the global search's certificate
+  friend struct projection::Tube;            // the warm answer's certificate
+
+  // The constructor's build steps, in order (projection_table.cpp, projection_tube.cpp).
+  void build_metric(const Mat7& P);  // checks P, splits off yaw
+  void find_knots();                 // where the state jumps; checks the duration
+  void size_table();                 // size, spacing, storage, the warm window
+  projection::SampleJets fill_samples();  // the whitened samples
+  void bound_intervals();            // speed, acceleration, yaw rate per interval
+  void bound_blocks();               // knot jumps, block and group radii
+  void build_tube(const projection::SampleJets& jets);  // the uniqueness tube
+  projection::TubeGrid tube_grid(const projection::SampleJets& jets);
+  Vec7 whiten(const Vec7& tangent) const;  // a tangent in the table's coordinates
 
   Trajectory trajectory_;
   Mat7 P_;

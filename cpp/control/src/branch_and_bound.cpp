@@ -1,0 +1,214 @@
+// The branch-and-bound's search over the table intervals (bounds: branch_and_bound.hpp).
+#include "branch_and_bound.hpp"
+
+#include "projection_refine.hpp"
+
+namespace manreg::projection {
+
+struct BranchAndBound::Search {
+  const Projector& s;
+  const Vec7& z;
+  Solve& best;
+  int& evaluations;
+  int used = 0;
+  bool capped = false;
+  double rel = 0.0, abs = 0.0, threshold = 0.0;
+  // Table intervals done - 1 and done: Newton found a critical point in them and the cost
+  // is convex on both, so it is their minimum (-1: none).
+  int done = -1;
+
+  void offer(const Point& p, ProjectionStatus status) noexcept {
+    if (!(p.cost < best.p.cost)) return;
+    best.p = p;
+    best.status = status;
+    threshold = best.p.cost - rel * best.p.cost - abs;
+  }
+  End eval(double tau) noexcept {
+    Point p;
+    Refine::evaluate(s, z, tau, p);
+    ++evaluations;
+    ++used;
+    offer(p, ProjectionStatus::converged);
+    return End{tau, p.cost, s.yaw_scale_ * p.ey, p.cp};
+  }
+
+  // Every point of the knot-free [a, b] (table interval k) that may beat the threshold.
+  void node(const End& a0, const End& b0, int k) noexcept {
+    struct Pair {
+      End a, b;
+    };
+    Pair stack[96];
+    int top = 0;
+    stack[top++] = Pair{a0, b0};
+    const double Y = s.interval_yaw_rate_[static_cast<std::size_t>(k)];
+    while (top > 0) {
+      const Pair n = stack[--top];
+      const Kink kk = kink(s, n.a, n.b, Y);
+      if (!(node_bound(s, n.a, n.b, k, kk) < threshold)) continue;
+      if (used >= kProjectionEvaluationCap) {
+        capped = true;
+        return;
+      }
+      if (kk == Kink::none && convex(s, n.a, n.b, k)) {
+        // One minimum here: Newton with both edges as clamps finds it.
+        const Solve r = Refine::newton(s, z, 0.5 * (n.a.tau + n.b.tau), n.a.tau, n.b.tau, true, true,
+                               std::max(s.options_.max_iterations, kPolishIterations));
+        evaluations += r.evaluations;
+        used += r.evaluations;
+        if (r.status != ProjectionStatus::not_converged) {
+          offer(r.p, ProjectionStatus::converged);
+          continue;
+        }
+      }
+      const double mid = 0.5 * (n.a.tau + n.b.tau);
+      if (!(mid > n.a.tau && mid < n.b.tau) || top + 2 > 96) continue;  // resolved to an ulp
+      const End m = eval(mid);
+      stack[top++] = Pair{m, n.b};
+      stack[top++] = Pair{n.a, m};
+    }
+  }
+
+  // Table interval k = [tau_k, tau_k+1], cut at floor and at the knots inside it.
+  void interval(int k, const End& ea, const End& eb, double floor) noexcept {
+    if (!(eb.tau > floor)) return;
+    const double L = s.interval_speed_[static_cast<std::size_t>(k)];
+    auto first = std::upper_bound(s.knots_.begin(), s.knots_.end(), ea.tau);
+    auto last = first;
+    double jump = 0.0;
+    while (last != s.knots_.end() && *last <= eb.tau) {
+      jump += s.knot_jump_[static_cast<std::size_t>(last - s.knots_.begin())];
+      ++last;
+    }
+    const bool cut = ea.tau < floor;
+    if (first == last && !cut) {
+      node(ea, eb, k);
+      return;
+    }
+    // A coarse bound first: every point is within L w of an end on its own piece, plus
+    // the jumps between.
+    const double w = eb.tau - ea.tau;
+    const double d = std::sqrt(std::min(lattice_cost(s, ea), lattice_cost(s, eb))) - L * w - jump;
+    if (d > 0.0 && !(d * d < threshold)) return;
+    End start = cut ? eval(floor) : ea;
+    for (auto kn = first; kn != last; ++kn) {
+      if (!(*kn > start.tau)) continue;
+      const End left = eval(std::nextafter(*kn, -kInf));
+      if (left.tau >= start.tau) node(start, left, k);
+      if (*kn >= eb.tau) return;  // the sample at tau_k+1 is the right side
+      start = eval(*kn);
+    }
+    node(start, eb, k);
+  }
+
+  // The intervals of the blocks the pruned scan kept (its cutoff is above the threshold,
+  // its radii the same), whose smallest sample is near enough: an interval is skipped when
+  // min(ca, cb) >= (sqrt(threshold) + L h + jumps)^2 (the Lipschitz bound).
+  void run_kept(const Table::Query& q, const Table::Scan& scan) noexcept {
+    const int N = s.table_size_;
+    const bool periodic = s.trajectory_.periodic();
+    const int intervals = periodic ? N : N - 1;
+    const double T = s.trajectory_.duration();
+    auto tau_of = [&](int i) { return i >= N || (!periodic && i == N - 1) ? T : i * s.spacing_; };
+    for (int j = 0; j < scan.kept_count && !capped; ++j) {
+      if (!(threshold > 0.0)) return;
+      const int b = scan.kept[j];
+      const int b0 = b * kPruneBlock, b1 = std::min(b0 + kPruneBlock, intervals);
+      // With m = min(ca, cb): skipped when m >= lip (the Lipschitz bound), or, where m is
+      // below kinkless (then no yaw kink can be inside: |dy| <= sqrt(m)), when m >= quad
+      // (the curvature bound, increasing in m: root of x^2 - B x - C = threshold).
+      const double h = s.spacing_, sq = std::sqrt(threshold);
+      const double L = s.bound_block_speed_[static_cast<std::size_t>(b)];
+      const double A = s.bound_block_accel_[static_cast<std::size_t>(b)];
+      const double Y = s.bound_block_yaw_rate_[static_cast<std::size_t>(b)];
+      const double reach = sq + L * h + s.max_interval_jump_;
+      const double lip = reach * reach;
+      const double B = 0.25 * A * h * h, C = 0.25 * (L * L + L * h * A) * h * h;
+      const double root = 0.5 * (B + std::sqrt(B * B + 4.0 * (C + threshold)));
+      const double quad = s.max_interval_jump_ > 0.0 ? kInf : root * root * (1.0 + 1e-12);
+      const double open = std::max(0.0, kPi * s.yaw_scale_ - Y * h);
+      const double kinkless = open * open;
+      auto near = [&](double m) { return m < lip && !(m < kinkless && m >= quad); };
+      // Every interval's min(ca, cb) is at least the smallest sample of the block and the
+      // next block's first (the last interval's right end).
+      const double lowest = std::min(scan.kept_min[j], Table::sample_cost(s, q, b1 >= N ? 0 : b1));
+      if (!(lowest < lip) || (lowest >= quad && lip <= kinkless)) continue;
+      double ca = Table::sample_cost(s, q, b0);
+      for (int k = b0; k < b1 && !capped; ++k) {
+        const double cb = Table::sample_cost(s, q, k + 1 >= N ? 0 : k + 1);
+        const bool keep = near(std::min(ca, cb));
+        ca = cb;
+        if (!keep) continue;
+        const End ea = sample_end(s, q, k, tau_of(k)), eb = sample_end(s, q, k + 1, tau_of(k + 1));
+        if (k == done - 1 || k == done) continue;  // certified by the polish
+        interval(k, ea, eb, -kInf);
+      }
+    }
+  }
+
+  // All table intervals, skipping the blocks and groups that the triangle inequality
+  // puts above the threshold.
+  void run(const Table::Query& q, double floor) noexcept {
+    const int N = s.table_size_;
+    const bool periodic = s.trajectory_.periodic();
+    const int intervals = periodic ? N : N - 1;
+    const double T = s.trajectory_.duration();
+    auto tau_of = [&](int i) { return i >= N || (!periodic && i == N - 1) ? T : i * s.spacing_; };
+    auto below = [&](int i, double radius) {
+      const double d = std::sqrt(lattice_cost(s, sample_end(s, q, i, tau_of(i)))) - radius;
+      return d <= 0.0 || d * d < threshold;
+    };
+    constexpr int kGroupIntervals = kPruneBlock * kPruneGroup;
+    const int groups = static_cast<int>(s.bound_group_radius_.size());
+    for (int g = 0; g < groups && !capped; ++g) {
+      if (!(threshold > 0.0)) return;
+      const int g0 = g * kGroupIntervals;
+      if (tau_of(std::min(g0 + kGroupIntervals, intervals)) <= floor) continue;
+      if (!below(g0, s.bound_group_radius_[static_cast<std::size_t>(g)])) continue;
+      for (int b = g * kPruneGroup; b < std::min((g + 1) * kPruneGroup,
+                                                  static_cast<int>(s.bound_block_radius_.size())); ++b) {
+        const int b0 = b * kPruneBlock, b1 = std::min(b0 + kPruneBlock, intervals);
+        if (tau_of(b1) <= floor) continue;
+        if (!below(b0, s.bound_block_radius_[static_cast<std::size_t>(b)])) continue;
+        End ea = sample_end(s, q, b0, tau_of(b0));
+        for (int k = b0; k < b1 && !capped; ++k) {
+          const End eb = sample_end(s, q, k + 1, tau_of(k + 1));
+          // Quick Lipschitz test before the full bound.
+          const double L = s.interval_speed_[static_cast<std::size_t>(k)];
+          const double lip = 0.5 * (std::sqrt(lattice_cost(s, ea)) + std::sqrt(lattice_cost(s, eb)) -
+                                    L * (eb.tau - ea.tau)) -
+                             s.max_interval_jump_;
+          if (lip <= 0.0 || lip * lip < threshold) interval(k, ea, eb, floor);
+          ea = eb;
+        }
+      }
+    }
+  }
+};
+
+bool BranchAndBound::certify(const Projector& s, const Vec7& z, const Table::Query& q,
+                             const Table::Scan& scan, Solve& best, int& evaluations,
+                             double floor, int polished) noexcept {
+  Search search{s, z, best, evaluations};
+  if (polished >= 1 && polished + 1 < s.table_size_ &&
+      (s.knots_.empty() || std::upper_bound(s.knots_.begin(), s.knots_.end(), Table::sample_tau(s, polished - 1)) ==
+                               std::upper_bound(s.knots_.begin(), s.knots_.end(), Table::sample_tau(s, polished + 1)))) {
+    bool ok = true;
+    for (int k = polished - 1; k <= polished && ok; ++k) {
+      const End ea = sample_end(s, q, k, Table::sample_tau(s, k)), eb = sample_end(s, q, k + 1, Table::sample_tau(s, k + 1));
+      ok = convex(s, ea, eb, k) &&
+           kink(s, ea, eb, s.interval_yaw_rate_[static_cast<std::size_t>(k)]) == Kink::none;
+    }
+    if (ok) search.done = polished;
+  }
+  search.rel = std::max(s.options_.hysteresis, kProjectionRelativeTolerance);
+  search.abs = kProjectionAbsoluteTolerance * (1.0 + z.dot(s.P_ * z));
+  search.threshold = best.p.cost - search.rel * best.p.cost - search.abs;
+  if (!(search.abs < kInf)) return true;
+  if (!scan.kept_all && !s.yaw_coupled_ && !(floor > 0.0))
+    search.run_kept(q, scan);
+  else
+    search.run(q, floor);
+  return !search.capped;
+}
+
+}  // namespace manreg::projection

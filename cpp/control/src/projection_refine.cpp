@@ -1,0 +1,62 @@
+// The one-sided limits at knots and the polish of a table candidate (projection_refine.hpp).
+#include "projection_refine.hpp"
+
+#include "projection_table.hpp"
+
+namespace manreg::projection {
+
+void Refine::check_knots(const Projector& s, const Vec7& z, double lo, double hi,
+                         Solve& out) noexcept {
+  if (s.knots_.empty() || !(hi >= lo)) return;
+  const double T = s.trajectory_.duration();
+  const bool periodic = s.trajectory_.periodic();
+  const double base = periodic ? T * std::floor(lo / T) : 0.0;
+  for (int turn = 0; turn < (periodic ? 2 : 1); ++turn) {
+    const double shift = base + turn * T;
+    auto k = std::lower_bound(s.knots_.begin(), s.knots_.end(), lo - shift);
+    for (; k != s.knots_.end() && *k + shift <= hi; ++k) {
+      for (int side = 0; side < 2; ++side) {
+        if (side == 1 && *k == 0.0) continue;  // its left side is the one of T
+        const double tau = side == 0 ? *k : std::nextafter(*k, -kInf);
+        Point p;
+        evaluate(s, z, tau, p);
+        p.tau = tau + shift;
+        ++out.evaluations;
+        if (p.cost < out.p.cost) {
+          out.p = p;
+          out.status = ProjectionStatus::converged;
+        }
+      }
+    }
+  }
+}
+
+Solve Refine::polish(const Projector& s, const Vec7& z, int i) noexcept {
+  const double h = s.spacing_;
+  const double tau = Table::sample_tau(s, i);
+  const int iterations = std::max(s.options_.max_iterations, kPolishIterations);
+  if (s.trajectory_.periodic()) {
+    Solve out = newton(s, z, tau, tau - h, tau + h, false, false, iterations);
+    check_knots(s, z, tau - h, tau + h, out);
+    return out;
+  }
+  const double T = s.trajectory_.duration();
+  const bool lo_end = i == 0, hi_end = i == s.table_size_ - 1;
+  const double lo = lo_end ? 0.0 : tau - h;
+  const double hi = hi_end ? T : std::min(tau + h, T);
+  Solve out = newton(s, z, tau, lo, hi, lo_end, hi_end, iterations);
+  check_knots(s, z, lo, hi, out);
+  // The KKT test at an end is local: where the cost is flat (a maneuver that starts or
+  // ends at rest has g = 0 there whatever z is) the end interval can hold a lower interior
+  // minimum, so search it from inside as well.
+  if (lo_end || hi_end) {
+    const double inside = 0.5 * (lo + hi);
+    const Solve other = newton(s, z, inside, lo, hi, lo_end, hi_end, iterations);
+    const int evaluations = out.evaluations + other.evaluations;
+    if (other.p.cost < out.p.cost) out = other;
+    out.evaluations = evaluations;
+  }
+  return out;
+}
+
+}  // namespace manreg::projection
