@@ -7,14 +7,19 @@ add_executable(manreg_tests
   test_disturbance_rejection.cpp
   test_feedback_linearization.cpp
   test_gains.cpp
+  test_newton_1d.cpp
   test_projection.cpp
   test_projection_certified.cpp
   test_projection_random.cpp
+  test_projection_table.cpp
+  test_projection_tube.cpp
   test_reference_time.cpp
   test_safety.cpp
   test_simulator.cpp
   test_trajectory.cpp)
 target_link_libraries(manreg_tests PRIVATE manreg::core doctest::doctest)
+# The projection's parts are tested on their own: their internal headers.
+target_include_directories(manreg_tests PRIVATE ${PROJECT_SOURCE_DIR}/cpp/control/src)
 # Real trajectory files, bundled in tests/data (MIT, see its LICENSE); MANREG_DATA_DIR overrides.
 set(MANREG_DEFAULT_DATA_DIR "${PROJECT_SOURCE_DIR}/tests/data/crazyswarm")
 target_compile_definitions(manreg_tests PRIVATE MANREG_DEFAULT_DATA_DIR="${MANREG_DEFAULT_DATA_DIR}")
