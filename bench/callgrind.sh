@@ -19,7 +19,7 @@ while [ $# -gt 0 ]; do
     *) scenarios+=("$1"); shift ;;
   esac
 done
-[ ${#scenarios[@]} -gt 0 ] || scenarios=(warm_circle warm_figure8 warm_turn warm_sim_circle warm_sim_figure8 global_circle_10000
+[ ${#scenarios[@]} -gt 0 ] || scenarios=(warm_circle warm_figure8 warm_turn warm_sim_circle warm_sim_figure8 global_circle_10000 global_figure8_10000
   controller_tracking_circle controller_regulation_circle simulator_circle)
 driver=$build/bench/callgrind_driver
 [ -x "$driver" ] || { echo "no $driver: build with tools/dev-build $build -DMANREG_BUILD_BENCH=ON" >&2; exit 1; }

@@ -100,7 +100,7 @@ int main(int argc, char** argv) {
     std::fprintf(stderr,
                  "usage: callgrind_driver SCENARIO COUNT\n"
                  "  SCENARIO: warm_circle warm_figure8 warm_turn warm_sim_circle warm_sim_figure8\n"
-                 "            global_circle_10000 "
+                 "            global_circle_10000 global_figure8_10000 "
                  "controller_regulation_circle controller_tracking_circle simulator_circle\n");
     return 2;
   }
@@ -112,6 +112,7 @@ int main(int argc, char** argv) {
   if (s == "warm_sim_circle") return warm(Shape::circle, true, n);
   if (s == "warm_sim_figure8") return warm(Shape::figure8, true, n);
   if (s == "global_circle_10000") return global(Shape::circle, 10000, n);
+  if (s == "global_figure8_10000") return global(Shape::figure8, 10000, n);
   if (s == "controller_regulation_circle") return controller(Shape::circle, manreg::TimeSource::projection, n);
   if (s == "controller_tracking_circle") return controller(Shape::circle, manreg::TimeSource::clock, n);
 #ifdef MANREG_BENCH_HAVE_SIMULATOR

@@ -132,14 +132,16 @@ struct BranchAndBound::Search {
       // next block's first (the last interval's right end).
       const double lowest = std::min(scan.kept_min[j], Table::sample_cost(s, q, b1 >= N ? 0 : b1));
       if (!(lowest < lip) || (lowest >= quad && lip <= kinkless)) continue;
-      double ca = Table::sample_cost(s, q, b0);
+      // The costs of samples b0 .. b1 (b1 = N: sample 0) with the scan's kernel, which gives
+      // sample_cost's values bit for bit without yaw coupling (the only case here).
+      double cost[kPruneBlock + 1];
+      const int last = std::min(b1, N - 1);
+      Table::block_costs<false>(s, q, b0, last - b0 + 1, cost);
+      if (b1 >= N) cost[b1 - b0] = Table::sample_cost(s, q, 0);
       for (int k = b0; k < b1 && !capped; ++k) {
-        const double cb = Table::sample_cost(s, q, k + 1 >= N ? 0 : k + 1);
-        const bool keep = near(std::min(ca, cb));
-        ca = cb;
-        if (!keep) continue;
-        const End ea = sample_end(s, q, k, tau_of(k)), eb = sample_end(s, q, k + 1, tau_of(k + 1));
+        if (!near(std::min(cost[k - b0], cost[k + 1 - b0]))) continue;
         if (k == done - 1 || k == done) continue;  // certified by the polish
+        const End ea = sample_end(s, q, k, tau_of(k)), eb = sample_end(s, q, k + 1, tau_of(k + 1));
         interval(k, ea, eb, -kInf);
       }
     }

@@ -47,7 +47,7 @@ double tau_distance(double a, double b, double period, bool periodic) noexcept {
   return d;
 }
 
-ProjectionResult to_result(const Solve& r) noexcept {
+MANREG_PROJECTION_INLINE ProjectionResult to_result(const Solve& r) noexcept {
   ProjectionResult out;
   out.tau = r.p.tau;
   out.cost = r.p.cost;
@@ -83,7 +83,8 @@ ProjectionResult invalid(const Projector& s, double tau) noexcept {
 }
 
 // Never a success on a value that is not finite (a finite z far out overflows the cost).
-ProjectionResult checked(const Projector& s, const ProjectionResult& r, double fallback) noexcept {
+MANREG_PROJECTION_INLINE ProjectionResult checked(const Projector& s, const ProjectionResult& r,
+                                                  double fallback) noexcept {
   if (std::isfinite(r.tau) && std::isfinite(r.cost) && std::isfinite(r.gradient)) return r;
   ProjectionResult out = invalid(s, std::isfinite(r.tau) ? r.tau : fallback);
   out.evaluations = r.evaluations;

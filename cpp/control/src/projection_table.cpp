@@ -85,9 +85,14 @@ void Table::scan_pruned(const Projector& s, const Query& q, double extra, Scan& 
   const int groups = static_cast<int>(s.bound_group_radius_.size());
   const int blocks = static_cast<int>(s.bound_block_radius_.size());
   constexpr int kGroupSamples = kPruneBlock * kPruneGroup;
+  // The first groups' bounds are kept from the first pass (each is needed three times).
+  constexpr int kKeptGroups = 64;
+  double group_gap[kKeptGroups];
+  auto group_gap_of = [&](int g, double first_cost) {
+    return std::sqrt(first_cost) - s.bound_group_radius_[static_cast<std::size_t>(g)];
+  };
   auto group_below = [&](int g) {
-    return std::sqrt(sample_cost(s, q, g * kGroupSamples)) -
-           s.bound_group_radius_[static_cast<std::size_t>(g)];
+    return g < kKeptGroups ? group_gap[g] : group_gap_of(g, sample_cost(s, q, g * kGroupSamples));
   };
   auto block_below = [&](int b) {
     return std::sqrt(sample_cost(s, q, b * kPruneBlock)) -
@@ -96,7 +101,11 @@ void Table::scan_pruned(const Projector& s, const Query& q, double extra, Scan& 
   // An upper bound on the minimum: first samples of the groups, then of the blocks in
   // the groups that the first cutoff keeps.
   double best = kInf;
-  for (int g = 0; g < groups; ++g) best = std::min(best, sample_cost(s, q, g * kGroupSamples));
+  for (int g = 0; g < groups; ++g) {
+    const double c = sample_cost(s, q, g * kGroupSamples);
+    if (g < kKeptGroups) group_gap[g] = group_gap_of(g, c);
+    best = std::min(best, c);
+  }
   double cutoff = std::sqrt(prune_cutoff(s, best, extra));
   for (int g = 0; g < groups; ++g) {
     if (group_below(g) > cutoff) continue;

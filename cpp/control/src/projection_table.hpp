@@ -13,6 +13,13 @@
 
 #include "manreg/projection.hpp"
 
+// On the real-time path: small helpers that -O2 or a split into files would leave as calls.
+#if defined(__GNUC__)
+#define MANREG_PROJECTION_INLINE inline __attribute__((always_inline))
+#else
+#define MANREG_PROJECTION_INLINE inline
+#endif
+
 namespace manreg::projection {
 
 inline constexpr double kInf = std::numeric_limits<double>::infinity();
