@@ -168,7 +168,7 @@ TEST_CASE("projection_table: the plain and the pruned scan find the best sample 
   }
 }
 
-TEST_CASE("projection_table: every curve point of a block lies within its radius of the block's first sample") {
+TEST_CASE("projection_table: every curve point of a block lies within its radius of the block's anchor sample") {
   // Dense points between samples (and past the last of a finite maneuver's block), in the
   // whitened lattice distance of a P without yaw coupling: ||W (z_d(t) - z_d(t_b))|| with the
   // yaw difference taken modulo a turn.
@@ -192,7 +192,7 @@ TEST_CASE("projection_table: every curve point of a block lies within its radius
         const int last = std::min(first + block, intervals);
         const double t0 = Table::sample_tau(p, first);
         const double t1 = last >= N ? k.trajectory.duration() : Table::sample_tau(p, last);
-        const Vec7 c0 = k.trajectory.state(t0);
+        const Vec7 c0 = k.trajectory.state(Table::sample_tau(p, Table::anchor(p, first, block)));
         double worst = 0.0;
         for (int j = 0; j <= 40 * (last - first); ++j) {
           const double t = t0 + (t1 - t0) * j / (40.0 * (last - first));

@@ -165,12 +165,14 @@ struct BranchAndBound::Search {
       if (!(threshold > 0.0)) return;
       const int g0 = g * kGroupIntervals;
       if (tau_of(std::min(g0 + kGroupIntervals, intervals)) <= floor) continue;
-      if (!below(g0, s.bound_group_radius_[static_cast<std::size_t>(g)])) continue;
+      if (!below(Table::anchor(s, g0, kGroupIntervals), s.bound_group_radius_[static_cast<std::size_t>(g)]))
+        continue;
       for (int b = g * kPruneGroup; b < std::min((g + 1) * kPruneGroup,
                                                   static_cast<int>(s.bound_block_radius_.size())); ++b) {
         const int b0 = b * kPruneBlock, b1 = std::min(b0 + kPruneBlock, intervals);
         if (tau_of(b1) <= floor) continue;
-        if (!below(b0, s.bound_block_radius_[static_cast<std::size_t>(b)])) continue;
+        if (!below(Table::anchor(s, b0, kPruneBlock), s.bound_block_radius_[static_cast<std::size_t>(b)]))
+          continue;
         End ea = sample_end(s, q, b0, tau_of(b0));
         for (int k = b0; k < b1 && !capped; ++k) {
           const End eb = sample_end(s, q, k + 1, tau_of(k + 1));

@@ -71,10 +71,10 @@ template void Table::scan<true>(const Projector&, const Query&, Scan&) noexcept;
 
 // The scan with pruning (P without yaw coupling: the whitened cost is then the squared
 // distance of a product metric, R^6 x a circle, so the triangle inequality holds). The
-// samples of block b (kPruneBlock of them) lie within bound_block_radius_[b] of its first
-// sample, those of group g (kPruneGroup blocks) within bound_group_radius_[g] of its
-// first, so each cost there is at least (sqrt(c_first) - radius)^2. A group or block is
-// skipped when that bound exceeds the cutoff: the best first-sample cost seen plus every
+// samples of block b (kPruneBlock of them) lie within bound_block_radius_[b] of its anchor
+// sample (Table::anchor), those of group g (kPruneGroup blocks) within bound_group_radius_[g]
+// of its anchor, so each cost there is at least (sqrt(c_anchor) - radius)^2. A group or block
+// is skipped when that bound exceeds the cutoff: the best anchor cost seen plus every
 // margin project_global applies (`extra`: its branch hysteresis), so none of its samples
 // could be polished, tie, be held or be the minimum. Skipped parts add their bound to
 // max_cost, which keeps the flatness test right.
@@ -88,21 +88,22 @@ void Table::scan_pruned(const Projector& s, const Query& q, double extra, Scan& 
   // The first groups' bounds are kept from the first pass (each is needed three times).
   constexpr int kKeptGroups = 64;
   double group_gap[kKeptGroups];
-  auto group_gap_of = [&](int g, double first_cost) {
-    return std::sqrt(first_cost) - s.bound_group_radius_[static_cast<std::size_t>(g)];
+  auto group_gap_of = [&](int g, double anchor_cost) {
+    return std::sqrt(anchor_cost) - s.bound_group_radius_[static_cast<std::size_t>(g)];
   };
   auto group_below = [&](int g) {
-    return g < kKeptGroups ? group_gap[g] : group_gap_of(g, sample_cost(s, q, g * kGroupSamples));
+    return g < kKeptGroups ? group_gap[g]
+                           : group_gap_of(g, sample_cost(s, q, anchor(s, g * kGroupSamples, kGroupSamples)));
   };
   auto block_below = [&](int b) {
-    return std::sqrt(sample_cost(s, q, b * kPruneBlock)) -
+    return std::sqrt(sample_cost(s, q, anchor(s, b * kPruneBlock, kPruneBlock))) -
            s.bound_block_radius_[static_cast<std::size_t>(b)];
   };
-  // An upper bound on the minimum: first samples of the groups, then of the blocks in
+  // An upper bound on the minimum: anchor samples of the groups, then of the blocks in
   // the groups that the first cutoff keeps.
   double best = kInf;
   for (int g = 0; g < groups; ++g) {
-    const double c = sample_cost(s, q, g * kGroupSamples);
+    const double c = sample_cost(s, q, anchor(s, g * kGroupSamples, kGroupSamples));
     if (g < kKeptGroups) group_gap[g] = group_gap_of(g, c);
     best = std::min(best, c);
   }
@@ -110,7 +111,7 @@ void Table::scan_pruned(const Projector& s, const Query& q, double extra, Scan& 
   for (int g = 0; g < groups; ++g) {
     if (group_below(g) > cutoff) continue;
     for (int b = g * kPruneGroup; b < std::min((g + 1) * kPruneGroup, blocks); ++b)
-      best = std::min(best, sample_cost(s, q, b * kPruneBlock));
+      best = std::min(best, sample_cost(s, q, anchor(s, b * kPruneBlock, kPruneBlock)));
   }
   cutoff = std::sqrt(prune_cutoff(s, best, extra));
 
@@ -367,7 +368,7 @@ void Projector::bound_blocks() {
   for (double j : jump_in) max_interval_jump_ = std::max(max_interval_jump_, j);
   auto radius = [&](int first, int count) {
     const int end = std::max(std::min(first + count, intervals), first);
-    const Vec7 c0 = table_point(first);
+    const Vec7 c0 = table_point(Table::anchor(*this, first, count));
     double r = 0.0, L = 0.0, J = 0.0;
     for (int i = first; i <= end; ++i) {
       Vec7 d = table_point(i) - c0;

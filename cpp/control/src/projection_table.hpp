@@ -242,8 +242,19 @@ struct Table {
   // The scan with pruning, for a P without yaw coupling (projection_table.cpp).
   static void scan_pruned(const Projector& s, const Query& q, double extra, Scan& r) noexcept;
 
+  // The sample a block's or group's radius is measured from: the middle one of its samples
+  // first .. first + count (the last is the next span's first; a periodic curve's sample N is
+  // sample 0).
+  static int anchor(const Projector& s, int first, int count) noexcept {
+    const int N = s.table_size_;
+    const int intervals = s.trajectory_.periodic() ? N : N - 1;
+    const int end = std::max(std::min(first + count, intervals), first);
+    const int a = first + std::min(count / 2, end - first);
+    return a >= N ? a - N : a;
+  }
+
   // The radii of the pruned scan's blocks and groups (every curve point of the span within
-  // this whitened distance, yaw modulo a turn, of the span's first sample).
+  // this whitened distance, yaw modulo a turn, of the span's anchor sample).
   static const std::vector<double>& block_radii(const Projector& s) noexcept {
     return s.bound_block_radius_;
   }

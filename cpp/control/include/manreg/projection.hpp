@@ -162,7 +162,7 @@ class Projector {
   double max_yaw_rate_ = 0.0;  // rad/s, bound on |psi_d'|
   // Branch-and-bound blocks (kPruneBlock intervals) and groups (kPruneGroup blocks): every
   // curve point of the span lies within this lattice distance (whitened, yaw modulo a turn)
-  // of the span's first sample, jumps at knots included.
+  // of the span's anchor sample (its middle one), jumps at knots included.
   // The pruned scan uses the same radii.
   std::vector<double> bound_block_radius_, bound_group_radius_;
   // The largest interval_speed_, interval_accel_, interval_yaw_rate_ of each block.
