@@ -363,11 +363,13 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
       Refine::newton(*this, z, tau0, lo, hi, lo_end, hi_end, options_.max_iterations, true);
   bool accept = s.status != ProjectionStatus::not_converged;
   // A knot in the bracket: a one-sided limit there is not a critical point, which the tube
-  // does not cover. Both sides are checked; one that beats the answer sends it to global.
+  // does not cover. Both sides are checked; one that beats the answer sends it to global, and
+  // so does one off the answer's piece whose cost falls into its piece (a lower minimum there).
   if (accept && !knots_.empty()) {
     const double found = s.p.cost;
-    Refine::check_knots(*this, z, lo, hi, s);
-    if (s.p.cost < found) accept = false;
+    bool descends = false;
+    Refine::check_knots(*this, z, lo, hi, s, s.p.tau, &descends);
+    if (s.p.cost < found || descends) accept = false;
   }
   const Point& p = s.p;
   const bool slow = too_slow(*this, p);

@@ -5,12 +5,16 @@
 
 namespace manreg::projection {
 
-void Refine::check_knots(const Projector& s, const Vec7& z, double lo, double hi,
-                         Solve& out) noexcept {
+void Refine::check_knots(const Projector& s, const Vec7& z, double lo, double hi, Solve& out,
+                         double answer, bool* descends) noexcept {
   if (s.knots_.empty() || !(hi >= lo)) return;
   const double T = s.trajectory_.duration();
   const bool periodic = s.trajectory_.periodic();
   const double base = periodic ? T * std::floor(lo / T) : 0.0;
+  constexpr int kMaxSides = 16;
+  double side_at[kMaxSides], side_fall[kMaxSides];  // knot; g times the side's direction
+  int side_dir[kMaxSides], sides = 0;
+  double piece_lo = -kInf, piece_hi = kInf;  // the knots around the answer
   for (int turn = 0; turn < (periodic ? 2 : 1); ++turn) {
     const double shift = base + turn * T;
     auto k = std::lower_bound(s.knots_.begin(), s.knots_.end(), lo - shift);
@@ -22,12 +26,29 @@ void Refine::check_knots(const Projector& s, const Vec7& z, double lo, double hi
         evaluate(s, z, tau, p);
         p.tau = tau + shift;
         ++out.evaluations;
+        if (descends != nullptr) {
+          const double at = *k + shift;
+          if (side == 0 && at <= answer) piece_lo = std::max(piece_lo, at);
+          if (side == 0 && at > answer) piece_hi = std::min(piece_hi, at);
+          if (sides < kMaxSides) {
+            side_at[sides] = at;
+            side_dir[sides] = side == 0 ? 1 : -1;
+            side_fall[sides] = p.g * side_dir[sides];
+            ++sides;
+          } else {
+            *descends = true;
+          }
+        }
         if (p.cost < out.p.cost) {
           out.p = p;
           out.status = ProjectionStatus::converged;
         }
       }
     }
+  }
+  for (int i = 0; i < sides; ++i) {
+    const bool own = side_dir[i] > 0 ? side_at[i] == piece_lo : side_at[i] == piece_hi;
+    if (!own && side_fall[i] < 0.0) *descends = true;
   }
 }
 

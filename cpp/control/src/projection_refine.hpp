@@ -71,8 +71,11 @@ struct Refine {
   // Both one-sided limits at each piece boundary inside [lo, hi]: keep the best point.
   // Periodic curves are evaluated in [0, T] (the one-ulp side of a knot would not survive
   // the modulo) and answered in unwrapped time.
-  static void check_knots(const Projector& s, const Vec7& z, double lo, double hi,
-                          Solve& out) noexcept;
+  // descends (optional): set when a one-sided limit off the piece of `answer` (unwrapped
+  // time) has its cost falling into its own piece: a jump can leave a lower minimum inside
+  // that piece while its limit costs more than the answer.
+  static void check_knots(const Projector& s, const Vec7& z, double lo, double hi, Solve& out,
+                          double answer = 0.0, bool* descends = nullptr) noexcept;
 
   // Newton from table sample i inside its neighbours, which bracket a minimum.
   static Solve polish(const Projector& s, const Vec7& z, int i) noexcept;
