@@ -1,7 +1,8 @@
 // A certified dense oracle for pi(z) = argmin_tau ||z - z_d(tau)||_P^2, written for the tests
 // alone (it shares no code with the projector): a grid with every knot and its left limit
 // inserted, a Lipschitz lower bound of sqrt(cost) on each cell from the trajectory's own speed
-// bound, and golden-section refinement, on both 2 pi branches of the yaw error, of every cell
+// bound (and, without yaw coupling, a curvature bound on each 2 pi branch of the yaw error
+// from its acceleration bound), and golden-section refinement, on each branch, of every cell
 // whose bound may beat the best point found. For metrics without yaw coupling (the Lyapunov
 // metrics): sqrt(cost) is then a distance on R^6 x circle, Lipschitz in tau with ||z_d'||_P.
 #pragma once
@@ -51,11 +52,13 @@ class CertifiedOracle {
     state_.resize(n);
     speed_.resize(n);
     accel_.resize(n);
+    std::vector<manreg::Vec7> ddz(n);
     manreg::StateJet j;
     for (std::size_t i = 0; i < n; ++i) {
       // Periodic: T itself is the state at 0 (continuous closing), T^- the left limit.
       t_.evaluate_state(tau_[i], j);
       state_[i] = j.z;
+      ddz[i] = j.ddz;
       speed_[i] = std::sqrt(j.dz.dot(P_ * j.dz));
       accel_[i] = std::sqrt(j.ddz.dot(P_ * j.ddz));
     }
@@ -70,6 +73,7 @@ class CertifiedOracle {
     }
     // Cell i = [tau_i, tau_i+1]; a cell from a knot's left limit to the knot is a jump.
     lipschitz_.resize(n - 1);
+    curvature_.resize(n - 1);
     jump_.assign(n - 1, false);
     for (std::size_t i = 0; i + 1 < n; ++i) {
       const double w = tau_[i + 1] - tau_[i];
@@ -78,6 +82,9 @@ class CertifiedOracle {
       // acceleration there, with a factor 2 of spare on the acceleration.
       lipschitz_[i] = std::max(speed_[i], speed_[i + 1]) +
                       2.0 * w * std::max(accel_[i], accel_[i + 1]) + 1e-12;
+      // ||z_d''||_P between the ends: twice the larger end value plus twice their difference.
+      const manreg::Vec7 dd = ddz[i + 1] - ddz[i];
+      curvature_[i] = 2.0 * std::max(accel_[i], accel_[i + 1]) + 2.0 * std::sqrt(dd.dot(P_ * dd)) + 1e-12;
     }
   }
 
@@ -105,8 +112,10 @@ class CertifiedOracle {
     CertifiedMin best;
     const Eigen::Matrix<double, 6, 1> wz = decoupled_ ? Eigen::Matrix<double, 6, 1>(W6_ * z.head<6>())
                                                       : Eigen::Matrix<double, 6, 1>::Zero();
+    const double turn = 2.0 * manreg::kPi;
     for (std::size_t i = 0; i < n; ++i) {
-      e[i] = std::remainder(z(6) - state_[i](6), 2.0 * manreg::kPi);
+      e[i] = z(6) - state_[i](6);
+      e[i] -= turn * std::nearbyint(e[i] / turn);  // in [-pi, pi] up to rounding
       if (decoupled_) {
         c[i] = (wz - white_[i]).squaredNorm() + P_(6, 6) * e[i] * e[i];
       } else {
@@ -123,23 +132,62 @@ class CertifiedOracle {
       const double cf = cost(z, floor);
       if (cf < best.cost) best = CertifiedMin{floor, cf, 0};
     }
-    std::vector<std::pair<double, std::size_t>> open;
+    // Without yaw coupling each 2 pi branch m of the yaw error (continued across the cell
+    // from its left end) is a smooth cost f_m, and the wrapped cost is min_m f_m with m in
+    // {-1, 0, 1} where the yaw moves by less than pi across the cell (|psi_d'| <= L /
+    // sqrt(P_psipsi)). Each branch's bound: sqrt(f_m) is L-Lipschitz, and |f_m''| <= 2 (L^2 +
+    // |e| A) with |e| <= (sqrt(f_a) + sqrt(f_b) + L w) / 2. Otherwise the Lipschitz bound of
+    // the wrapped cost and both end branches. Only cells whose bound is below the best sample
+    // are kept (the best only falls).
+    struct Open {
+      double lb;
+      std::size_t cell;
+      double center;  // the branch's yaw error at the cell's left end
+    };
+    std::vector<Open> open;
+    const double yaw_weight = P_(6, 6);
+    auto bound = [](double ca, double cb, double w, double L, double A) {
+      const double da = std::sqrt(ca), db = std::sqrt(cb);
+      const double lip = std::max(0.0, 0.5 * (da + db - L * w));
+      const double e = 0.5 * (da + db + L * w);
+      return std::max(lip * lip, std::min(ca, cb) - 0.25 * (L * L + e * A) * w * w);
+    };
+    const double cut = best.cost * (1.0 - 1e-13);
+    std::vector<double> d(n);
+    for (std::size_t i = 0; i < n; ++i) d[i] = std::sqrt(c[i]);
     for (std::size_t i = 0; i + 1 < n; ++i) {
       if (jump_[i] || tau_[i + 1] <= floor) continue;
-      const double w = tau_[i + 1] - tau_[i];
-      const double lb = std::max(0.0, 0.5 * (std::sqrt(c[i]) + std::sqrt(c[i + 1]) - lipschitz_[i] * w));
-      open.emplace_back(lb * lb, i);
-    }
-    std::sort(open.begin(), open.end());
-    for (const auto& [lb, i] : open) {
-      if (!(lb < best.cost * (1.0 - 1e-13))) break;
-      ++best.refined_cells;
-      const double a = std::max(tau_[i], floor), b = tau_[i + 1];
-      for (double center : {e[i], e[i + 1]}) {
-        const CertifiedMin m = golden(z, a, b, center);
-        const double wrapped = cost(z, m.tau);  // the true cost there (<= the branch cost)
-        if (wrapped < best.cost) best = CertifiedMin{m.tau, wrapped, best.refined_cells};
+      const double w = tau_[i + 1] - tau_[i], L = lipschitz_[i];
+      // The Lipschitz bound of the wrapped cost first: it holds for every branch's minimum.
+      const double lip = std::max(0.0, 0.5 * (d[i] + d[i + 1] - L * w));
+      if (!(lip * lip < cut)) continue;
+      if (decoupled_ && L * w < manreg::kPi * std::sqrt(yaw_weight)) {
+        const double pva = c[i] - yaw_weight * e[i] * e[i];
+        const double pvb = c[i + 1] - yaw_weight * e[i + 1] * e[i + 1];
+        double step = e[i + 1] - e[i];
+        step -= turn * std::nearbyint(step / turn);
+        const double eb = e[i] + step;  // branch 0 at the right end
+        for (int m = -1; m <= 1; ++m) {
+          const double ya = e[i] + m * turn, yb = eb + m * turn;
+          const double lb = bound(std::max(pva, 0.0) + yaw_weight * ya * ya,
+                                  std::max(pvb, 0.0) + yaw_weight * yb * yb, w, L, curvature_[i]);
+          if (lb < cut) open.push_back(Open{lb, i, ya});
+        }
+        continue;
       }
+      open.push_back(Open{lip * lip, i, e[i]});
+      open.push_back(Open{lip * lip, i, e[i + 1]});
+    }
+    std::sort(open.begin(), open.end(), [](const Open& a, const Open& b) { return a.lb < b.lb; });
+    std::size_t last_cell = n;
+    for (const Open& o : open) {
+      if (!(o.lb < best.cost * (1.0 - 1e-13))) break;
+      if (o.cell != last_cell) ++best.refined_cells;
+      last_cell = o.cell;
+      const double a = std::max(tau_[o.cell], floor), b = tau_[o.cell + 1];
+      const CertifiedMin m = golden(z, a, b, o.center);
+      const double wrapped = cost(z, m.tau);  // the true cost there (<= the branch cost)
+      if (wrapped < best.cost) best = CertifiedMin{m.tau, wrapped, best.refined_cells};
     }
     return best;
   }
@@ -178,7 +226,7 @@ class CertifiedOracle {
   const manreg::Trajectory& t_;
   manreg::Mat7 P_;
   bool periodic_ = false;
-  std::vector<double> tau_, speed_, accel_, lipschitz_, knots_;
+  std::vector<double> tau_, speed_, accel_, lipschitz_, curvature_, knots_;
   std::vector<char> jump_;
   std::vector<manreg::Vec7> state_;
   bool decoupled_ = false;

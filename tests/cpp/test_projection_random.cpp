@@ -2,6 +2,8 @@
 // number of queries is MANREG_RANDOM_CASES (default 3000), the seed MANREG_RANDOM_SEED;
 // the long mode is the same test with millions of cases:
 //   MANREG_RANDOM_CASES=10000000 manreg_tests -tc='*randomized*'
+// A failure prints its trajectory; MANREG_RANDOM_TRAJECTORY=k (same seed and cases) replays
+// that trajectory alone, MANREG_RANDOM_DEBUG=1 prints the cost along the way to the oracle's.
 // Families: near-overlapping laps, crossings, yaw kinks, knot jumps, plateaus, random
 // Crazyflie-like polynomials, every bundled Crazyswarm file; modes global, warm chains,
 // adversarial warm starts and after. Prints the worst excess over the oracle.
@@ -86,7 +88,7 @@ Vec7 query_near(const Trajectory& t, double tau, double scale) {
 }
 
 struct Tally {
-  long queries = 0, failures = 0, capped = 0;
+  long queries = 0, failures = 0, capped = 0, oracle_cells = 0;
   double worst_excess = 0.0;  // (cost - oracle) / tolerance
   std::string worst;
 };
@@ -95,7 +97,10 @@ struct Tally {
 
 TEST_CASE("randomized projection against the certified oracle") {
   const long cases = env_long("MANREG_RANDOM_CASES", 3000);
-  manreg_test::rng().seed(static_cast<unsigned long>(env_long("MANREG_RANDOM_SEED", 9)));
+  const long seed = env_long("MANREG_RANDOM_SEED", 9);
+  // Each trajectory draws from its own seed, so that one (MANREG_RANDOM_TRAJECTORY, with the
+  // same seed and cases) replays alone.
+  const long only = env_long("MANREG_RANDOM_TRAJECTORY", -1);
   const std::vector<std::string> files = manreg_test::crazyswarm_files();
   REQUIRE(!files.empty());
   // Queries per trajectory: enough to amortize the oracle's and projector's set-up.
@@ -107,7 +112,9 @@ TEST_CASE("randomized projection against the certified oracle") {
   const char* names[7] = {"laps", "crossing", "yaw_kink", "knot_jump", "plateau", "random_polynomial",
                           "crazyswarm"};
   long done = 0;
-  for (int trajectory = 0; done < cases; ++trajectory) {
+  for (int trajectory = only >= 0 ? static_cast<int>(only) : 0; done < cases; ++trajectory) {
+    if (only >= 0 && trajectory != only) break;
+    manreg_test::rng().seed(static_cast<unsigned long>(seed) * 1000003UL + static_cast<unsigned long>(trajectory));
     const int kind = trajectory % 7;
     const Family fam = make_family(kind, trajectory / 7, files);
     const Trajectory& t = fam.trajectory;
@@ -159,11 +166,14 @@ TEST_CASE("randomized projection against the certified oracle") {
       const bool finite = std::isfinite(got.tau) && std::isfinite(got.cost) && std::isfinite(got.gradient);
       const bool consistent = finite && std::abs(got.cost - proj.cost(z, got.tau)) <= 1e-12 * (1.0 + got.cost);
       const bool capped = got.status == ProjectionStatus::not_converged;
-      if (!capped && (!finite || !consistent || excess > 1.0) && all.failures < 5) {
-        char buf[600];
-        std::snprintf(buf, sizeof buf, "FAIL %s traj %d mode %d floor %.17g z %.17g %.17g %.17g %.17g %.17g %.17g %.17g got %.17g oracle %.17g",
-                      fam.name.c_str(), trajectory, mode, floor, z(0), z(1), z(2), z(3), z(4), z(5), z(6), got.tau, want.tau);
+      if (!capped && (!finite || !consistent || excess > 1.0) && all.failures < 20) {
+        char buf[700];
+        std::snprintf(buf, sizeof buf, "FAIL %s traj %d mode %d floor %.17g z %.17g %.17g %.17g %.17g %.17g %.17g %.17g got %.17g cost %.17g (%s) oracle %.17g cost %.17g",
+                      fam.name.c_str(), trajectory, mode, floor, z(0), z(1), z(2), z(3), z(4), z(5), z(6), got.tau,
+                      got.cost, manreg::to_string(got.status), want.tau, want.cost);
         MESSAGE(buf);
+        std::fprintf(stderr, "%s\n", buf);  // at once: a long run that is stopped keeps it
+        std::fflush(stderr);
         if (std::getenv("MANREG_RANDOM_DEBUG")) {
           for (int j = 0; j <= 20; ++j) {
             const double tj = floor + (want.tau - floor) * j / 20.0;
@@ -176,6 +186,7 @@ TEST_CASE("randomized projection against the certified oracle") {
       }
       for (Tally* tl : {&all, &fam_tally}) {
         ++tl->queries;
+        tl->oracle_cells += want.refined_cells;
         if (capped) ++tl->capped;
         if (!capped && (!finite || !consistent || excess > 1.0)) ++tl->failures;
         if (!capped && excess > tl->worst_excess) {
@@ -194,7 +205,9 @@ TEST_CASE("randomized projection against the certified oracle") {
                      << " failures, " << by_family[f].capped << " capped, worst excess "
                      << by_family[f].worst_excess << " tolerances; " << by_family[f].worst);
   MESSAGE("all: " << all.queries << " queries, " << all.failures << " failures, " << all.capped
-                  << " capped, worst excess " << all.worst_excess << " tolerances");
+                  << " capped, worst excess " << all.worst_excess << " tolerances; oracle cells refined "
+                  << static_cast<double>(all.oracle_cells) / static_cast<double>(std::max(1L, all.queries))
+                  << " per query");
   CHECK(all.failures == 0);
   CHECK(all.capped * 100 <= all.queries);  // said so by not_converged; rare
 }
