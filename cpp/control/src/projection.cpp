@@ -596,12 +596,19 @@ struct Projector::Detail {
   // Both one-sided limits at each piece boundary inside [lo, hi]: keep the best point.
   // Periodic curves are evaluated in [0, T] (the one-ulp side of a knot would not survive
   // the modulo) and answered in unwrapped time.
+  // descends (optional): set when a one-sided limit off the piece of `answer` (unwrapped
+  // time) has its cost falling into its own piece: a jump can leave a lower minimum inside
+  // that piece while its limit costs more than the answer.
   static void check_knots(const Projector& s, const Vec7& z, double lo, double hi,
-                          Solve& out) noexcept {
+                          Solve& out, double answer = 0.0, bool* descends = nullptr) noexcept {
     if (s.knots_.empty() || !(hi >= lo)) return;
     const double T = s.trajectory_.duration();
     const bool periodic = s.trajectory_.periodic();
     const double base = periodic ? T * std::floor(lo / T) : 0.0;
+    constexpr int kMaxSides = 16;
+    double side_at[kMaxSides], side_fall[kMaxSides];  // knot; g times the side's direction
+    int side_dir[kMaxSides], sides = 0;
+    double piece_lo = -kInf, piece_hi = kInf;  // the knots around the answer
     for (int turn = 0; turn < (periodic ? 2 : 1); ++turn) {
       const double shift = base + turn * T;
       auto k = std::lower_bound(s.knots_.begin(), s.knots_.end(), lo - shift);
@@ -613,12 +620,29 @@ struct Projector::Detail {
           evaluate(s, z, tau, p);
           p.tau = tau + shift;
           ++out.evaluations;
+          if (descends != nullptr) {
+            const double at = *k + shift;
+            if (side == 0 && at <= answer) piece_lo = std::max(piece_lo, at);
+            if (side == 0 && at > answer) piece_hi = std::min(piece_hi, at);
+            if (sides < kMaxSides) {
+              side_at[sides] = at;
+              side_dir[sides] = side == 0 ? 1 : -1;
+              side_fall[sides] = p.g * side_dir[sides];
+              ++sides;
+            } else {
+              *descends = true;
+            }
+          }
           if (p.cost < out.p.cost) {
             out.p = p;
             out.status = ProjectionStatus::converged;
           }
         }
       }
+    }
+    for (int i = 0; i < sides; ++i) {
+      const bool own = side_dir[i] > 0 ? side_at[i] == piece_lo : side_at[i] == piece_hi;
+      if (!own && side_fall[i] < 0.0) *descends = true;
     }
   }
 
@@ -1648,11 +1672,13 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
       Detail::newton(*this, z, tau0, lo, hi, lo_end, hi_end, options_.max_iterations, true);
   bool accept = s.status != ProjectionStatus::not_converged;
   // A knot in the bracket: a one-sided limit there is not a critical point, which the tube
-  // does not cover. Both sides are checked; one that beats the answer sends it to global.
+  // does not cover. Both sides are checked; one that beats the answer sends it to global, and
+  // so does one off the answer's piece whose cost falls into its piece (a lower minimum there).
   if (accept && !knots_.empty()) {
     const double found = s.p.cost;
-    Detail::check_knots(*this, z, lo, hi, s);
-    if (s.p.cost < found) accept = false;
+    bool descends = false;
+    Detail::check_knots(*this, z, lo, hi, s, s.p.tau, &descends);
+    if (s.p.cost < found || descends) accept = false;
   }
   const Detail::Point& p = s.p;
   const bool slow = Detail::slow(*this, p);
