@@ -199,6 +199,47 @@ TEST_CASE("cause 3: a minimum at a one-sided limit of a knot that jumps") {
   }
 }
 
+TEST_CASE("a warm answer beside a knot whose jump leaves a lower minimum on the other piece") {
+  // x = t on both pieces, the second starting J back and delta aside: z between the two
+  // minima (one per piece), nearer the piece the warm start is not on. The one-sided limits
+  // at the knot both cost more than the answer there, so only their slopes show the other.
+  const Mat7 P = default_metric();
+  const int C = Trajectory::kCoefficients;
+  int checked = 0;
+  for (double J : {1e-4, 3e-4, 1e-3})
+    for (double delta : {1e-6, 1e-5})
+      for (double d : {1e-4, 1e-3})
+        for (int near_side = 0; near_side < 2; ++near_side) {
+          std::vector<double> c(static_cast<std::size_t>(2 * Trajectory::kChannels * C), 0.0);
+          auto at = [&](int piece, int ch, int pw) -> double& {
+            return c[static_cast<std::size_t>((piece * Trajectory::kChannels + ch) * C + pw)];
+          };
+          at(0, 0, 1) = at(1, 0, 1) = 1.0;
+          at(0, 2, 0) = at(1, 2, 0) = -1.0;
+          at(1, 0, 0) = 1.0 - J;
+          at(1 - near_side, 1, 0) = delta;  // the far piece is delta aside
+          const Trajectory t = Trajectory::piecewise_polynomial({1.0, 1.0}, c, false);
+          const Projector proj(t, P);
+          const CertifiedOracle oracle(t, P, 20000);
+          Vec7 z;
+          z << 1.0 - 0.5 * J, -d, -1.0, 1.0, 0.0, 0.0, 0.0;
+          const CertifiedMin want = oracle.solve(z);
+          // On the near piece: 1 - J/2 (left) or 1 + J/2 (right); the warm start on the other.
+          CHECK(std::abs(want.tau - (near_side == 0 ? 1.0 - 0.5 * J : 1.0 + 0.5 * J)) < 1e-6);
+          const double start = near_side == 0 ? 1.0 + 0.5 * J + 0.01 : 1.0 - 0.5 * J - 0.01;
+          const ProjectionResult warm = proj.project_warm(z, start);
+          CAPTURE(J);
+          CAPTURE(delta);
+          CAPTURE(d);
+          CAPTURE(near_side);
+          CAPTURE(warm.tau);
+          CAPTURE(want.tau);
+          CHECK(warm.cost <= want.cost + tolerance(P, z, want.cost));
+          ++checked;
+        }
+  CHECK(checked == 24);
+}
+
 TEST_CASE("cause 4: a take-off sliding into a hover: the strict minimum before the plateau") {
   const Mat7 P = default_metric();
   const Trajectory t = manreg_test::take_off(1.0, 2.0, 3.0);

@@ -133,21 +133,23 @@ TEST_CASE("randomized projection against the certified oracle") {
       const int mode = static_cast<int>(k % 4);  // global, warm chain, adversarial warm, after
       const double scales[4] = {0.002, 0.02, 0.2, 1.0};
       Vec7 z;
-      double floor = 0.0;
+      double floor = 0.0, start = NAN;  // project_after's floor, project_warm's tau_prev
       ProjectionResult got;
       if (mode == 1) {
         tau_chain += 0.01;
         if (!t.periodic() && tau_chain > T) tau_chain = 0.0;
         z_chain = query_near(t, tau_chain, 0.01);
         z = z_chain;
-        got = proj.project_warm(z, warm_tau);
+        start = warm_tau;
+        got = proj.project_warm(z, start);
         warm_tau = got.tau;
       } else {
         z = query_near(t, uniform(0.0, T), scales[static_cast<std::size_t>(k / 4 % 4)]);
         if (mode == 0) {
           got = proj.project_global(z);
         } else if (mode == 2) {
-          got = proj.project_warm(z, uniform(-0.1 * T, 1.1 * T));
+          start = uniform(-0.1 * T, 1.1 * T);
+          got = proj.project_warm(z, start);
         } else if (!t.periodic()) {
           floor = uniform(0.0, T);
           got = proj.project_after(z, floor);
@@ -168,8 +170,8 @@ TEST_CASE("randomized projection against the certified oracle") {
       const bool capped = got.status == ProjectionStatus::not_converged;
       if (!capped && (!finite || !consistent || excess > 1.0) && all.failures < 20) {
         char buf[700];
-        std::snprintf(buf, sizeof buf, "FAIL %s traj %d mode %d floor %.17g z %.17g %.17g %.17g %.17g %.17g %.17g %.17g got %.17g cost %.17g (%s) oracle %.17g cost %.17g",
-                      fam.name.c_str(), trajectory, mode, floor, z(0), z(1), z(2), z(3), z(4), z(5), z(6), got.tau,
+        std::snprintf(buf, sizeof buf, "FAIL %s traj %d table %d mode %d floor %.17g start %.17g z %.17g %.17g %.17g %.17g %.17g %.17g %.17g got %.17g cost %.17g (%s) oracle %.17g cost %.17g",
+                      fam.name.c_str(), trajectory, proj.table_size(), mode, floor, start, z(0), z(1), z(2), z(3), z(4), z(5), z(6), got.tau,
                       got.cost, manreg::to_string(got.status), want.tau, want.cost);
         MESSAGE(buf);
         std::fprintf(stderr, "%s\n", buf);  // at once: a long run that is stopped keeps it
@@ -180,6 +182,22 @@ TEST_CASE("randomized projection against the certified oracle") {
             std::printf("  tau %.9f cost %.12g oracle %.12g\n", tj, proj.cost(z, tj), oracle.cost(z, tj));
           }
           std::printf("  T %.17g cost(T^-) %.12g yaw(T) %.9g yaw(T^-) %.9g\n", T, oracle.cost(z, std::nextafter(want.tau, 0.0)), t.state(want.tau)(6), t.state(std::nextafter(want.tau, 0.0))(6));
+          for (int j = -10; j <= 10; ++j) {
+            const double tj = want.tau + 1e-4 * j;
+            std::printf("  near the oracle's: tau %.9f cost %.15g\n", tj, oracle.cost(z, tj));
+          }
+          double knot = 0.0;
+          for (double piece : t.piece_durations()) {
+            knot += piece;
+            std::printf("  knot %.17g\n", knot);
+          }
+          // The pieces, for a reduced case (piecewise_polynomial's layout).
+          for (std::size_t i = 0; i < t.piece_durations().size() && i < 40; ++i) {
+            std::printf("  piece %zu duration %.17g coefficients", i, t.piece_durations()[i]);
+            for (int j = 0; j < Trajectory::kChannels * Trajectory::kCoefficients; ++j)
+              std::printf(" %.17g", t.piece_coefficients()[i * Trajectory::kChannels * Trajectory::kCoefficients + static_cast<std::size_t>(j)]);
+            std::printf("\n");
+          }
           const ProjectionResult again = proj.project_after(z, floor);
           std::printf("  again %.9f %.12g evals %d; global %.9f\n", again.tau, again.cost, again.evaluations, proj.project_global(z).tau);
         }
