@@ -178,9 +178,60 @@ TEST_CASE("cause 3: a minimum at a one-sided limit of a knot that jumps") {
     const ProjectionResult warm = proj.project_warm(z, uniform(0.0, 2.8));
     CHECK(warm.cost <= want.cost + tolerance(P, z, want.cost));
   }
-  // The bundled files whose knots jump by their rounding.
+  // Bundled files whose knots jump by their rounding: states 10 um from the curve within
+  // 1 ms of a knot, where a one-sided limit at the knot is not the minimum (the projector
+  // before the knot bounds answered the limit, 2 to 330 tolerances worse).
+  struct KnotQuery {
+    const char* file;
+    Vec7 z;
+  };
+  auto state = [](double x, double y, double zz, double vx, double vy, double vz) {
+    Vec7 out;
+    out << x, y, zz, vx, vy, vz, 0.0;
+    return out;
+  };
+  const KnotQuery fixed[] = {
+      {"crazyswarm__scripts__sequence_trajectories__1__12.csv",
+       state(-0.25594569496335962, 0.080006764186034848, -1.7806673340447736, 0.0025791431713964464,
+             -0.024168978988898839, 0.038619186989857987)},
+      {"crazyswarm__scripts__sequence_trajectories__1__7.csv",
+       state(-0.14035997164419664, 0.022393431274688212, -1.8054331396463121, 0.019798242676267855,
+             0.01040533341199968, -0.016569997638489958)},
+      {"crazyswarm__scripts__sequence_trajectories__4__15.csv",
+       state(-0.2901783659537559, -0.24322333306795033, -1.8403855139753362, 0.020678999202162193,
+             0.09946700018504484, -0.022315999108318333)},
+      {"crazyswarm__scripts__sequence_trajectories__5__15.csv",
+       state(0.2645062363401578, -0.38949992717347204, -1.5933099318516057, -0.069835378715036256,
+             0.09964504354283045, -0.0062669642638668111)},
+      {"crazyswarm__scripts__sequence_trajectories__6__14.csv",
+       state(0.31574719353618069, 0.058026504642609507, -1.2509728804232523, -0.048637564615523626,
+             -0.015124178882209464, 0.021314238542792432)},
+      {"crazyswarm__scripts__sequence_trajectories__6__9.csv",
+       state(0.39783380818884817, 0.33584765126560567, -1.3580040485500442, 0.021885628582477824,
+             0.016884941363324978, -0.0087164538263572559)},
+      {"crazyswarm__scripts__sequence_trajectories__7__15.csv",
+       state(-0.76959270886956122, 0.07660046322744915, -1.4400168850814745, -0.017620769295658235,
+             0.03231858235891906, -0.022974703923677592)},
+  };
+  for (const KnotQuery& kq : fixed) {
+    const Trajectory f = Trajectory::from_crazyswarm_csv(manreg_test::data_dir() + "/" + kq.file);
+    const Projector pf(f, P);
+    const CertifiedOracle of(f, P, 8000);
+    const std::string name = kq.file;
+    CAPTURE(name);
+    check_global(pf, of, kq.z, pf.project_global(kq.z));
+    const CertifiedMin want = of.solve(kq.z);
+    for (double start : {0.0, want.tau - 0.02, want.tau + 0.02, f.duration()}) {
+      const ProjectionResult warm = pf.project_warm(kq.z, start);
+      CAPTURE(start);
+      CHECK(warm.cost <= want.cost + tolerance(P, kq.z, want.cost));
+    }
+  }
+  manreg_test::rng().seed(3);
   for (const std::string name : {"crazyswarm__scripts__sequence_trajectories__1__1.csv",
-                                 "crazyswarm__scripts__sequence_trajectories__2__7.csv"}) {
+                                 "crazyswarm__scripts__sequence_trajectories__2__7.csv",
+                                 "crazyswarm__scripts__sequence_trajectories__1__12.csv",
+                                 "crazyswarm__scripts__sequence_trajectories__6__14.csv"}) {
     const Trajectory f = Trajectory::from_crazyswarm_csv(manreg_test::data_dir() + "/" + name);
     const Projector pf(f, P);
     const CertifiedOracle of(f, P, 8000);
@@ -189,8 +240,9 @@ TEST_CASE("cause 3: a minimum at a one-sided limit of a knot that jumps") {
       knot += d;
       if (knot >= f.duration()) break;
       for (int k = 0; k < 6; ++k) {
-        Vec7 z = f.state(knot + uniform(-0.01, 0.01));
-        z.head<3>() += uniform3(-1e-4, 1e-4);
+        const bool close = k % 2 == 1;
+        Vec7 z = f.state(knot + (close ? uniform(-1e-3, 1e-3) : uniform(-0.01, 0.01)));
+        z.head<3>() += close ? uniform3(-1e-5, 1e-5) : uniform3(-1e-4, 1e-4);
         CAPTURE(name);
         CAPTURE(knot);
         check_global(pf, of, z, pf.project_global(z));
@@ -242,27 +294,46 @@ TEST_CASE("a warm answer beside a knot whose jump leaves a lower minimum on the 
 
 TEST_CASE("cause 4: a take-off sliding into a hover: the strict minimum before the plateau") {
   const Mat7 P = default_metric();
-  const Trajectory t = manreg_test::take_off(1.0, 2.0, 3.0);
-  const Projector proj(t, P);
-  const CertifiedOracle oracle(t, P, 40000);
-  int strict = 0;
-  for (int k = 0; k < 200; ++k) {
-    // Near the hover point, still climbing: the reference just before the plateau matches
-    // the velocity better than the plateau does.
-    Vec7 z = t.state(2.0);
-    z(2) += uniform(-0.02, 0.002);
-    z(5) = -uniform(0.001, 0.05);
-    z.head<2>() += Eigen::Vector2d(uniform(-0.01, 0.01), uniform(-0.01, 0.01));
-    const CertifiedMin want = oracle.solve(z);
-    const ProjectionResult got = proj.project_global(z);
-    CAPTURE(k);
-    check_global(proj, oracle, z, got);
-    if (want.tau < 2.0 && oracle.cost(z, 2.0) > want.cost * (1.0 + 1e-6) + 1e-12) {
-      ++strict;
-      CHECK(got.status != ProjectionStatus::degenerate);
+  manreg_test::rng().seed(4);
+  // A 2 s rise into a 3 s hover, and a 1 s rise into a 300 s hover: its table spacing
+  // (0.15 s) puts the strict minimum a fraction of a spacing before the plateau, whose
+  // rounding-size noise makes every candidate of the scan a plateau sample (the projector
+  // before the branch-and-bound answered the plateau's end or a plateau point, clamped_end
+  // or degenerate, on 60 % of these queries).
+  const double rises[2] = {2.0, 1.0}, hovers[2] = {3.0, 300.0};
+  for (int c = 0; c < 2; ++c) {
+    const double rise = rises[c], hover = hovers[c];
+    const Trajectory t = manreg_test::take_off(1.0, rise, hover);
+    const Projector proj(t, P);
+    const CertifiedOracle oracle(t, P, 40000);
+    int strict = 0, capped = 0;
+    for (int k = 0; k < 200; ++k) {
+      // Near the hover point, still climbing: the reference just before the plateau matches
+      // the velocity better than the plateau does.
+      Vec7 z = t.state(rise);
+      z(2) += uniform(-0.02, 0.002);
+      z(5) = c == 0 ? -uniform(0.001, 0.05) : -uniform(0.0, 0.01);
+      z.head<2>() += Eigen::Vector2d(uniform(-0.01, 0.01), uniform(-0.01, 0.01));
+      const CertifiedMin want = oracle.solve(z);
+      const ProjectionResult got = proj.project_global(z);
+      CAPTURE(hover);
+      CAPTURE(k);
+      if (got.status == ProjectionStatus::not_converged) {  // the cap on the long plateau: said so
+        ++capped;
+        CHECK(got.cost <= want.cost * 1.01);
+        continue;
+      }
+      check_global(proj, oracle, z, got);
+      if (want.tau < rise && oracle.cost(z, rise) > want.cost * (1.0 + 1e-6) + 1e-12) {
+        ++strict;
+        CHECK(got.status != ProjectionStatus::degenerate);
+        CHECK(got.tau < rise);
+      }
     }
+    CAPTURE(hover);
+    CHECK(strict > 50);
+    CHECK(capped <= 10);
   }
-  CHECK(strict > 50);
 }
 
 TEST_CASE("tiny tables never miss a basin with a success status") {
@@ -273,6 +344,16 @@ TEST_CASE("tiny tables never miss a basin with a success status") {
   ts.push_back(Trajectory::lemniscate(Vec3::Zero(), 1.5, 1.0, 8.0));
   ts.push_back(manreg_test::yaw_ramp(4.0, 0.5, 0.0, kPi));
   ts.push_back(manreg_test::helix(3, 0.5, 1.0, 0.01));
+  // Files whose few-sample tables the projector before the branch-and-bound answered wrong
+  // with a success status (2 to 13 of 40 queries per size).
+  ts.push_back(Trajectory::from_crazyswarm_csv(manreg_test::data_dir() +
+                                               "/crazyswarm2__systemtests__figure8_ideal_traj.csv"));
+  ts.push_back(Trajectory::from_crazyswarm_csv(
+      manreg_test::data_dir() + "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__multi_trajectory__traj0.csv",
+      Vec3::Zero(), INFINITY));
+  ts.push_back(manreg_test::take_off(1.0, 2.0, 3.0));
+  manreg_test::rng().seed(8);
+  int queries = 0, checked = 0;
   for (const Trajectory& t : ts) {
     const CertifiedOracle oracle(t, P, 20000);
     for (int size : {8, 12, 16, 32}) {
@@ -281,17 +362,21 @@ TEST_CASE("tiny tables never miss a basin with a success status") {
       const Projector proj(t, P, o);
       for (int k = 0; k < 40; ++k) {
         Vec7 z = t.state(uniform(0.0, t.duration()));
-        z.head<3>() += uniform3(-0.3, 0.3);
-        z.segment<3>(3) += uniform3(-0.3, 0.3);
+        const double scale = k % 2 == 0 ? 0.3 : 0.05;
+        z.head<3>() += uniform3(-scale, scale);
+        z.segment<3>(3) += uniform3(-scale, scale);
         z(6) += uniform(-kPi, kPi);
         const ProjectionResult got = proj.project_global(z);
         CAPTURE(size);
         CAPTURE(k);
+        ++queries;
         if (got.status == ProjectionStatus::not_converged) continue;  // cap hit: said so
+        ++checked;
         check_global(proj, oracle, z, got);
       }
     }
   }
+  CHECK(checked * 10 >= queries * 9);  // the cap is rare even here
 }
 
 TEST_CASE("a query at the centre of a multi-lap helix costs a bounded number of evaluations") {
