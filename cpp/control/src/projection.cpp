@@ -793,8 +793,11 @@ struct Projector::Detail {
     // is convex on both, so it is their minimum (-1: none).
     int done = -1;
 
+    // A point better by rounding alone (a bisection midpoint beside the polished critical
+    // point, its tau up to sqrt(eps c / H) away) does not replace the best: kTieFloor <= rel,
+    // so the threshold, and with it the certificate, is unchanged.
     void offer(const Point& p, ProjectionStatus status) noexcept {
-      if (!(p.cost < best.p.cost)) return;
+      if (!(p.cost < best.p.cost - kTieFloor * best.p.cost)) return;
       best.p = p;
       best.status = status;
       threshold = best.p.cost - rel * best.p.cost - abs;
