@@ -284,14 +284,21 @@ void check_against_oracle(const Trajectory& t, const Mat7& P, int queries, int t
       // Degenerate only where the curve stands still (the rest-to-rest ends).
       if (got.status == ProjectionStatus::degenerate) CHECK(oracle.speed(want.best.tau) < 1e-6);
       const double d = cyclic_distance(got.tau, want.best.tau, T, t.periodic());
-      // A well-conditioned minimum: tau to 1e-8 s (1e-9 with GCC; Clang -O1 in the sanitizer
-      // build gave 5.4e-9 on one figure8 query).
+      // A well-conditioned smooth minimum: tau to 1e-9 s (Newton's critical point). At a
+      // kink (a knot, or the yaw wrap of a coupled metric) only the cost is resolved, to its
+      // tolerance (projection.hpp): tau to that over the smaller one-sided slope.
       const double curvature = std::abs(proj.cost(z, want.best.tau + 1e-4) +
                                         proj.cost(z, want.best.tau - 1e-4) -
                                         2.0 * want.best.cost) / 1e-8;
       if (curvature > 1e-3 * (1.0 + want.best.cost)) {
         ++tau_checked;
-        CHECK(d <= 1e-8);
+        const double e = 1e-7;
+        const double left = (want.best.cost - proj.cost(z, want.best.tau - e)) / e;
+        const double right = (proj.cost(z, want.best.tau + e) - want.best.cost) / e;
+        const bool kink = std::abs(left - right) > 1e-3 * (1.0 + std::abs(left) + std::abs(right));
+        const double cost_tolerance = 1e-9 * want.best.cost + 1e-15 * (1.0 + z.dot(P * z));
+        const double slope = std::max(std::min(std::abs(left), std::abs(right)), 1e-300);
+        CHECK(d <= (kink ? 1e-9 + 2.0 * cost_tolerance / slope : 1e-9));
       }
     }
     // Warm from anywhere: a local answer is only kept when no other part can be closer.

@@ -379,6 +379,52 @@ TEST_CASE("tiny tables never miss a basin with a success status") {
   CHECK(checked * 10 >= queries * 9);  // the cap is rare even here
 }
 
+TEST_CASE("a smooth minimum's tau is its critical point, not a point cheaper by rounding") {
+  // A yaw-coupled metric (P = A A^T + 0.2 I) on the figure8 with 128 samples: the
+  // branch-and-bound's bisection midpoints beside the polished minimum, cheaper by rounding
+  // alone, were taken (tau 7e-9 s off, the gradient 5e-8). Checked by central differences.
+  const double a[49] = {
+      0.66647708400454242, 0.85075310238206447, 0.74654268554716485, 0.66207508168279894,
+      0.95886825861356595, 0.48762241447699362, 0.80673268055856817, 0.96719147635958702,
+      0.33376066914469038, -0.0054829618919095546, -0.67206399313735954, 0.66002366769128651,
+      0.77789750032960314, -0.84601063832920542, 0.29941397220800359, -0.50391176319863262,
+      0.25895940664175865, -0.541726040440484, 0.40123992944193998, -0.36626572504931398,
+      -0.34244591339605202, -0.5371440954213702, -0.85167806029863569, 0.26614438708226396,
+      -0.55268717350097707, 0.30226416480832929, 0.021371942489115447, 0.94293141921187362,
+      -0.43991597343232292, 0.092213755982096135, 0.43853715222260781, -0.77343889035910318,
+      -0.057033141635839391, 0.18507983776977288, 0.88863619225501833, -0.098164883953595905,
+      -0.32729774868455608, 0.69536887188226393, -0.13097340852533157, -0.99353708047118838,
+      -0.31011409000964563, 0.19696259926863147, 0.66648658815142081, -0.53221659061136495,
+      0.35095196093942604, -0.034099440571898287, -0.036128353809997571, -0.39008863335013788,
+      0.42417451991894017};
+  const Mat7 A = Eigen::Map<const Mat7>(a);
+  const Mat7 P = A * A.transpose() + 0.2 * Mat7::Identity();
+  const Trajectory t = Trajectory::from_crazyswarm_csv(
+      manreg_test::data_dir() + "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv");
+  ProjectorOptions o;
+  o.table_size = 128;
+  const Projector proj(t, P, o);
+  Vec7 zs[2];
+  zs[0] << -0.88193085127117543, -0.34964622321443856, -0.0080318388082892111, 0.55272016119360134,
+      -0.77355043974183146, -0.0025479156117287826, 1.7120286762296315;
+  zs[1] << -0.14310484654738032, 0.0095539931969897962, 0.03489202597373442, 0.20151679345123255,
+      0.39822926580679341, 0.11840333881264509, 0.63019713942868671;
+  for (const Vec7& z : zs) {
+    const ProjectionResult got = proj.project_global(z);
+    const double d = 1e-5, h = 1e-4;
+    const double slope = (proj.cost(z, got.tau + d) - proj.cost(z, got.tau - d)) / (4.0 * d);  // g
+    const double H = (proj.cost(z, got.tau + h) + proj.cost(z, got.tau - h) - 2.0 * got.cost) / (2.0 * h * h);
+    CAPTURE(got.tau);
+    CAPTURE(got.gradient);
+    CAPTURE(slope);
+    CAPTURE(H);
+    REQUIRE(H > 1.0);
+    CHECK(got.status == ProjectionStatus::converged);
+    CHECK(std::abs(slope) <= 1e-9 * H + 1e-10);  // tau within about 1e-9 s of g = 0
+    CHECK(std::abs(got.gradient) <= 1e-9 * H);
+  }
+}
+
 TEST_CASE("a query at the centre of a multi-lap helix costs a bounded number of evaluations") {
   const Mat7 P = default_metric();
   const Trajectory t = manreg_test::helix(5, 0.5, 1.0, 0.001);
