@@ -41,13 +41,18 @@ inline void require_finite(const std::string& where, const char* name, const Vec
 // Value and derivatives 0..Order of sum_i c[i] t^i by repeated synthetic division:
 // acc[k] ends as the k-th Taylor coefficient at t.
 template <int Order>
+// Unrolled at every optimisation level: acc then lives in registers (at -O2 without the
+// pragmas it stays on the stack, and each step waits on a store-to-load forward).
 inline void horner_jet(const double* c, double t, double* d) noexcept {
   double acc[Order + 1] = {};
+#pragma GCC unroll 16
   for (int i = kC - 1; i >= 0; --i) {
+#pragma GCC unroll 8
     for (int k = Order; k >= 1; --k) acc[k] = acc[k] * t + acc[k - 1];
     acc[0] = acc[0] * t + c[i];
   }
   double factorial = 1.0;
+#pragma GCC unroll 8
   for (int k = 0; k <= Order; ++k) {
     d[k] = acc[k] * factorial;
     factorial *= static_cast<double>(k + 1);
