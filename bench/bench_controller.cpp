@@ -51,14 +51,17 @@ void BM_ControllerStep(benchmark::State& state, Shape shape, manreg::TimeSource 
   using benchmark::Counter;
   state.counters["iter/step"] = Counter(static_cast<double>(iterations), Counter::kAvgIterations);
   state.counters["evals/step"] = Counter(static_cast<double>(evaluations), Counter::kAvgIterations);
-  state.counters["fallback/step"] = Counter(static_cast<double>(fallbacks), Counter::kAvgIterations);
+  state.counters["fallback/step"] =
+      Counter(static_cast<double>(fallbacks), Counter::kAvgIterations);
 }
 
 BENCHMARK(BM_FeedbackLinearize);
 BENCHMARK_CAPTURE(BM_ControllerStep, tracking_circle, Shape::circle, manreg::TimeSource::clock);
-BENCHMARK_CAPTURE(BM_ControllerStep, regulation_circle, Shape::circle, manreg::TimeSource::projection);
+BENCHMARK_CAPTURE(BM_ControllerStep, regulation_circle, Shape::circle,
+                  manreg::TimeSource::projection);
 BENCHMARK_CAPTURE(BM_ControllerStep, tracking_figure8, Shape::figure8, manreg::TimeSource::clock);
-BENCHMARK_CAPTURE(BM_ControllerStep, regulation_figure8, Shape::figure8, manreg::TimeSource::projection);
+BENCHMARK_CAPTURE(BM_ControllerStep, regulation_figure8, Shape::figure8,
+                  manreg::TimeSource::projection);
 BENCHMARK_CAPTURE(BM_ControllerStep, regulation_turn, Shape::turn, manreg::TimeSource::projection);
 
 }  // namespace

@@ -14,12 +14,13 @@ using manreg::Projector;
 using manreg::ProjectorOptions;
 using manreg_bench::Shape;
 
-
 void report_work(benchmark::State& state, long iterations, long evaluations, long fallbacks) {
   using benchmark::Counter;
   state.counters["iter/query"] = Counter(static_cast<double>(iterations), Counter::kAvgIterations);
-  state.counters["evals/query"] = Counter(static_cast<double>(evaluations), Counter::kAvgIterations);
-  state.counters["fallback/query"] = Counter(static_cast<double>(fallbacks), Counter::kAvgIterations);
+  state.counters["evals/query"] =
+      Counter(static_cast<double>(evaluations), Counter::kAvgIterations);
+  state.counters["fallback/query"] =
+      Counter(static_cast<double>(fallbacks), Counter::kAvgIterations);
 }
 
 // Latency: every query starts from the previous answer, so consecutive queries cannot
@@ -118,17 +119,20 @@ void BM_ProjectorConstruct(benchmark::State& state, Shape shape) {
   }
 }
 
-#define MANREG_SHAPES(BM, ...)                                              \
-  BENCHMARK_CAPTURE(BM, circle, Shape::circle) __VA_ARGS__;                 \
-  BENCHMARK_CAPTURE(BM, figure8, Shape::figure8) __VA_ARGS__;               \
+#define MANREG_SHAPES(BM, ...)                                \
+  BENCHMARK_CAPTURE(BM, circle, Shape::circle) __VA_ARGS__;   \
+  BENCHMARK_CAPTURE(BM, figure8, Shape::figure8) __VA_ARGS__; \
   BENCHMARK_CAPTURE(BM, turn, Shape::turn) __VA_ARGS__
 
 MANREG_SHAPES(BM_ProjectWarmLatency);
 MANREG_SHAPES(BM_ProjectWarmThroughput);
-MANREG_SHAPES(BM_ProjectGlobal, ->Arg(1000)->Arg(10000)->Arg(100000)->Unit(benchmark::kMicrosecond));
+MANREG_SHAPES(
+    BM_ProjectGlobal, ->Arg(1000)->Arg(10000)->Arg(100000)->Unit(benchmark::kMicrosecond));
 MANREG_SHAPES(BM_Cost);
 BENCHMARK_CAPTURE(BM_ProjectorConstruct, circle, Shape::circle)
-    ->Arg(2000)->Arg(100000)->Unit(benchmark::kMicrosecond);
+    ->Arg(2000)
+    ->Arg(100000)
+    ->Unit(benchmark::kMicrosecond);
 
 }  // namespace
 

@@ -46,8 +46,8 @@ void BM_SimulatorRun20s(benchmark::State& state, Shape shape, manreg::TimeSource
     sim.run(20.0, log);
     benchmark::DoNotOptimize(log.t.data());
   }
-  state.counters["steps/s"] = benchmark::Counter(
-      20000.0 * static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["steps/s"] = benchmark::Counter(20000.0 * static_cast<double>(state.iterations()),
+                                                 benchmark::Counter::kIsRate);
 }
 
 // bench_sweep.py's flight: the paper's 0.25 m circle at 0.1 m/s for 20 s, 1 s of hover, the
@@ -55,9 +55,11 @@ void BM_SimulatorRun20s(benchmark::State& state, Shape shape, manreg::TimeSource
 // metrics at 500 Hz against a 400-vertex path; one seed per iteration.
 void BM_Fly20s(benchmark::State& state, manreg::TimeSource source, double physics_rate) {
   using manreg::Vec3;
-  const manreg::Trajectory trajectory = manreg::Trajectory::circle(Vec3(0.0, 0.0, -1.0), 0.25, 0.1, 0.0, 0.0, 1);
+  const manreg::Trajectory trajectory =
+      manreg::Trajectory::circle(Vec3(0.0, 0.0, -1.0), 0.25, 0.1, 0.0, 0.0, 1);
   std::vector<Vec3> vertices;
-  for (int i = 0; i < 400; ++i) vertices.push_back(trajectory.state(trajectory.duration() * i / 399.0).head<3>());
+  for (int i = 0; i < 400; ++i)
+    vertices.push_back(trajectory.state(trajectory.duration() * i / 399.0).head<3>());
   manreg::FlightSpec spec{trajectory};
   spec.controller.time_source = source;
   spec.controller.disturbance_rejection = manreg::DisturbanceRejection::paper;
@@ -79,17 +81,25 @@ void BM_Fly20s(benchmark::State& state, manreg::TimeSource source, double physic
     spec.disturbances = {wind};
     benchmark::DoNotOptimize(manreg::fly(spec, recorder));
   }
-  state.counters["flights/s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["flights/s"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
 
-BENCHMARK_CAPTURE(BM_Fly20s, clock_1kHz, manreg::TimeSource::clock, 1000.0)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Fly20s, clock_500Hz, manreg::TimeSource::clock, 500.0)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Fly20s, projection_1kHz, manreg::TimeSource::projection, 1000.0)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_Fly20s, projection_500Hz, manreg::TimeSource::projection, 500.0)->Unit(benchmark::kMillisecond);
-BENCHMARK_CAPTURE(BM_SimulatorStep, regulation_circle, Shape::circle, manreg::TimeSource::projection);
+BENCHMARK_CAPTURE(BM_Fly20s, clock_1kHz, manreg::TimeSource::clock, 1000.0)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Fly20s, clock_500Hz, manreg::TimeSource::clock, 500.0)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Fly20s, projection_1kHz, manreg::TimeSource::projection, 1000.0)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Fly20s, projection_500Hz, manreg::TimeSource::projection, 500.0)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_SimulatorStep, regulation_circle, Shape::circle,
+                  manreg::TimeSource::projection);
 BENCHMARK_CAPTURE(BM_SimulatorStep, tracking_circle, Shape::circle, manreg::TimeSource::clock);
-BENCHMARK_CAPTURE(BM_SimulatorStep, regulation_figure8, Shape::figure8, manreg::TimeSource::projection);
-BENCHMARK_CAPTURE(BM_SimulatorRun20s, regulation_circle, Shape::circle, manreg::TimeSource::projection)
+BENCHMARK_CAPTURE(BM_SimulatorStep, regulation_figure8, Shape::figure8,
+                  manreg::TimeSource::projection);
+BENCHMARK_CAPTURE(BM_SimulatorRun20s, regulation_circle, Shape::circle,
+                  manreg::TimeSource::projection)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_SimulatorRun20s, tracking_circle, Shape::circle, manreg::TimeSource::clock)
     ->Unit(benchmark::kMillisecond);

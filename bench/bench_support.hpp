@@ -33,9 +33,12 @@ enum class Shape { circle, figure8, turn };
 
 inline const char* name(Shape s) {
   switch (s) {
-    case Shape::circle: return "circle";
-    case Shape::figure8: return "figure8";
-    case Shape::turn: return "turn";
+    case Shape::circle:
+      return "circle";
+    case Shape::figure8:
+      return "figure8";
+    case Shape::turn:
+      return "turn";
   }
   return "?";
 }
@@ -45,8 +48,10 @@ inline manreg::Trajectory make_trajectory(Shape s) {
   using manreg::Trajectory;
   using manreg::Vec3;
   switch (s) {
-    case Shape::circle: return Trajectory::circle(Vec3(0, 0, -1), 1.0, 1.0);
-    case Shape::figure8: return Trajectory::from_crazyswarm_csv(figure8_path(), Vec3(0, 0, -1));
+    case Shape::circle:
+      return Trajectory::circle(Vec3(0, 0, -1), 1.0, 1.0);
+    case Shape::figure8:
+      return Trajectory::from_crazyswarm_csv(figure8_path(), Vec3(0, 0, -1));
     case Shape::turn:
       return Trajectory::turn(Vec3(0, 0, -1), 0.0, manreg::kPi / 2, 1.0, 3.0, 3.0, 0.5, 1.0);
   }
@@ -157,8 +162,9 @@ inline QuerySet controller_queries(const manreg::Trajectory& traj, manreg::TimeS
 // the figure8). The caller counts what it wants from `out`.
 class ControllerReplay {
  public:
-  ControllerReplay(const manreg::Trajectory& traj, manreg::TimeSource source,
-                   manreg::DisturbanceRejection rejection = manreg::ControllerConfig{}.disturbance_rejection)
+  ControllerReplay(
+      const manreg::Trajectory& traj, manreg::TimeSource source,
+      manreg::DisturbanceRejection rejection = manreg::ControllerConfig{}.disturbance_rejection)
       : controller_(traj, config(source, rejection)), queries_(controller_queries(traj, source)) {}
   void step(manreg::ControlOutput& out) noexcept {
     if (next_ == queries_.size()) {
@@ -170,7 +176,8 @@ class ControllerReplay {
   }
 
  private:
-  static manreg::ControllerConfig config(manreg::TimeSource source, manreg::DisturbanceRejection rejection) {
+  static manreg::ControllerConfig config(manreg::TimeSource source,
+                                         manreg::DisturbanceRejection rejection) {
     manreg::ControllerConfig c;
     c.time_source = source;
     c.disturbance_rejection = rejection;
@@ -198,9 +205,15 @@ class QueryWalk {
     if (periodic_) {
       k_ = k_ + 1 == n_ ? 0 : k_ + 1;
     } else if (forward_) {
-      if (k_ + 1 == n_) forward_ = false; else ++k_;
+      if (k_ + 1 == n_)
+        forward_ = false;
+      else
+        ++k_;
     } else {
-      if (k_ == 0) forward_ = true; else --k_;
+      if (k_ == 0)
+        forward_ = true;
+      else
+        --k_;
     }
     return k;
   }

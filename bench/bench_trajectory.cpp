@@ -66,9 +66,9 @@ void BM_State(benchmark::State& state, Shape shape) {
   }
 }
 
-#define MANREG_SHAPES(BM)                               \
-  BENCHMARK_CAPTURE(BM, circle, Shape::circle);         \
-  BENCHMARK_CAPTURE(BM, figure8, Shape::figure8);       \
+#define MANREG_SHAPES(BM)                         \
+  BENCHMARK_CAPTURE(BM, circle, Shape::circle);   \
+  BENCHMARK_CAPTURE(BM, figure8, Shape::figure8); \
   BENCHMARK_CAPTURE(BM, turn, Shape::turn)
 
 MANREG_SHAPES(BM_EvaluateFlat);

@@ -38,10 +38,12 @@ __attribute__((noinline)) long timed_warm(const manreg::Projector& projector,
 
 __attribute__((noinline)) void timed_global(const manreg::Projector& projector,
                                             const manreg_bench::QuerySet& q, long count) {
-  for (long i = 0; i < count; ++i) keep(projector.project_global(q.z[static_cast<std::size_t>(i) % q.size()]));
+  for (long i = 0; i < count; ++i)
+    keep(projector.project_global(q.z[static_cast<std::size_t>(i) % q.size()]));
 }
 
-__attribute__((noinline)) void timed_controller(manreg_bench::ControllerReplay& replay, long count) {
+__attribute__((noinline)) void timed_controller(manreg_bench::ControllerReplay& replay,
+                                                long count) {
   manreg::ControlOutput out;
   for (long i = 0; i < count; ++i) {
     replay.step(out);
@@ -113,8 +115,10 @@ int main(int argc, char** argv) {
   if (s == "warm_sim_figure8") return warm(Shape::figure8, true, n);
   if (s == "global_circle_10000") return global(Shape::circle, 10000, n);
   if (s == "global_figure8_10000") return global(Shape::figure8, 10000, n);
-  if (s == "controller_regulation_circle") return controller(Shape::circle, manreg::TimeSource::projection, n);
-  if (s == "controller_tracking_circle") return controller(Shape::circle, manreg::TimeSource::clock, n);
+  if (s == "controller_regulation_circle")
+    return controller(Shape::circle, manreg::TimeSource::projection, n);
+  if (s == "controller_tracking_circle")
+    return controller(Shape::circle, manreg::TimeSource::clock, n);
 #ifdef MANREG_BENCH_HAVE_SIMULATOR
   if (s == "simulator_circle") return simulator(n);
 #endif

@@ -93,11 +93,11 @@ struct Options {
 
 struct Row {
   std::string name;
-  double mean = 0, p50 = 0, p99 = 0, max = 0;  // ns per call
-  double p50_lo = 0, p50_hi = 0;               // spread of the repeats' medians
+  double mean = 0, p50 = 0, p99 = 0, max = 0;     // ns per call
+  double p50_lo = 0, p50_hi = 0;                  // spread of the repeats' medians
   double evals = -1, iters = -1, fallbacks = -1;  // per call, projection only
-  double target_p50 = 0, target_p99 = 0;       // ns; 0 = none
-  bool target_on_mean = false;                 // a throughput target: judge the mean
+  double target_p50 = 0, target_p99 = 0;          // ns; 0 = none
+  bool target_on_mean = false;                    // a throughput target: judge the mean
 };
 
 std::vector<Row> g_rows;
@@ -189,7 +189,8 @@ void global_projection(const Options& o, Shape shape, int table_size, double tar
   oo.queries = std::max(200, o.queries / std::max(1, table_size / 1000));  // keep it short
   long calls = 0, evals = 0, iters = 0;
   Row row = measure(oo, name, [&](long i) {
-    const manreg::ProjectionResult r = projector.project_global(q.z[static_cast<std::size_t>(i) % q.size()]);
+    const manreg::ProjectionResult r =
+        projector.project_global(q.z[static_cast<std::size_t>(i) % q.size()]);
     keep(r);
     ++calls;
     evals += r.evaluations;
@@ -238,8 +239,9 @@ void controller_step(const Options& o, Shape shape, manreg::TimeSource source, d
                            manreg_bench::name(shape) + (paper_law ? ", paper law" : "");
   if (!selected(o, name)) return;
   manreg_bench::ControllerReplay replay(manreg_bench::make_trajectory(shape), source,
-                                        paper_law ? manreg::DisturbanceRejection::paper
-                                                  : manreg::ControllerConfig{}.disturbance_rejection);
+                                        paper_law
+                                            ? manreg::DisturbanceRejection::paper
+                                            : manreg::ControllerConfig{}.disturbance_rejection);
   manreg::ControlOutput out;
   long calls = 0, evals = 0, iters = 0, fallbacks = 0;
   Row row = measure(o, name, [&](long) {
@@ -300,11 +302,15 @@ std::string fmt(double v, const char* f = "%.1f") {
 
 void print(const Options& o) {
   if (o.markdown) {
-    std::printf("| call | mean ns | p50 ns (repeats) | p99 ns | max ns | evals | iters | fallback | target p50/p99 (sim: mean) | |\n");
+    std::printf(
+        "| call | mean ns | p50 ns (repeats) | p99 ns | max ns | evals | iters | fallback | target "
+        "p50/p99 (sim: mean) | |\n");
     std::printf("|---|---:|---:|---:|---:|---:|---:|---:|---|---|\n");
     for (const Row& r : g_rows) {
-      const std::string target = r.target_p50 > 0 ? fmt(r.target_p50, "%.0f") +
-                                 (r.target_p99 > 0 ? " / " + fmt(r.target_p99, "%.0f") : "") : "";
+      const std::string target =
+          r.target_p50 > 0 ? fmt(r.target_p50, "%.0f") +
+                                 (r.target_p99 > 0 ? " / " + fmt(r.target_p99, "%.0f") : "")
+                           : "";
       std::printf("| %s | %s | %s (%s-%s) | %s | %s | %s | %s | %s | %s | %s |\n", r.name.c_str(),
                   fmt(r.mean).c_str(), fmt(r.p50).c_str(), fmt(r.p50_lo, "%.0f").c_str(),
                   fmt(r.p50_hi, "%.0f").c_str(), fmt(r.p99).c_str(), fmt(r.max, "%.0f").c_str(),
@@ -317,9 +323,11 @@ void print(const Options& o) {
               "p50 spread", "p99 ns", "max ns", "evals", "iters", "fallback", "target");
   for (const Row& r : g_rows) {
     const std::string spread = fmt(r.p50_lo, "%.0f") + "-" + fmt(r.p50_hi, "%.0f");
-    const std::string target = r.target_p50 > 0 ? fmt(r.target_p50, "%.0f") +
-                               (r.target_p99 > 0 ? "/" + fmt(r.target_p99, "%.0f") : "") + " " +
-                               verdict(r) : "";
+    const std::string target = r.target_p50 > 0
+                                   ? fmt(r.target_p50, "%.0f") +
+                                         (r.target_p99 > 0 ? "/" + fmt(r.target_p99, "%.0f") : "") +
+                                         " " + verdict(r)
+                                   : "";
     std::printf("%-44s %9s %9s %11s %9s %10s %6s %6s %8s %12s\n", r.name.c_str(),
                 fmt(r.mean).c_str(), fmt(r.p50).c_str(), spread.c_str(), fmt(r.p99).c_str(),
                 fmt(r.max, "%.0f").c_str(), fmt(r.evals, "%.2f").c_str(),
@@ -375,13 +383,16 @@ int main(int argc, char** argv) {
     }
     g_overhead_ticks = median(empty);
   }
-  std::printf("timer: %.4f ns/tick, overhead %.1f ns subtracted; %d calls x %d repeats, batch %d\n\n",
-              g_ns_per_tick, g_overhead_ticks * g_ns_per_tick, o.queries, o.repeats, o.batch);
+  std::printf(
+      "timer: %.4f ns/tick, overhead %.1f ns subtracted; %d calls x %d repeats, batch %d\n\n",
+      g_ns_per_tick, g_overhead_ticks * g_ns_per_tick, o.queries, o.repeats, o.batch);
 
   for (Shape s : {Shape::circle, Shape::figure8, Shape::turn}) evaluate_state(o, s);
-  for (Shape s : {Shape::circle, Shape::figure8, Shape::turn}) warm_projection(o, s, false, 150, 400);
+  for (Shape s : {Shape::circle, Shape::figure8, Shape::turn})
+    warm_projection(o, s, false, 150, 400);
   for (Shape s : {Shape::circle, Shape::figure8}) warm_projection(o, s, true, 150, 400);
-  for (int n : {1000, 10000, 100000}) global_projection(o, Shape::circle, n, n == 10000 ? 20000 : 0);
+  for (int n : {1000, 10000, 100000})
+    global_projection(o, Shape::circle, n, n == 10000 ? 20000 : 0);
   global_projection(o, Shape::figure8, 10000, 20000);
   feedback_linearization(o);
   controller_step(o, Shape::circle, manreg::TimeSource::clock, 0);

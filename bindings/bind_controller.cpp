@@ -127,8 +127,8 @@ void bind_controller(py::module_& m) {
         std::ostringstream s;
         s << "ControlOutput(tau=" << o.tau << ", thrust=" << o.command.thrust
           << ", roll=" << o.command.roll << ", pitch=" << o.command.pitch
-          << ", yaw_rate=" << o.command.yaw_rate
-          << ", status=" << static_cast<unsigned>(o.status) << ")";
+          << ", yaw_rate=" << o.command.yaw_rate << ", status=" << static_cast<unsigned>(o.status)
+          << ")";
         return s.str();
       });
 
@@ -185,6 +185,7 @@ void bind_controller(py::module_& m) {
       .def("remaining_length", &ManeuverModel::remaining_length, py::arg("tau"),
            "Path length of a finite maneuver from tau to its end (0 for a periodic one), m.");
   py::class_<Controller>(m.attr("Controller"))
-      .def(py::init([](std::shared_ptr<ManeuverModel> model) { return Controller(std::move(model)); }),
+      .def(py::init(
+               [](std::shared_ptr<ManeuverModel> model) { return Controller(std::move(model)); }),
            py::arg("model"), "One more flight of a shared ManeuverModel: builds no table.");
 }

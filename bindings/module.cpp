@@ -11,8 +11,9 @@ void bind_simulator(py::module_& m);   // bind_simulator.cpp
 void bind_sweep(py::module_& m);       // bind_sweep.cpp: fly_batch
 
 PYBIND11_MODULE(_core, m) {
-  m.doc() = "manreg C++ core: vectored-thrust model, feedback linearization, trajectories, "
-            "projection operator and the tracking / maneuver-regulation controller.";
+  m.doc() =
+      "manreg C++ core: vectored-thrust model, feedback linearization, trajectories, "
+      "projection operator and the tracking / maneuver-regulation controller.";
   m.attr("__version__") = MANREG_VERSION;
   bind_basics(m);
   bind_trajectory(m);

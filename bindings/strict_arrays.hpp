@@ -18,7 +18,8 @@
 
 namespace manreg_bind {
 
-using DoubleArray = pybind11::array_t<double, pybind11::array::c_style | pybind11::array::forcecast>;
+using DoubleArray =
+    pybind11::array_t<double, pybind11::array::c_style | pybind11::array::forcecast>;
 
 // Raises TypeError when `src` is a numpy array, or a list or tuple numpy makes one of, whose
 // dtype is not a real number (kinds f, i, u). Anything else is left to the caster.
@@ -41,13 +42,13 @@ inline void require_real_array(pybind11::handle src) {
   const py::dtype dtype = py::reinterpret_borrow<py::array>(array).dtype();
   const char kind = dtype.kind();
   if (kind == 'f' || kind == 'i' || kind == 'u') return;
-  const char* what = kind == 'b'   ? "bools"
-                     : kind == 'c' ? "complex numbers"
+  const char* what = kind == 'b'                  ? "bools"
+                     : kind == 'c'                ? "complex numbers"
                      : kind == 'U' || kind == 'S' ? "strings"
                      : kind == 'M' || kind == 'm' ? "datetimes"
                                                   : "non-numbers";
-  throw py::type_error(std::string("expected real numbers, got an array of ") + what +
-                       " (dtype " + std::string(py::str(dtype)) + "); convert it explicitly");
+  throw py::type_error(std::string("expected real numbers, got an array of ") + what + " (dtype " +
+                       std::string(py::str(dtype)) + "); convert it explicitly");
 }
 
 }  // namespace manreg_bind
@@ -86,12 +87,18 @@ struct strict_eigen_caster {
   }
 };
 
-template <> struct type_caster<manreg::Vec2> : strict_eigen_caster<manreg::Vec2> {};
-template <> struct type_caster<manreg::Vec3> : strict_eigen_caster<manreg::Vec3> {};
-template <> struct type_caster<manreg::Vec4> : strict_eigen_caster<manreg::Vec4> {};
-template <> struct type_caster<manreg::Vec7> : strict_eigen_caster<manreg::Vec7> {};
-template <> struct type_caster<manreg::Mat3> : strict_eigen_caster<manreg::Mat3> {};
-template <> struct type_caster<manreg::Mat7> : strict_eigen_caster<manreg::Mat7> {};
+template <>
+struct type_caster<manreg::Vec2> : strict_eigen_caster<manreg::Vec2> {};
+template <>
+struct type_caster<manreg::Vec3> : strict_eigen_caster<manreg::Vec3> {};
+template <>
+struct type_caster<manreg::Vec4> : strict_eigen_caster<manreg::Vec4> {};
+template <>
+struct type_caster<manreg::Vec7> : strict_eigen_caster<manreg::Vec7> {};
+template <>
+struct type_caster<manreg::Mat3> : strict_eigen_caster<manreg::Mat3> {};
+template <>
+struct type_caster<manreg::Mat7> : strict_eigen_caster<manreg::Mat7> {};
 
 template <>
 struct type_caster<manreg_bind::DoubleArray> : pyobject_caster<manreg_bind::DoubleArray> {

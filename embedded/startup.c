@@ -27,14 +27,15 @@ static int semihost(int op, const void* arg) {
   return r0;
 }
 
-void semihost_write0(const char* text) { semihost(0x04, text); }       // SYS_WRITE0
-void semihost_writec(char c) { semihost(0x03, &c); }                   // SYS_WRITEC
+void semihost_write0(const char* text) { semihost(0x04, text); }  // SYS_WRITE0
+void semihost_writec(char c) { semihost(0x03, &c); }              // SYS_WRITEC
 
 void semihost_exit(int status) {
   // SYS_EXIT_EXTENDED: {ADP_Stopped_ApplicationExit, status} gives QEMU's exit code.
   const uint32_t block[2] = {0x20026u, (uint32_t)status};
   semihost(0x20, block);
-  for (;;) {}
+  for (;;) {
+  }
 }
 
 // --- newlib hooks
@@ -57,8 +58,7 @@ int _write(int fd, const char* data, int length) {
 
 // The heap grows from the end of .bss to the bottom of the stack (stm32f405.ld).
 void* _sbrk(ptrdiff_t increment) {
-  if (increment > 0 && (size_t)(&__heap_limit - heap_break) < (size_t)increment)
-    return (void*)-1;
+  if (increment > 0 && (size_t)(&__heap_limit - heap_break) < (size_t)increment) return (void*)-1;
   char* previous = heap_break;
   heap_break += increment;
   const size_t used = (size_t)(heap_break - &__heap_start);
@@ -105,10 +105,13 @@ __attribute__((section(".isr_vector"), used)) static void (*const vectors[16])(v
     HardFault_Handler,  // MemManage
     HardFault_Handler,  // BusFault
     HardFault_Handler,  // UsageFault
-    0, 0, 0, 0,
-    Default_Handler,    // SVCall
-    Default_Handler,    // DebugMonitor
     0,
-    Default_Handler,    // PendSV
-    Default_Handler,    // SysTick
+    0,
+    0,
+    0,
+    Default_Handler,  // SVCall
+    Default_Handler,  // DebugMonitor
+    0,
+    Default_Handler,  // PendSV
+    Default_Handler,  // SysTick
 };

@@ -19,7 +19,8 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   using namespace manreg;
   FuzzedDataProvider in(data, size);
   ControllerConfig config;
-  config.vehicle.motor_thrust_min = in.ConsumeBool() ? 0.0 : std::abs(manreg_fuzz::moderate(in, 0.07));
+  config.vehicle.motor_thrust_min =
+      in.ConsumeBool() ? 0.0 : std::abs(manreg_fuzz::moderate(in, 0.07));
   config.vehicle.max_tilt = in.ConsumeFloatingPointInRange<double>(1e-9, 1.5707963);
   if (in.ConsumeBool()) {
     for (int i = 0; i < 3; ++i) {
@@ -56,7 +57,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     Vec7 z;
     for (int i = 0; i < 7; ++i) z[i] = manreg_fuzz::moderate(in, 3.0);
     t = in.ConsumeIntegralInRange<int>(0, 7) == 0 ? manreg_fuzz::any_double(in)
-                                                   : t + std::abs(manreg_fuzz::moderate(in, 0.02));
+                                                  : t + std::abs(manreg_fuzz::moderate(in, 0.02));
     const Status s = controller->step(t, z, out);
     MANREG_FUZZ_CHECK(Controller::output_finite(out));
     MANREG_FUZZ_CHECK(std::isfinite(out.command.thrust) && std::isfinite(out.command.roll) &&

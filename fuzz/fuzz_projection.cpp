@@ -31,8 +31,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   manreg::ProjectorOptions options;
   // Mostly small tables: a default-size table costs tens of ms to build under the
   // sanitizers, which would leave a few hundred runs in a smoke test.
-  options.table_size = in.ConsumeIntegralInRange<int>(0, 15) == 0 ? in.ConsumeIntegralInRange<int>(0, 4096)
-                                                                  : in.ConsumeIntegralInRange<int>(8, 128);
+  options.table_size = in.ConsumeIntegralInRange<int>(0, 15) == 0
+                           ? in.ConsumeIntegralInRange<int>(0, 4096)
+                           : in.ConsumeIntegralInRange<int>(8, 128);
   if (in.ConsumeBool()) options.warm_window = std::abs(manreg_fuzz::moderate(in, 1.0));
   static const manreg::Mat7 P = manreg::lyapunov_metric(manreg::Gains::crazyflie_pd()).P_z;
   std::optional<manreg::Projector> projector;

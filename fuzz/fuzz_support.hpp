@@ -18,12 +18,12 @@
 namespace manreg_fuzz {
 
 // Aborts (a libFuzzer crash with the input saved) when an invariant fails.
-#define MANREG_FUZZ_CHECK(cond)                                                        \
-  do {                                                                                 \
-    if (!(cond)) {                                                                     \
+#define MANREG_FUZZ_CHECK(cond)                                                          \
+  do {                                                                                   \
+    if (!(cond)) {                                                                       \
       std::fprintf(stderr, "invariant failed: %s (%s:%d)\n", #cond, __FILE__, __LINE__); \
-      std::abort();                                                                    \
-    }                                                                                  \
+      std::abort();                                                                      \
+    }                                                                                    \
   } while (0)
 
 // Half the draws are raw bit patterns, half are "interesting" values scaled by a power of 10.
@@ -36,9 +36,21 @@ inline double any_double(FuzzedDataProvider& in) {
       return x;
     }
     case 1: {
-      static const double special[] = {0.0, -0.0, 1.0, -1.0, 1e-300, 1e300, -1e308, 1e308,
-                                       1e154, 1e-9, 3.141592653589793, 9.81,
-                                       INFINITY, -INFINITY, NAN};
+      static const double special[] = {0.0,
+                                       -0.0,
+                                       1.0,
+                                       -1.0,
+                                       1e-300,
+                                       1e300,
+                                       -1e308,
+                                       1e308,
+                                       1e154,
+                                       1e-9,
+                                       3.141592653589793,
+                                       9.81,
+                                       INFINITY,
+                                       -INFINITY,
+                                       NAN};
       return special[in.ConsumeIntegralInRange<std::size_t>(0, std::size(special) - 1)];
     }
     default: {
@@ -117,7 +129,8 @@ inline void check_evaluation(const manreg::Trajectory& t, double tau) {
     MANREG_FUZZ_CHECK(d->allFinite());
     MANREG_FUZZ_CHECK(d->cwiseAbs().maxCoeff() <= bound * (1.0 + 1e-9));
   }
-  MANREG_FUZZ_CHECK(std::isfinite(f.yaw) && std::isfinite(f.yaw_rate) && std::isfinite(f.yaw_accel));
+  MANREG_FUZZ_CHECK(std::isfinite(f.yaw) && std::isfinite(f.yaw_rate) &&
+                    std::isfinite(f.yaw_accel));
   manreg::StateJet jet;
   t.evaluate_state(tau, jet);
   MANREG_FUZZ_CHECK(jet.z.allFinite() && jet.dz.allFinite() && jet.ddz.allFinite());

@@ -120,7 +120,8 @@ int run_cases(const Hooks& hooks) {
     for (int i = 0; i < 3; ++i) config.offset_ned[i] = kFigure8Offset[i];
     manreg_controller* controller = nullptr;
     manreg_error error;
-    if (manreg_controller_create(figure8, figure8_rows, &config, &controller, &error) != MANREG_OK) {
+    if (manreg_controller_create(figure8, figure8_rows, &config, &controller, &error) !=
+        MANREG_OK) {
       hooks.emit("error figure8: ");
       hooks.emit(error.message);
       hooks.emit("\n");

@@ -7,10 +7,10 @@
 namespace manreg_embedded {
 
 struct Hooks {
-  void (*emit)(const char* line);           // one output line, with its '\n'
-  std::uint32_t (*counter_start)() = nullptr;  // target only: cycle-counter reads
+  void (*emit)(const char* line);                                // one output line, with its '\n'
+  std::uint32_t (*counter_start)() = nullptr;                    // target only: cycle-counter reads
   std::uint32_t (*counter_stop)(std::uint32_t start) = nullptr;  // elapsed counts
-  void (*after_setup)(const char* case_name) = nullptr;  // target only: heap report
+  void (*after_setup)(const char* case_name) = nullptr;          // target only: heap report
   void (*after_steps)(const char* case_name) = nullptr;  // target only: allocations in steps
 };
 

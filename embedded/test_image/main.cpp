@@ -4,11 +4,11 @@
 #include <malloc.h>
 
 #include <cstdint>
+#include <cstdio>
 #include <cstdlib>
 #include <exception>
-#include <new>
-#include <cstdio>
 #include <initializer_list>
+#include <new>
 
 #include "cases.hpp"
 #include "manreg/controller.hpp"

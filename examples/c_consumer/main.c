@@ -96,11 +96,13 @@ int main(int argc, char** argv) {
     for (int i = 0; i < 3; ++i) e2 += (z[i] - out.z_ref[i]) * (z[i] - out.z_ref[i]);
     if (k > CONTROL_HZ && sqrt(e2) > worst_error) worst_error = sqrt(e2);
     tau_end = out.tau;
-    for (int j = 0; j < PHYSICS_PER_CONTROL; ++j) integrate(&x, out.command, dt / PHYSICS_PER_CONTROL);
+    for (int j = 0; j < PHYSICS_PER_CONTROL; ++j)
+      integrate(&x, out.command, dt / PHYSICS_PER_CONTROL);
   }
   manreg_controller_destroy(controller);
-  printf("pieces %u  duration %.3f s  steps %d at %d Hz  tau at the end %.3f s  arrived at %.2f s\n",
-         (unsigned)pieces, duration, steps, CONTROL_HZ, tau_end, arrived_at * dt);
+  printf(
+      "pieces %u  duration %.3f s  steps %d at %d Hz  tau at the end %.3f s  arrived at %.2f s\n",
+      (unsigned)pieces, duration, steps, CONTROL_HZ, tau_end, arrived_at * dt);
   printf("largest distance to the reference after 1 s: %.4f m  invalid steps %u\n", worst_error,
          invalid);
   return (invalid == 0 && arrived_at > 0 && tau_end >= duration - 1e-9) ? 0 : 1;

@@ -18,7 +18,8 @@ namespace manreg_test {
 constexpr int kC = manreg::Trajectory::kCoefficients;
 
 inline double& coef(std::vector<double>& c, int piece, int channel, int power) {
-  return c[static_cast<std::size_t>((piece * manreg::Trajectory::kChannels + channel) * kC + power)];
+  return c[static_cast<std::size_t>((piece * manreg::Trajectory::kChannels + channel) * kC +
+                                    power)];
 }
 
 // n laps of a circle of radius r at `speed`, rising `rise` m per lap (NED: z decreasing),
@@ -30,7 +31,8 @@ inline manreg::Trajectory helix(int laps, double r, double speed, double rise, d
   std::vector<manreg::Vec3> p(n);
   for (int i = 0; i < n; ++i) {
     t[i] = laps * period * i / (n - 1);
-    p[i] = manreg::Vec3(r * std::cos(w * t[i]), r * std::sin(w * t[i]), -1.0 - rise * t[i] / period);
+    p[i] =
+        manreg::Vec3(r * std::cos(w * t[i]), r * std::sin(w * t[i]), -1.0 - rise * t[i] / period);
   }
   return manreg::Trajectory::from_samples(t, p, psi);
 }
@@ -92,7 +94,8 @@ inline manreg::Trajectory take_off(double height, double rise_time, double hover
   coef(c, 1, 1, 0) = -0.2;
   coef(c, 1, 2, 0) = -height;
   for (int a = 0; a < 3; ++a)
-    for (int k = 1; k <= 3; ++k) coef(c, 1, a, k) = noise * uniform(-1, 1) / std::pow(hover_time, k);
+    for (int k = 1; k <= 3; ++k)
+      coef(c, 1, a, k) = noise * uniform(-1, 1) / std::pow(hover_time, k);
   return manreg::Trajectory::piecewise_polynomial({rise_time, hover_time}, c, false);
 }
 

@@ -28,8 +28,7 @@ struct CertifiedMin {
 
 class CertifiedOracle {
  public:
-  CertifiedOracle(const manreg::Trajectory& t, const manreg::Mat7& P, int cells)
-      : t_(t), P_(P) {
+  CertifiedOracle(const manreg::Trajectory& t, const manreg::Mat7& P, int cells) : t_(t), P_(P) {
     const double T = t.duration();
     periodic_ = t.periodic();
     std::vector<double> taus;
@@ -80,11 +79,12 @@ class CertifiedOracle {
       jump_[i] = std::nextafter(tau_[i], INFINITY) == tau_[i + 1];
       // The speed between the ends: at most the larger end speed plus w times the
       // acceleration there, with a factor 2 of spare on the acceleration.
-      lipschitz_[i] = std::max(speed_[i], speed_[i + 1]) +
-                      2.0 * w * std::max(accel_[i], accel_[i + 1]) + 1e-12;
+      lipschitz_[i] =
+          std::max(speed_[i], speed_[i + 1]) + 2.0 * w * std::max(accel_[i], accel_[i + 1]) + 1e-12;
       // ||z_d''||_P between the ends: twice the larger end value plus twice their difference.
       const manreg::Vec7 dd = ddz[i + 1] - ddz[i];
-      curvature_[i] = 2.0 * std::max(accel_[i], accel_[i + 1]) + 2.0 * std::sqrt(dd.dot(P_ * dd)) + 1e-12;
+      curvature_[i] =
+          2.0 * std::max(accel_[i], accel_[i + 1]) + 2.0 * std::sqrt(dd.dot(P_ * dd)) + 1e-12;
     }
   }
 
@@ -110,8 +110,9 @@ class CertifiedOracle {
     const std::size_t n = tau_.size();
     std::vector<double> c(n), e(n);
     CertifiedMin best;
-    const Eigen::Matrix<double, 6, 1> wz = decoupled_ ? Eigen::Matrix<double, 6, 1>(W6_ * z.head<6>())
-                                                      : Eigen::Matrix<double, 6, 1>::Zero();
+    const Eigen::Matrix<double, 6, 1> wz = decoupled_
+                                               ? Eigen::Matrix<double, 6, 1>(W6_ * z.head<6>())
+                                               : Eigen::Matrix<double, 6, 1>::Zero();
     const double turn = 2.0 * manreg::kPi;
     for (std::size_t i = 0; i < n; ++i) {
       e[i] = z(6) - state_[i](6);

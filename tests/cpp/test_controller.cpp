@@ -151,7 +151,8 @@ TEST_CASE("bad configuration is rejected at construction with the value named") 
 
 TEST_CASE("a rest-to-rest maneuver starts and finishes under maneuver regulation") {
   const Trajectory figure8 = Trajectory::from_crazyswarm_csv(
-      manreg_test::data_dir() + "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
+      manreg_test::data_dir() +
+          "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
       Vec3(0, 0, -1));
   const VehicleParams vehicle;
   const double dt = 2e-4;
@@ -196,7 +197,8 @@ TEST_CASE("the commanded thrust respects max_thrust") {
 }
 
 TEST_CASE("without the rest rule, pure projection never leaves a rest start") {
-  const Trajectory turn = Trajectory::turn(Vec3(0.5, 0, -1), kPi, 0.5 * kPi, 0.2, 0.5, 0.5, 0.15, 0.5);
+  const Trajectory turn =
+      Trajectory::turn(Vec3(0.5, 0, -1), kPi, 0.5 * kPi, 0.2, 0.5, 0.5, 0.15, 0.5);
   ControllerConfig c = config_for(TimeSource::projection, Gains::crazyflie());
   c.rest_speed = 0.0;
   Controller regulation(turn, c);
@@ -216,7 +218,8 @@ TEST_CASE("from a noisy rest start, maneuver regulation sets off on a maneuver t
   // the end as close as the start. branch_hysteresis keeps the start until the vehicle is
   // on its way; with the exact argmin the reference sits at the end and nothing moves.
   const Trajectory figure8 = Trajectory::from_crazyswarm_csv(
-      manreg_test::data_dir() + "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
+      manreg_test::data_dir() +
+          "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
       Vec3(0, 0, -1));
   const VehicleParams vehicle;
   const double T = figure8.duration();
@@ -253,7 +256,8 @@ TEST_CASE("from a noisy rest start, maneuver regulation sets off on a maneuver t
 
 TEST_CASE("max_rewind: tau never falls more than it behind the furthest point reached") {
   const Trajectory figure8 = Trajectory::from_crazyswarm_csv(
-      manreg_test::data_dir() + "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
+      manreg_test::data_dir() +
+          "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
       Vec3(0, 0, -1));
   const double T = figure8.duration();
   for (double rewind : {ControllerConfig{}.max_rewind, std::numeric_limits<double>::infinity()}) {
@@ -292,7 +296,8 @@ TEST_CASE("max_rewind: tau never falls more than it behind the furthest point re
   CHECK_THROWS_WITH_AS(bad.validate(), doctest::Contains("max_rewind = -1"), std::invalid_argument);
   bad = ControllerConfig{};
   bad.arrival_radius = -0.1;
-  CHECK_THROWS_WITH_AS(bad.validate(), doctest::Contains("arrival_radius = -0.1"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(bad.validate(), doctest::Contains("arrival_radius = -0.1"),
+                       std::invalid_argument);
 }
 
 TEST_CASE("yaw_setpoint is the reference heading psi_d(tau), also on invalid input") {
@@ -327,7 +332,8 @@ TEST_CASE("controllers sharing one ManeuverModel fly exactly as independent ones
   const VehicleParams vehicle;
   for (TimeSource source : {TimeSource::projection, TimeSource::clock}) {
     for (DisturbanceRejection rejection :
-         {DisturbanceRejection::observer, DisturbanceRejection::paper, DisturbanceRejection::split_integrator}) {
+         {DisturbanceRejection::observer, DisturbanceRejection::paper,
+          DisturbanceRejection::split_integrator}) {
       ControllerConfig config = config_for(source, Gains::crazyflie());
       config.disturbance_rejection = rejection;
       const Trajectory traj = Trajectory::turn(Vec3(0, 0, -1), 0.0, 1.2, 0.5, 0.8, 0.8, 0.2, 0.5);
@@ -383,13 +389,14 @@ TEST_CASE("a ManeuverModel is immutable: one controller's time source and state 
   CHECK(b.time_source() == TimeSource::projection);
   CHECK(model->config().time_source == TimeSource::projection);
   CHECK(model->remaining_length(0.0) == 0.0);  // periodic
-  const auto line = ManeuverModel::make(Trajectory::line(Vec3(0, 0, -1), Vec3(1, 0, -1), 0.5), ControllerConfig{});
+  const auto line = ManeuverModel::make(Trajectory::line(Vec3(0, 0, -1), Vec3(1, 0, -1), 0.5),
+                                        ControllerConfig{});
   CHECK(line->remaining_length(0.0) == doctest::Approx(1.0).epsilon(1e-12));
   CHECK(line->remaining_length(1.0) == doctest::Approx(0.5).epsilon(1e-12));
   CHECK_THROWS_WITH_AS(Controller(std::shared_ptr<const ManeuverModel>()),
                        doctest::Contains("ManeuverModel is null"), std::invalid_argument);
   ControllerConfig bad;
   bad.max_thrust = -1.0;
-  CHECK_THROWS_WITH_AS(ManeuverModel::make(paper_circle(), bad), doctest::Contains("max_thrust = -1"),
-                       std::invalid_argument);
+  CHECK_THROWS_WITH_AS(ManeuverModel::make(paper_circle(), bad),
+                       doctest::Contains("max_thrust = -1"), std::invalid_argument);
 }

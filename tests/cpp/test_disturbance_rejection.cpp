@@ -17,26 +17,31 @@ namespace {
 
 Trajectory circle() { return Trajectory::circle(Vec3(0, 0, -1), 0.25, 0.1); }
 
-ControllerConfig config_with(DisturbanceRejection rejection, TimeSource source = TimeSource::projection) {
+ControllerConfig config_with(DisturbanceRejection rejection,
+                             TimeSource source = TimeSource::projection) {
   ControllerConfig c;
   c.time_source = source;
   c.disturbance_rejection = rejection;
   return c;
 }
 
-constexpr DisturbanceRejection kAll[] = {DisturbanceRejection::paper, DisturbanceRejection::conditional_integration,
-                                         DisturbanceRejection::split_integrator, DisturbanceRejection::observer};
+constexpr DisturbanceRejection kAll[] = {
+    DisturbanceRejection::paper, DisturbanceRejection::conditional_integration,
+    DisturbanceRejection::split_integrator, DisturbanceRejection::observer};
 
 }  // namespace
 
-TEST_CASE("rotor drag: a hovering vehicle's observer settles on -R D R^T (v - w) / m with D by hand") {
+TEST_CASE(
+    "rotor drag: a hovering vehicle's observer settles on -R D R^T (v - w) / m with D by hand") {
   // Flown on the 0.1 m/s circle; the drag of its own motion is removed by subtracting the same
   // run in still air (the drag is linear in the air velocity).
   const VehicleParams cf{};
   const Vec3 wind_velocity(1.0, -0.5, 0.2);
   // Hand computation: hover thrust m g shared by four rotors, w_i = sqrt(m g / (4 k_eta)).
-  const double rotor_speed_sum = 4.0 * std::sqrt(cf.mass * cf.gravity / (4.0 * cf.thrust_coefficient));
-  const Vec3 expected = rotor_speed_sum * cf.rotor_drag.cwiseProduct(wind_velocity) / cf.mass;  // m/s^2
+  const double rotor_speed_sum =
+      4.0 * std::sqrt(cf.mass * cf.gravity / (4.0 * cf.thrust_coefficient));
+  const Vec3 expected =
+      rotor_speed_sum * cf.rotor_drag.cwiseProduct(wind_velocity) / cf.mass;            // m/s^2
   CHECK(rotor_speed_sum * cf.rotor_drag[0] == doctest::Approx(7.21e-3).epsilon(2e-3));  // N s/m
 
   auto settled_estimate = [&](bool drag, const Vec3& air) {
@@ -72,7 +77,8 @@ TEST_CASE("rotor drag scales with the rotor speed: a heavier vehicle (more thrus
     wind.mean = w;
     ModelMismatch heavier;
     heavier.mass_scale = mass_scale;
-    Simulator sim(circle(), config_with(DisturbanceRejection::observer), SimulatorConfig{}, {wind, heavier});
+    Simulator sim(circle(), config_with(DisturbanceRejection::observer), SimulatorConfig{},
+                  {wind, heavier});
     sim.run(6.0);
     return sim.control_output().feedforward;
   };
@@ -104,9 +110,11 @@ TEST_CASE("observer on the reduced model: d_hat_k = d (1 - (1 - L dt)^k) exactly
   CHECK((out.feedforward - d).norm() < 1e-4);
 }
 
-TEST_CASE("held still, the along-path feedforward stays within along_path_limit; the reference stays") {
+TEST_CASE(
+    "held still, the along-path feedforward stays within along_path_limit; the reference stays") {
   const Trajectory traj = circle();
-  for (DisturbanceRejection r : {DisturbanceRejection::split_integrator, DisturbanceRejection::observer}) {
+  for (DisturbanceRejection r :
+       {DisturbanceRejection::split_integrator, DisturbanceRejection::observer}) {
     const ControllerConfig config = config_with(r);
     Controller c(traj, config);
     Vec7 held = traj.state(0.0);
@@ -178,12 +186,14 @@ TEST_CASE("bad disturbance-rejection settings are rejected with the value named"
   rejects([](ControllerConfig& c) { c.along_path_limit = -1.0; }, "along_path_limit = -1");
   rejects([](ControllerConfig& c) { c.feedforward_limit[1] = 0.0; }, "feedforward_limit[1] = 0");
   rejects([](ControllerConfig& c) { c.integration_band = 0.0; }, "integration_band = 0");
-  rejects([](ControllerConfig& c) { c.disturbance_rejection = static_cast<DisturbanceRejection>(9); },
-          "disturbance_rejection = 9");
+  rejects(
+      [](ControllerConfig& c) { c.disturbance_rejection = static_cast<DisturbanceRejection>(9); },
+      "disturbance_rejection = 9");
   VehicleParams v;
   v.rotor_drag[2] = -1e-7;
   CHECK_THROWS_WITH_AS(v.validate(), doctest::Contains("rotor_drag[2]"), std::invalid_argument);
   v = VehicleParams{};
   v.thrust_coefficient = 0.0;
-  CHECK_THROWS_WITH_AS(v.validate(), doctest::Contains("thrust_coefficient"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(v.validate(), doctest::Contains("thrust_coefficient"),
+                       std::invalid_argument);
 }

@@ -44,7 +44,8 @@ TEST_CASE("feedback linearization gives p'' = mu_p and psi' = mu_psi on the redu
     CHECK(dx[6] == doctest::Approx(mu[3]).epsilon(1e-14));
     CHECK((applied - mu).norm() <= 1e-12 * (1 + mu.norm()));
     // Thrust from the paper's eq. (7): f = -m (mu3 - g) / (c phi c theta).
-    const double f7 = -vehicle.mass * (mu[2] - vehicle.gravity) / (std::cos(u.roll) * std::cos(u.pitch));
+    const double f7 =
+        -vehicle.mass * (mu[2] - vehicle.gravity) / (std::cos(u.roll) * std::cos(u.pitch));
     CHECK(u.thrust == doctest::Approx(f7).epsilon(1e-12));
     // The exact map agrees when no limit is active, and the inverse recovers mu.
     AttitudeCommand ue;
@@ -145,9 +146,10 @@ TEST_CASE("rotation conventions: R = Rz Ry Rx, R e3 as in paper eq. 6") {
   for (int n = 0; n < 500; ++n) {
     const double r = uniform(-1.5, 1.5), p = uniform(-1.5, 1.5), y = uniform(-3.1, 3.1);
     const Mat3 R = rotation_from_rpy(r, p, y);
-    const Mat3 expected = (Eigen::AngleAxisd(y, Vec3::UnitZ()) * Eigen::AngleAxisd(p, Vec3::UnitY()) *
-                           Eigen::AngleAxisd(r, Vec3::UnitX()))
-                              .toRotationMatrix();
+    const Mat3 expected =
+        (Eigen::AngleAxisd(y, Vec3::UnitZ()) * Eigen::AngleAxisd(p, Vec3::UnitY()) *
+         Eigen::AngleAxisd(r, Vec3::UnitX()))
+            .toRotationMatrix();
     CHECK((R - expected).norm() < 1e-14);
     CHECK((R.col(2) - body_z_axis(r, p, y)).norm() < 1e-14);
     CHECK((rpy_from_rotation(R) - Vec3(r, p, y)).norm() < 1e-12);

@@ -48,10 +48,13 @@ TEST_CASE("newton_1d: a quartic bowl's minimum from a start far off, inside a wi
   }
 }
 
-TEST_CASE("newton_1d: a kink (|t - a| added to a parabola) is found by bisection to tau_tolerance") {
+TEST_CASE(
+    "newton_1d: a kink (|t - a| added to a parabola) is found by bisection to tau_tolerance") {
   const double a = 1.0 / 3.0;
   const Scalar f{[&](double t) { return (t - a) * (t - a) + 0.2 * std::abs(t - a); },
-                 [&](double t) { return 2 * (t - a) + 0.2 * (t > a ? 1.0 : t < a ? -1.0 : 0.0); },
+                 [&](double t) {
+                   return 2 * (t - a) + 0.2 * (t > a ? 1.0 : t < a ? -1.0 : 0.0);
+                 },
                  [](double) { return 2.0; }};
   for (double start : {-0.9, 0.0, 0.9}) {
     const Solve r = newton(f, kTol, start, -1.0, 1.0, false, false, 80);
@@ -60,11 +63,12 @@ TEST_CASE("newton_1d: a kink (|t - a| added to a parabola) is found by bisection
   }
 }
 
-TEST_CASE("newton_1d: minima beyond a curve end clamp there (KKT); beyond an open edge, not_converged") {
-  const Scalar right{[](double t) { return (t - 2) * (t - 2); }, [](double t) { return 2 * (t - 2); },
-                     [](double) { return 2.0; }};
-  const Scalar left{[](double t) { return (t + 1) * (t + 1); }, [](double t) { return 2 * (t + 1); },
-                    [](double) { return 2.0; }};
+TEST_CASE(
+    "newton_1d: minima beyond a curve end clamp there (KKT); beyond an open edge, not_converged") {
+  const Scalar right{[](double t) { return (t - 2) * (t - 2); },
+                     [](double t) { return 2 * (t - 2); }, [](double) { return 2.0; }};
+  const Scalar left{[](double t) { return (t + 1) * (t + 1); },
+                    [](double t) { return 2 * (t + 1); }, [](double) { return 2.0; }};
   Solve r = newton(right, kTol, 0.5, 0.0, 1.0, true, true, 20);
   CHECK(r.status == ProjectionStatus::clamped_end);
   CHECK(r.p.tau == 1.0);
@@ -84,12 +88,13 @@ TEST_CASE("newton_1d: minima beyond a curve end clamp there (KKT); beyond an ope
 
 TEST_CASE("newton_1d: a concave cost runs to the lower curve end; a flat cost stops at once") {
   // f = -(t - 0.4)^2 on [0, 1]: the ends are the candidates, t = 1 the lower one.
-  const Scalar cap{[](double t) { return -(t - 0.4) * (t - 0.4); }, [](double t) { return -2 * (t - 0.4); },
-                   [](double) { return -2.0; }};
+  const Scalar cap{[](double t) { return -(t - 0.4) * (t - 0.4); },
+                   [](double t) { return -2 * (t - 0.4); }, [](double) { return -2.0; }};
   const Solve r = newton(cap, kTol, 0.6, 0.0, 1.0, true, true, 20);
   CHECK(r.status == ProjectionStatus::clamped_end);
   CHECK(r.p.tau == 1.0);
-  const Scalar flat{[](double) { return 3.0; }, [](double) { return 0.0; }, [](double) { return 0.0; }};
+  const Scalar flat{[](double) { return 3.0; }, [](double) { return 0.0; },
+                    [](double) { return 0.0; }};
   const Solve s = newton(flat, kTol, 0.25, 0.0, 1.0, false, false, 20);
   CHECK(s.status == ProjectionStatus::converged);
   CHECK(s.evaluations == 1);
@@ -123,8 +128,10 @@ TEST_CASE("newton_1d: distance from a point to a circle, the angle of the point 
       p.curvature = ex * (-cx) + ey * (-cy);
       p.H = p.speed2 - p.curvature;
     };
-    for (Extrapolation e : {Extrapolation::none, Extrapolation::taylor_model, Extrapolation::evaluated}) {
-      const Solve r = newton(eval, kTol, angle + 0.3, angle - 0.5, angle + 0.5, false, false, 20, e);
+    for (Extrapolation e :
+         {Extrapolation::none, Extrapolation::taylor_model, Extrapolation::evaluated}) {
+      const Solve r =
+          newton(eval, kTol, angle + 0.3, angle - 0.5, angle + 0.5, false, false, 20, e);
       CHECK(r.status == ProjectionStatus::converged);
       CHECK(std::abs(r.p.tau - angle) <= 1e-9);
       // Reported cost and gradient are those at the returned tau (the Taylor model too).

@@ -52,29 +52,34 @@ struct Family {
 Family make_family(int kind, int index, const std::vector<std::string>& files) {
   switch (kind) {
     case 0:
-      return {"laps", manreg_test::helix(static_cast<int>(uniform(2, 6.99)), uniform(0.3, 1.0),
-                                         uniform(0.5, 2.0), uniform(0.0005, 0.003), uniform(-3, 3))};
+      return {"laps",
+              manreg_test::helix(static_cast<int>(uniform(2, 6.99)), uniform(0.3, 1.0),
+                                 uniform(0.5, 2.0), uniform(0.0005, 0.003), uniform(-3, 3))};
     case 1:
       if (index % 2 == 0)
-        return {"crossing", Trajectory::lemniscate(uniform3(-1, 1), uniform(0.5, 2.0),
-                                                   uniform(0.3, 1.5), uniform(4.0, 12.0), uniform(-3, 3))};
-      return {"crossing", Trajectory::from_crazyswarm_csv(
-                              manreg_test::data_dir() +
-                              "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv")};
+        return {"crossing",
+                Trajectory::lemniscate(uniform3(-1, 1), uniform(0.5, 2.0), uniform(0.3, 1.5),
+                                       uniform(4.0, 12.0), uniform(-3, 3))};
+      return {"crossing",
+              Trajectory::from_crazyswarm_csv(
+                  manreg_test::data_dir() +
+                  "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv")};
     case 2:
-      return {"yaw_kink", manreg_test::yaw_ramp(uniform(2.0, 25.0), uniform(0.2, 1.5), uniform(-3, 3),
-                                                 uniform(-0.5, 0.5))};
+      return {"yaw_kink", manreg_test::yaw_ramp(uniform(2.0, 25.0), uniform(0.2, 1.5),
+                                                uniform(-3, 3), uniform(-0.5, 0.5))};
     case 3:
       return {"knot_jump", manreg_test::jumpy_polynomial(static_cast<int>(uniform(3, 12.99)),
-                                                          uniform(1e-6, 3e-5), uniform(0.3, 1.0))};
+                                                         uniform(1e-6, 3e-5), uniform(0.3, 1.0))};
     case 4:
-      return {"plateau", manreg_test::take_off(uniform(0.3, 1.5), uniform(1.0, 3.0), uniform(1.0, 4.0),
-                                               uniform(0.0, 1e-6))};
+      return {"plateau", manreg_test::take_off(uniform(0.3, 1.5), uniform(1.0, 3.0),
+                                               uniform(1.0, 4.0), uniform(0.0, 1e-6))};
     case 5:
-      return {"random_polynomial", manreg_test::random_polynomial(static_cast<int>(uniform(6, 14.99)))};
+      return {"random_polynomial",
+              manreg_test::random_polynomial(static_cast<int>(uniform(6, 14.99)))};
     default:
-      return {"crazyswarm", Trajectory::from_crazyswarm_csv(files[static_cast<std::size_t>(index) % files.size()],
-                                                            Vec3::Zero(), INFINITY)};
+      return {"crazyswarm",
+              Trajectory::from_crazyswarm_csv(files[static_cast<std::size_t>(index) % files.size()],
+                                              Vec3::Zero(), INFINITY)};
   }
 }
 
@@ -109,12 +114,13 @@ TEST_CASE("randomized projection against the certified oracle") {
   const int cells = static_cast<int>(env_long("MANREG_RANDOM_CELLS", 6000));
   Tally all;
   std::vector<Tally> by_family(7);
-  const char* names[7] = {"laps", "crossing", "yaw_kink", "knot_jump", "plateau", "random_polynomial",
-                          "crazyswarm"};
+  const char* names[7] = {"laps",    "crossing",          "yaw_kink",  "knot_jump",
+                          "plateau", "random_polynomial", "crazyswarm"};
   long done = 0;
   for (int trajectory = only >= 0 ? static_cast<int>(only) : 0; done < cases; ++trajectory) {
     if (only >= 0 && trajectory != only) break;
-    manreg_test::rng().seed(static_cast<unsigned long>(seed) * 1000003UL + static_cast<unsigned long>(trajectory));
+    manreg_test::rng().seed(static_cast<unsigned long>(seed) * 1000003UL +
+                            static_cast<unsigned long>(trajectory));
     const int kind = trajectory % 7;
     const Family fam = make_family(kind, trajectory / 7, files);
     const Trajectory& t = fam.trajectory;
@@ -165,23 +171,32 @@ TEST_CASE("randomized projection against the certified oracle") {
       const double tol = std::max(1e-9, manreg::kProjectionRelativeTolerance) * want.cost +
                          manreg::kProjectionAbsoluteTolerance * (1.0 + z.dot(P * z));
       const double excess = (got.cost - want.cost) / tol;
-      const bool finite = std::isfinite(got.tau) && std::isfinite(got.cost) && std::isfinite(got.gradient);
-      const bool consistent = finite && std::abs(got.cost - proj.cost(z, got.tau)) <= 1e-12 * (1.0 + got.cost);
+      const bool finite =
+          std::isfinite(got.tau) && std::isfinite(got.cost) && std::isfinite(got.gradient);
+      const bool consistent =
+          finite && std::abs(got.cost - proj.cost(z, got.tau)) <= 1e-12 * (1.0 + got.cost);
       const bool capped = got.status == ProjectionStatus::not_converged;
       if (!capped && (!finite || !consistent || excess > 1.0) && all.failures < 20) {
         char buf[700];
-        std::snprintf(buf, sizeof buf, "FAIL %s traj %d table %d mode %d floor %.17g start %.17g z %.17g %.17g %.17g %.17g %.17g %.17g %.17g got %.17g cost %.17g (%s) oracle %.17g cost %.17g",
-                      fam.name.c_str(), trajectory, proj.table_size(), mode, floor, start, z(0), z(1), z(2), z(3), z(4), z(5), z(6), got.tau,
-                      got.cost, manreg::to_string(got.status), want.tau, want.cost);
+        std::snprintf(
+            buf, sizeof buf,
+            "FAIL %s traj %d table %d mode %d floor %.17g start %.17g z %.17g %.17g %.17g %.17g "
+            "%.17g %.17g %.17g got %.17g cost %.17g (%s) oracle %.17g cost %.17g",
+            fam.name.c_str(), trajectory, proj.table_size(), mode, floor, start, z(0), z(1), z(2),
+            z(3), z(4), z(5), z(6), got.tau, got.cost, manreg::to_string(got.status), want.tau,
+            want.cost);
         MESSAGE(buf);
         std::fprintf(stderr, "%s\n", buf);  // at once: a long run that is stopped keeps it
         std::fflush(stderr);
         if (std::getenv("MANREG_RANDOM_DEBUG")) {
           for (int j = 0; j <= 20; ++j) {
             const double tj = floor + (want.tau - floor) * j / 20.0;
-            std::printf("  tau %.9f cost %.12g oracle %.12g\n", tj, proj.cost(z, tj), oracle.cost(z, tj));
+            std::printf("  tau %.9f cost %.12g oracle %.12g\n", tj, proj.cost(z, tj),
+                        oracle.cost(z, tj));
           }
-          std::printf("  T %.17g cost(T^-) %.12g yaw(T) %.9g yaw(T^-) %.9g\n", T, oracle.cost(z, std::nextafter(want.tau, 0.0)), t.state(want.tau)(6), t.state(std::nextafter(want.tau, 0.0))(6));
+          std::printf("  T %.17g cost(T^-) %.12g yaw(T) %.9g yaw(T^-) %.9g\n", T,
+                      oracle.cost(z, std::nextafter(want.tau, 0.0)), t.state(want.tau)(6),
+                      t.state(std::nextafter(want.tau, 0.0))(6));
           for (int j = -10; j <= 10; ++j) {
             const double tj = want.tau + 1e-4 * j;
             std::printf("  near the oracle's: tau %.9f cost %.15g\n", tj, oracle.cost(z, tj));
@@ -195,11 +210,15 @@ TEST_CASE("randomized projection against the certified oracle") {
           for (std::size_t i = 0; i < t.piece_durations().size() && i < 40; ++i) {
             std::printf("  piece %zu duration %.17g coefficients", i, t.piece_durations()[i]);
             for (int j = 0; j < Trajectory::kChannels * Trajectory::kCoefficients; ++j)
-              std::printf(" %.17g", t.piece_coefficients()[i * Trajectory::kChannels * Trajectory::kCoefficients + static_cast<std::size_t>(j)]);
+              std::printf(
+                  " %.17g",
+                  t.piece_coefficients()[i * Trajectory::kChannels * Trajectory::kCoefficients +
+                                         static_cast<std::size_t>(j)]);
             std::printf("\n");
           }
           const ProjectionResult again = proj.project_after(z, floor);
-          std::printf("  again %.9f %.12g evals %d; global %.9f\n", again.tau, again.cost, again.evaluations, proj.project_global(z).tau);
+          std::printf("  again %.9f %.12g evals %d; global %.9f\n", again.tau, again.cost,
+                      again.evaluations, proj.project_global(z).tau);
         }
       }
       for (Tally* tl : {&all, &fam_tally}) {
@@ -210,21 +229,26 @@ TEST_CASE("randomized projection against the certified oracle") {
         if (!capped && excess > tl->worst_excess) {
           tl->worst_excess = excess;
           char buf[400];
-          std::snprintf(buf, sizeof buf, "%s traj %d mode %d floor %.9g: got tau %.9g cost %.12g (%s), oracle tau %.9g cost %.12g",
-                        fam.name.c_str(), trajectory, mode, floor, got.tau, got.cost, manreg::to_string(got.status),
-                        want.tau, want.cost);
+          std::snprintf(buf, sizeof buf,
+                        "%s traj %d mode %d floor %.9g: got tau %.9g cost %.12g (%s), oracle tau "
+                        "%.9g cost %.12g",
+                        fam.name.c_str(), trajectory, mode, floor, got.tau, got.cost,
+                        manreg::to_string(got.status), want.tau, want.cost);
           tl->worst = buf;
         }
       }
     }
   }
   for (std::size_t f = 0; f < by_family.size(); ++f)
-    MESSAGE(std::string(names[f]) << ": " << by_family[f].queries << " queries, " << by_family[f].failures
-                     << " failures, " << by_family[f].capped << " capped, worst excess "
-                     << by_family[f].worst_excess << " tolerances; " << by_family[f].worst);
+    MESSAGE(std::string(names[f]) << ": " << by_family[f].queries << " queries, "
+                                  << by_family[f].failures << " failures, " << by_family[f].capped
+                                  << " capped, worst excess " << by_family[f].worst_excess
+                                  << " tolerances; " << by_family[f].worst);
   MESSAGE("all: " << all.queries << " queries, " << all.failures << " failures, " << all.capped
-                  << " capped, worst excess " << all.worst_excess << " tolerances; oracle cells refined "
-                  << static_cast<double>(all.oracle_cells) / static_cast<double>(std::max(1L, all.queries))
+                  << " capped, worst excess " << all.worst_excess
+                  << " tolerances; oracle cells refined "
+                  << static_cast<double>(all.oracle_cells) /
+                         static_cast<double>(std::max(1L, all.queries))
                   << " per query");
   CHECK(all.failures == 0);
   CHECK(all.capped * 100 <= all.queries);  // said so by not_converged; rare

@@ -45,9 +45,10 @@ std::vector<Case> cases() {
   out.push_back({"circle", Trajectory::circle(Vec3(0, 0, -1), 1.0, 1.0, 0.3)});
   out.push_back({"lemniscate", Trajectory::lemniscate(Vec3(0, 0, -1), 1.5, 1.0, 8.0, 3.0)});
   out.push_back({"turn", Trajectory::turn(Vec3(0, 0, -1), 0.0, 1.5, 1.0, 2.0, 2.0, 0.5, 1.0, 0.1)});
-  out.push_back({"figure8", Trajectory::from_crazyswarm_csv(
-                                manreg_test::data_dir() +
-                                "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv")});
+  out.push_back(
+      {"figure8", Trajectory::from_crazyswarm_csv(
+                      manreg_test::data_dir() +
+                      "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv")});
   return out;
 }
 
@@ -112,7 +113,8 @@ TEST_CASE("projection_table: the SIMD block costs equal the cost from P at every
           const double scale = 1.0 + z.dot(P * z);
           for (std::size_t i = 0; i < ref.size(); ++i) {
             CHECK(std::abs(got[i] - ref[i]) <= 1e-12 * scale);
-            CHECK(std::abs(Table::sample_cost(p, q, static_cast<int>(i)) - ref[i]) <= 1e-12 * scale);
+            CHECK(std::abs(Table::sample_cost(p, q, static_cast<int>(i)) - ref[i]) <=
+                  1e-12 * scale);
           }
         }
       }
@@ -133,7 +135,9 @@ TEST_CASE("projection_table: the plain and the pruned scan find the best sample 
           CAPTURE(k.name);
           CAPTURE(size);
           CAPTURE(draw);
-          const Vec7 z = random_query(k.trajectory, draw % 3 == 0 ? 0.01 : draw % 3 == 1 ? 0.3 : 3.0);
+          const Vec7 z = random_query(k.trajectory, draw % 3 == 0   ? 0.01
+                                                    : draw % 3 == 1 ? 0.3
+                                                                    : 3.0);
           const std::vector<double> ref = plain_costs(p, z);
           const double lo = *std::min_element(ref.begin(), ref.end());
           const double hi = *std::max_element(ref.begin(), ref.end());
@@ -153,7 +157,8 @@ TEST_CASE("projection_table: the plain and the pruned scan find the best sample 
             CHECK(std::abs(scan.cand[0].cost - lo) <= tol);
             for (int c = 0; c < scan.count; ++c) {
               CHECK(plain_local_min(ref, scan.cand[c].index, periodic, tol));
-              CHECK(std::abs(scan.cand[c].cost - ref[static_cast<std::size_t>(scan.cand[c].index)]) <= tol);
+              CHECK(std::abs(scan.cand[c].cost -
+                             ref[static_cast<std::size_t>(scan.cand[c].index)]) <= tol);
               if (c > 0) CHECK(scan.cand[c - 1].cost <= scan.cand[c].cost);
             }
             // Skipped parts count with a lower bound: the flatness test stays conservative.
@@ -168,7 +173,9 @@ TEST_CASE("projection_table: the plain and the pruned scan find the best sample 
   }
 }
 
-TEST_CASE("projection_table: every curve point of a block lies within its radius of the block's anchor sample") {
+TEST_CASE(
+    "projection_table: every curve point of a block lies within its radius of the block's anchor "
+    "sample") {
   // Dense points between samples (and past the last of a finite maneuver's block), in the
   // whitened lattice distance of a P without yaw coupling: ||W (z_d(t) - z_d(t_b))|| with the
   // yaw difference taken modulo a turn.

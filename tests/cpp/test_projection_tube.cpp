@@ -45,12 +45,15 @@ std::vector<Minimum> dense_minima(const Trajectory& t, const Mat7& P, const Vec7
   const double T = t.duration();
   const double h = periodic ? T / n : T / (n - 1);
   std::vector<double> c(static_cast<std::size_t>(n));
-  for (int i = 0; i < n; ++i) c[static_cast<std::size_t>(i)] = dense_cost(t, P, z, std::min(i * h, T));
+  for (int i = 0; i < n; ++i)
+    c[static_cast<std::size_t>(i)] = dense_cost(t, P, z, std::min(i * h, T));
   std::vector<Minimum> out;
   const double inf = std::numeric_limits<double>::infinity();
   for (int i = 0; i < n; ++i) {
     const double left = i > 0 ? c[static_cast<std::size_t>(i - 1)] : periodic ? c.back() : inf;
-    const double right = i + 1 < n ? c[static_cast<std::size_t>(i + 1)] : periodic ? c.front() : inf;
+    const double right = i + 1 < n  ? c[static_cast<std::size_t>(i + 1)]
+                         : periodic ? c.front()
+                                    : inf;
     const double ci = c[static_cast<std::size_t>(i)];
     if (!(ci <= left && ci < right)) continue;
     double a = i * h - h, b = i * h + h;
@@ -89,14 +92,17 @@ Trajectory helix(int laps, double rise_per_lap) {
   for (int i = 0; i <= laps * per_lap; ++i) {
     const double a = 2.0 * kPi * i / per_lap;
     times.push_back(a / 2.0);  // 1 m/s on a 0.5 m radius
-    points.push_back(Vec3(0.5 * std::cos(a), 0.5 * std::sin(a), -1.0 - rise_per_lap * a / (2.0 * kPi)));
+    points.push_back(
+        Vec3(0.5 * std::cos(a), 0.5 * std::sin(a), -1.0 - rise_per_lap * a / (2.0 * kPi)));
   }
   return Trajectory::from_samples(times, points);
 }
 
 }  // namespace
 
-TEST_CASE("projection_tube: a local minimum below the tube's bound is the global minimum (dense search)") {
+TEST_CASE(
+    "projection_tube: a local minimum below the tube's bound is the global minimum (dense "
+    "search)") {
   struct Case {
     std::string name;
     Trajectory t;
@@ -104,10 +110,12 @@ TEST_CASE("projection_tube: a local minimum below the tube's bound is the global
   std::vector<Case> cases;
   cases.push_back({"lemniscate", Trajectory::lemniscate(Vec3(0, 0, -1), 1.5, 1.0, 8.0, 0.5)});
   cases.push_back({"helix", helix(3, 0.15)});
-  cases.push_back({"turn", Trajectory::turn(Vec3(0, 0, -1), 0.0, 2.5, 1.0, 2.0, 2.5, 0.4, 1.0, 0.1)});
-  cases.push_back({"figure8", Trajectory::from_crazyswarm_csv(
-                                  manreg_test::data_dir() +
-                                  "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv")});
+  cases.push_back(
+      {"turn", Trajectory::turn(Vec3(0, 0, -1), 0.0, 2.5, 1.0, 2.0, 2.5, 0.4, 1.0, 0.1)});
+  cases.push_back(
+      {"figure8", Trajectory::from_crazyswarm_csv(
+                      manreg_test::data_dir() +
+                      "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv")});
   const Mat7 P = manreg::lyapunov_metric(manreg::Gains{}).P_z;
   const Eigen::LLT<Mat7> llt(P);
   const Mat7 W = llt.matrixU();
@@ -146,7 +154,8 @@ TEST_CASE("projection_tube: a local minimum below the tube's bound is the global
   }
 }
 
-TEST_CASE("projection_tube: on a circle the tube and the local bounds are its radius in the P-metric") {
+TEST_CASE(
+    "projection_tube: on a circle the tube and the local bounds are its radius in the P-metric") {
   const Mat7 P = Mat7::Identity();
   const Projector p(Trajectory::circle(Vec3(0, 0, -1), 0.8, 1.0, 0.0), P);
   const manreg::UniquenessTube tube = p.uniqueness_tube();

@@ -56,11 +56,14 @@ TEST_CASE("time_stretch slows linearly with the error and stops above its limit"
   ControllerConfig config = law(TimeSource::time_stretch);
   config.stretch_xy_error_max = 2.0;  // PX4 MPC_XY_ERR_MAX default
   config.stretch_z_error_max = 1.0;   // PX4 MPC_Z_ERR_MAX default
-  struct Case { Vec3 offset; double rate; };
+  struct Case {
+    Vec3 offset;
+    double rate;
+  };
   // Behind the reference by e: rate 1 - e / e_max (0 above); ahead: not stretched.
-  for (const Case& k : {Case{Vec3(-0.5, 0, 0), 0.75}, Case{Vec3(-1.0, 0, 0), 0.5},
-                        Case{Vec3(0, 1.5, 0), 0.25}, Case{Vec3(-2.5, 0, 0), 0.0},
-                        Case{Vec3(-3.0, 1.0, 0), 0.0}, Case{Vec3(1.0, 0, 0), 1.0}}) {
+  for (const Case& k :
+       {Case{Vec3(-0.5, 0, 0), 0.75}, Case{Vec3(-1.0, 0, 0), 0.5}, Case{Vec3(0, 1.5, 0), 0.25},
+        Case{Vec3(-2.5, 0, 0), 0.0}, Case{Vec3(-3.0, 1.0, 0), 0.0}, Case{Vec3(1.0, 0, 0), 1.0}}) {
     Controller c(line, config);
     ControlOutput out;
     Vec7 z = line.state(0.0);
@@ -212,7 +215,8 @@ TEST_CASE("bad time-law parameters are rejected with the value named") {
   rejects([](ControllerConfig& c) { c.leash_time = -0.1; }, "leash_time = -0.1");
   rejects([](ControllerConfig& c) { c.update_gain = INFINITY; }, "update_gain = inf");
   rejects([](ControllerConfig& c) { c.update_rate_max = 0.0; }, "update_rate_max = 0");
-  rejects([](ControllerConfig& c) { c.time_source = static_cast<TimeSource>(9); }, "time_source = 9");
+  rejects([](ControllerConfig& c) { c.time_source = static_cast<TimeSource>(9); },
+          "time_source = 9");
 }
 
 // ------------------------------------------------------------------------------------------
@@ -311,7 +315,9 @@ TEST_CASE("arrival: held within arrival_radius of the end, tau runs on with the 
   }
 }
 
-TEST_CASE("branch hysteresis: the projector's cost is that of the position error along the lightest axis") {
+TEST_CASE(
+    "branch hysteresis: the projector's cost is that of the position error along the lightest "
+    "axis") {
   const LyapunovMetric metric = lyapunov_metric(Gains::crazyflie());
   const double lightest = std::min({metric.P_z(0, 0), metric.P_z(1, 1), metric.P_z(2, 2)});
   ProjectorOptions options;
@@ -325,5 +331,6 @@ TEST_CASE("branch hysteresis: the projector's cost is that of the position error
   config.branch_hysteresis = 0.1;
   const auto model = ManeuverModel::make(unit_line(), config);
   CHECK(model->projector().options().hysteresis_cost ==
-        doctest::Approx(std::max(config.projector.hysteresis_cost, 0.01 * model->metric().P_z.diagonal().head<3>().minCoeff())));
+        doctest::Approx(std::max(config.projector.hysteresis_cost,
+                                 0.01 * model->metric().P_z.diagonal().head<3>().minCoeff())));
 }

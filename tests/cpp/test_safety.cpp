@@ -94,8 +94,8 @@ TEST_CASE("safety: the controller with zero idle thrust above the path and desce
   ControllerConfig config;
   config.vehicle = no_idle_thrust();
   const Trajectory line = Trajectory::line(Vec3(0, 0, -1), Vec3(2, 0, -1), 0.5);
-  for (TimeSource source : {TimeSource::projection, TimeSource::clock, TimeSource::time_stretch, TimeSource::leash,
-                            TimeSource::update_law}) {
+  for (TimeSource source : {TimeSource::projection, TimeSource::clock, TimeSource::time_stretch,
+                            TimeSource::leash, TimeSource::update_law}) {
     config.time_source = source;
     Controller controller(line, config);
     ControlOutput out;
@@ -120,8 +120,8 @@ TEST_CASE("safety: the controller with zero idle thrust above the path and desce
 
 TEST_CASE("safety: absurd times give invalid_input and leave the controller usable") {
   const Trajectory circle = Trajectory::circle(Vec3(0, 0, -1), 0.5, 0.5);
-  for (TimeSource source : {TimeSource::projection, TimeSource::clock, TimeSource::time_stretch, TimeSource::leash,
-                            TimeSource::update_law}) {
+  for (TimeSource source : {TimeSource::projection, TimeSource::clock, TimeSource::time_stretch,
+                            TimeSource::leash, TimeSource::update_law}) {
     ControllerConfig config;
     config.time_source = source;
     Controller controller(circle, config);
@@ -163,8 +163,8 @@ TEST_CASE("safety: absurd times give invalid_input and leave the controller usab
 
 TEST_CASE("safety: a state so large that the cost overflows is a failure, not a success") {
   const Trajectory circle = Trajectory::circle(Vec3(0, 0, -1), 0.5, 0.5);
-  for (TimeSource source : {TimeSource::projection, TimeSource::clock, TimeSource::time_stretch, TimeSource::leash,
-                            TimeSource::update_law}) {
+  for (TimeSource source : {TimeSource::projection, TimeSource::clock, TimeSource::time_stretch,
+                            TimeSource::leash, TimeSource::update_law}) {
     ControllerConfig config;
     config.time_source = source;
     Controller controller(circle, config);
@@ -230,14 +230,16 @@ TEST_CASE("safety: property: random accepted configurations and extreme inputs n
     config.gains.kp = Vec3(kp, log_uniform(1e-3, 1e3), kp);
     config.gains.kd = Vec3(kd, log_uniform(1e-3, 1e3), kd);
     if (engine() % 2) {
-      config.gains.ki = Vec3::Constant(0.5 * std::min(kp * kd, config.gains.kp[1] * config.gains.kd[1]));
+      config.gains.ki =
+          Vec3::Constant(0.5 * std::min(kp * kd, config.gains.kp[1] * config.gains.kd[1]));
     } else {
       config.gains.ki = Vec3::Zero();
     }
     config.gains.kpsi = log_uniform(1e-6, 1e6);
     config.max_thrust = pick({0.0, config.vehicle.hover_thrust() * (1.0 + 1e-12), 0.3});
-    constexpr TimeSource kSources[] = {TimeSource::clock, TimeSource::projection, TimeSource::time_stretch,
-                                       TimeSource::leash, TimeSource::update_law};
+    constexpr TimeSource kSources[] = {TimeSource::clock, TimeSource::projection,
+                                       TimeSource::time_stretch, TimeSource::leash,
+                                       TimeSource::update_law};
     config.time_source = kSources[engine() % 5];
     config.max_rewind = pick({0.0, 1.0, kInf});
     config.rest_speed = pick({0.0, 0.02, 100.0});
@@ -355,9 +357,9 @@ TEST_CASE("safety: accepted random polynomials evaluate finite everywhere, up to
       for (int i = -2; i <= 102; ++i) {
         FlatOutput f;
         t.evaluate(duration * i / 100.0, f);
-        const bool ok = f.p.allFinite() && f.v.allFinite() && f.a.allFinite() &&
-                        f.j.allFinite() && f.s.allFinite() && std::isfinite(f.yaw) &&
-                        std::isfinite(f.yaw_rate) && std::isfinite(f.yaw_accel);
+        const bool ok = f.p.allFinite() && f.v.allFinite() && f.a.allFinite() && f.j.allFinite() &&
+                        f.s.allFinite() && std::isfinite(f.yaw) && std::isfinite(f.yaw_rate) &&
+                        std::isfinite(f.yaw_accel);
         REQUIRE(ok);
         REQUIRE(f.p.cwiseAbs().maxCoeff() <= Trajectory::kMaxMagnitude);
         REQUIRE(f.s.cwiseAbs().maxCoeff() <= Trajectory::kMaxMagnitude);
@@ -407,7 +409,8 @@ TEST_CASE("safety: absurd disturbances are refused at construction") {
   CHECK_NOTHROW(build(ModelMismatch{2.5, 0.5, Vec3::Zero()}));
   const ModelMismatch strong{1.0, 50.0, Vec3::Zero()};
   CHECK_THROWS_WITH_AS(Simulator(circle, cc, SimulatorConfig{}, {strong, strong}),
-                       doctest::Contains("combined ModelMismatch.thrust_scale"), std::invalid_argument);
+                       doctest::Contains("combined ModelMismatch.thrust_scale"),
+                       std::invalid_argument);
   SimulatorConfig bad;
   bad.max_speed = kInf;
   CHECK_THROWS_WITH_AS(Simulator(circle, cc, bad), doctest::Contains("max_speed"),
@@ -445,9 +448,9 @@ TEST_CASE("safety: the attitude loop flies a level hover for a NaN command and s
   AttitudeController reference(vehicle, AttitudeGains{}, 500.0);
   AttitudeOutput out, expected;
   const Vec3 rpy(0.2, -0.1, 0.3), omega(0.5, -0.2, 0.1);
-  for (const AttitudeCommand& bad : {AttitudeCommand{0.3, kNaN, 0.0, 0.0},
-                                     AttitudeCommand{kNaN, 0.0, 0.0, 0.0},
-                                     AttitudeCommand{0.3, 0.0, 0.0, kInf}}) {
+  for (const AttitudeCommand& bad :
+       {AttitudeCommand{0.3, kNaN, 0.0, 0.0}, AttitudeCommand{kNaN, 0.0, 0.0, 0.0},
+        AttitudeCommand{0.3, 0.0, 0.0, kInf}}) {
     attitude.step(rpy, omega, bad, out);
     reference.step(rpy, omega, AttitudeCommand{vehicle.hover_thrust(), 0.0, 0.0, 0.0}, expected);
     CHECK(out.command_fault);

@@ -39,13 +39,15 @@ Vec3 row3(const std::vector<double>& c, int k) { return {c[3 * k], c[3 * k + 1],
 
 template <typename T>
 bool same_bits(const std::vector<T>& a, const std::vector<T>& b) {
-  return a.size() == b.size() && (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
+  return a.size() == b.size() &&
+         (a.empty() || std::memcmp(a.data(), b.data(), a.size() * sizeof(T)) == 0);
 }
 
 bool same_log(const SimLog& a, const SimLog& b) {
-  return same_bits(a.t, b.t) && same_bits(a.p, b.p) && same_bits(a.v, b.v) && same_bits(a.rpy, b.rpy) &&
-         same_bits(a.omega, b.omega) && same_bits(a.tau, b.tau) && same_bits(a.thrust_cmd, b.thrust_cmd) &&
-         same_bits(a.roll_cmd, b.roll_cmd) && same_bits(a.motor_forces, b.motor_forces) &&
+  return same_bits(a.t, b.t) && same_bits(a.p, b.p) && same_bits(a.v, b.v) &&
+         same_bits(a.rpy, b.rpy) && same_bits(a.omega, b.omega) && same_bits(a.tau, b.tau) &&
+         same_bits(a.thrust_cmd, b.thrust_cmd) && same_bits(a.roll_cmd, b.roll_cmd) &&
+         same_bits(a.motor_forces, b.motor_forces) &&
          same_bits(a.disturbance_force, b.disturbance_force) && same_bits(a.status, b.status);
 }
 
@@ -117,7 +119,8 @@ TEST_CASE("rigid body: a free fall under gravity follows g t^2 / 2") {
   const VehicleParams vehicle;
   RigidBody body(vehicle);
   body.set_state(RigidBodyState{});
-  for (int k = 0; k < 1000; ++k) body.step(1e-3, 0.0, Vec3::Zero(), Vec3(0.0, vehicle.mass * 1.0, 0.0));
+  for (int k = 0; k < 1000; ++k)
+    body.step(1e-3, 0.0, Vec3::Zero(), Vec3(0.0, vehicle.mass * 1.0, 0.0));
   CHECK(body.state().p.z() == doctest::Approx(0.5 * vehicle.gravity).epsilon(1e-12));
   CHECK(body.state().p.y() == doctest::Approx(0.5).epsilon(1e-12));
 }
@@ -146,7 +149,8 @@ TEST_CASE("mixer: forces -> wrench matches cross products, the firmware formula 
     CHECK((w - wrench_by_cross_products(vehicle, f)).norm() < 1e-15);
     CHECK((mixer.forces_from_wrench(w) - f).norm() < 1e-15);
     // crazyflie-firmware power_distribution (FLU torques: tau_y, tau_z flip sign from FRD).
-    const double roll = w[1] / (4 * d), pitch = -w[2] / (4 * d), yaw = -w[3] / (4 * c), t = w[0] / 4;
+    const double roll = w[1] / (4 * d), pitch = -w[2] / (4 * d), yaw = -w[3] / (4 * c),
+                 t = w[0] / 4;
     const Vec4 firmware(t - roll - pitch - yaw, t - roll + pitch + yaw, t + roll + pitch - yaw,
                         t + roll - pitch + yaw);
     CHECK((firmware - f).norm() < 1e-15);
@@ -189,7 +193,8 @@ TEST_CASE("mixer: clipping keeps roll/pitch first, then yaw, then moves thrust")
     CHECK(std::abs(out.wrench[3]) < 1e-18);
   }
   SUBCASE("non-finite input: idle") {
-    CHECK(mixer.mix(std::numeric_limits<double>::quiet_NaN(), Vec3::Zero(), out) == MixerStatus::invalid_input);
+    CHECK(mixer.mix(std::numeric_limits<double>::quiet_NaN(), Vec3::Zero(), out) ==
+          MixerStatus::invalid_input);
     CHECK((out.forces.array() == lo).all());
   }
   SUBCASE("random wrenches: limits hold, and each priority is kept whenever it is feasible") {
@@ -224,7 +229,8 @@ TEST_CASE("mixer: clipping keeps roll/pitch first, then yaw, then moves thrust")
         const double t = std::clamp(thrust / 4, std::min(low, high), std::max(low, high));
         CHECK(out.wrench[0] == doctest::Approx(4 * t).epsilon(1e-12));
       } else {
-        CHECK(out.wrench[1] * torque.y() == doctest::Approx(out.wrench[2] * torque.x()).epsilon(1e-9));
+        CHECK(out.wrench[1] * torque.y() ==
+              doctest::Approx(out.wrench[2] * torque.x()).epsilon(1e-9));
         CHECK(spread(out.forces) == doctest::Approx(hi - lo).epsilon(1e-12));
       }
     }
@@ -273,9 +279,12 @@ TEST_CASE("attitude loop: a step in roll, pitch and yaw rate settles without ste
   CHECK(std::abs(rpy_at_3s[0] - 0.2) < 0.03 * 0.2);
   CHECK(std::abs(rpy_at_3s[1] + 0.1) < 0.03 * 0.1);
   const double slow = 3.0 - std::sqrt(6.0);
-  CHECK((rpy_at_5s[0] - 0.2) / (rpy_at_3s[0] - 0.2) == doctest::Approx(std::exp(-2.0 * slow)).epsilon(0.1));
-  CHECK((rpy[0] - 0.2) / (rpy_at_3s[0] - 0.2) == doctest::Approx(std::exp(-5.0 * slow)).epsilon(0.1));
-  CHECK((rpy[1] + 0.1) / (rpy_at_3s[1] + 0.1) == doctest::Approx(std::exp(-5.0 * slow)).epsilon(0.1));
+  CHECK((rpy_at_5s[0] - 0.2) / (rpy_at_3s[0] - 0.2) ==
+        doctest::Approx(std::exp(-2.0 * slow)).epsilon(0.1));
+  CHECK((rpy[0] - 0.2) / (rpy_at_3s[0] - 0.2) ==
+        doctest::Approx(std::exp(-5.0 * slow)).epsilon(0.1));
+  CHECK((rpy[1] + 0.1) / (rpy_at_3s[1] + 0.1) ==
+        doctest::Approx(std::exp(-5.0 * slow)).epsilon(0.1));
   CHECK(std::abs(rpy[0] - 0.2) < 2e-3 * 0.2);
   CHECK(yaw_rate == doctest::Approx(0.5).epsilon(1e-3));  // psi', not omega_z
   CHECK(std::abs(body.state().omega.z() - 0.5) > 0.005);
@@ -288,21 +297,24 @@ TEST_CASE("attitude loop: torque = I alpha + omega x I omega; bad input gives ze
   const Vec3 omega(1.0, -2.0, 3.0);
   attitude.step(Vec3(0.1, 0.05, 0.3), omega, AttitudeCommand{0.3, 0.0, 0.0, 0.0}, out);
   const Vec3 I = vehicle.inertia;
-  CHECK((out.torque - (I.cwiseProduct(out.angular_acceleration) + omega.cross(I.cwiseProduct(omega)))).norm() < 1e-15);
+  CHECK(
+      (out.torque - (I.cwiseProduct(out.angular_acceleration) + omega.cross(I.cwiseProduct(omega))))
+          .norm() < 1e-15);
   CHECK(out.thrust == 0.3);
-  attitude.step(Vec3(std::numeric_limits<double>::quiet_NaN(), 0, 0), omega, AttitudeCommand{0.3, 0, 0, 0}, out);
+  attitude.step(Vec3(std::numeric_limits<double>::quiet_NaN(), 0, 0), omega,
+                AttitudeCommand{0.3, 0, 0, 0}, out);
   CHECK_FALSE(out.valid);
   CHECK(out.torque.norm() == 0.0);
   CHECK(out.thrust == 0.3);
 
   AttitudeGains too_fast;
   too_fast.rate_kp[1] = 600.0;  // T kp > 1 at 500 Hz
-  CHECK_THROWS_WITH_AS(AttitudeController(vehicle, too_fast, 500.0), doctest::Contains("rate_kp[1]"),
-                       std::invalid_argument);
+  CHECK_THROWS_WITH_AS(AttitudeController(vehicle, too_fast, 500.0),
+                       doctest::Contains("rate_kp[1]"), std::invalid_argument);
   AttitudeGains negative;
   negative.attitude_ki[0] = -1.0;
-  CHECK_THROWS_WITH_AS(AttitudeController(vehicle, negative, 500.0), doctest::Contains("attitude_ki[0]"),
-                       std::invalid_argument);
+  CHECK_THROWS_WITH_AS(AttitudeController(vehicle, negative, 500.0),
+                       doctest::Contains("attitude_ki[0]"), std::invalid_argument);
 }
 
 // ------------------------------------------------------------------------------------------
@@ -324,10 +336,12 @@ TEST_CASE("closed loop: hover converges to p_d(0), then the circle is flown with
       double hover_error = 0.0, circle_error = 0.0, radius_error = 0.0;
       for (int k = 0; k < log.size(); ++k) {
         const Vec3 p = row3(log.p, k);
-        if (log.t[k] > 3.0 && log.t[k] < 4.0) hover_error = std::max(hover_error, (p - p_d0).norm());
+        if (log.t[k] > 3.0 && log.t[k] < 4.0)
+          hover_error = std::max(hover_error, (p - p_d0).norm());
         if (log.t[k] > 10.0) {
           circle_error = std::max(circle_error, (p - row3(log.p_ref, k)).norm());
-          radius_error = std::max(radius_error, std::abs(Vec2(p.x(), p.y()).norm() - 0.25) + std::abs(p.z() + 1.0));
+          radius_error = std::max(
+              radius_error, std::abs(Vec2(p.x(), p.y()).norm() - 0.25) + std::abs(p.z() + 1.0));
         }
       }
       CAPTURE(static_cast<int>(source));
@@ -341,7 +355,8 @@ TEST_CASE("closed loop: hover converges to p_d(0), then the circle is flown with
   }
 }
 
-TEST_CASE("closed loop: commands are held between controller updates, motors between attitude updates") {
+TEST_CASE(
+    "closed loop: commands are held between controller updates, motors between attitude updates") {
   Simulator sim(paper_circle(), controller_config(TimeSource::projection), SimulatorConfig{});
   RigidBodyState x0 = sim.state();
   x0.p += Vec3(0.05, 0.0, 0.0);
@@ -349,7 +364,8 @@ TEST_CASE("closed loop: commands are held between controller updates, motors bet
   const SimLog log = sim.run(0.5);
   int controller_changes = 0, motor_changes = 0;
   for (int k = 1; k < log.size(); ++k) {
-    const bool cmd_changed = log.roll_cmd[k] != log.roll_cmd[k - 1] || log.thrust_cmd[k] != log.thrust_cmd[k - 1];
+    const bool cmd_changed =
+        log.roll_cmd[k] != log.roll_cmd[k - 1] || log.thrust_cmd[k] != log.thrust_cmd[k - 1];
     const bool motors_changed = log.motor_forces[4 * k] != log.motor_forces[4 * (k - 1)];
     if (k % 10 != 0) CHECK_FALSE(cmd_changed);
     if (k % 2 != 0) CHECK_FALSE(motors_changed);
@@ -362,7 +378,7 @@ TEST_CASE("closed loop: commands are held between controller updates, motors bet
 
 TEST_CASE("closed loop: mocap latency delays what the outer loop sees by exactly that") {
   SimulatorConfig config;
-  config.latency = 0.05;  // 50 physics steps
+  config.latency = 0.05;           // 50 physics steps
   config.controller_start = 10.0;  // the hover phase, whose command we can recompute
   const Gains gains = Gains::crazyflie_pd();
   ControllerConfig pd = controller_config(TimeSource::clock, gains);
@@ -379,7 +395,8 @@ TEST_CASE("closed loop: mocap latency delays what the outer loop sees by exactly
     const int seen = k - 50;  // the state the controller was given
     const Vec3 e_p = row3(log.p, seen) - p_d0, e_v = row3(log.v, seen);
     Vec4 mu;
-    mu << -gains.kp.cwiseProduct(e_p) - gains.kd.cwiseProduct(e_v), -gains.kpsi * wrap_angle(log.rpy[3 * seen + 2]);
+    mu << -gains.kp.cwiseProduct(e_p) - gains.kd.cwiseProduct(e_v),
+        -gains.kpsi * wrap_angle(log.rpy[3 * seen + 2]);
     AttitudeCommand expected;
     feedback_linearize(VehicleParams{}, log.rpy[3 * seen + 2], mu, expected);
     CHECK(log.roll_cmd[k] == doctest::Approx(expected.roll).epsilon(1e-12));
@@ -394,7 +411,8 @@ TEST_CASE("the hover phase is a Controller on Trajectory::hover at p_d(0), tau l
   config.controller_start = 1.5;
   Wind wind;
   wind.mean = Vec3(1.0, -0.5, 0.0);
-  for (DisturbanceRejection rejection : {DisturbanceRejection::observer, DisturbanceRejection::paper}) {
+  for (DisturbanceRejection rejection :
+       {DisturbanceRejection::observer, DisturbanceRejection::paper}) {
     ControllerConfig cc = controller_config(TimeSource::projection);
     cc.disturbance_rejection = rejection;
     Simulator sim(paper_circle(), cc, config, {wind});
@@ -511,10 +529,12 @@ TEST_CASE("hold: the force limit bounds the hand") {
   hold.end = 1.0;
   hold.point = Vec3(0.25, 0.0, -1.5);  // half a metre below: the spring alone would give 10 N
   hold.force_limit = 0.2;
-  Simulator sim(paper_circle(), controller_config(TimeSource::projection), SimulatorConfig{}, {hold});
+  Simulator sim(paper_circle(), controller_config(TimeSource::projection), SimulatorConfig{},
+                {hold});
   const SimLog log = sim.run(0.5);
   double max_force = 0.0;
-  for (int k = 0; k < log.size(); ++k) max_force = std::max(max_force, row3(log.disturbance_force, k).norm());
+  for (int k = 0; k < log.size(); ++k)
+    max_force = std::max(max_force, row3(log.disturbance_force, k).norm());
   CHECK(max_force == doctest::Approx(0.2).epsilon(1e-12));
 }
 
@@ -542,7 +562,8 @@ TEST_CASE("payload: thread slack then taut, tension >= 0, dragged at kinetic fri
     if (tension > 0.0 && first_taut < 0) first_taut = k;
     // Slack: not longer than the thread (a taut thread that rebounds stretches < 0.1 mm).
     if (tension == 0.0) CHECK(to_vehicle.norm() <= payload.thread_length * (1.0 + 1e-4));
-    if (tension > 0.0) CHECK(to_vehicle.norm() == doctest::Approx(payload.thread_length).epsilon(1e-3));
+    if (tension > 0.0)
+      CHECK(to_vehicle.norm() == doctest::Approx(payload.thread_length).epsilon(1e-3));
     const bool moving = (row3(log.payload_position, k + 1) - box).norm() > 0.0;
     if (moving && first_moved < 0) first_moved = k;
     if (moving && log.t[k] > 6.0) {
@@ -561,10 +582,12 @@ TEST_CASE("payload: thread slack then taut, tension >= 0, dragged at kinetic fri
   CHECK(sliding_checked > 3000);
   CHECK(row3(log.payload_position, log.size() - 1).x() > 0.7);
   CHECK(row3(log.v, log.size() - 1).norm() < 0.18);  // the vehicle is slowed down
-  CHECK((row3(log.p, log.size() - 1) - Vec3(row3(log.p, log.size() - 1).x(), 0, -1)).norm() < 0.03);  // on the path
+  CHECK((row3(log.p, log.size() - 1) - Vec3(row3(log.p, log.size() - 1).x(), 0, -1)).norm() <
+        0.03);  // on the path
 }
 
-TEST_CASE("payload: static friction holds the box until the pull exceeds mu N; a lift takes it off") {
+TEST_CASE(
+    "payload: static friction holds the box until the pull exceeds mu N; a lift takes it off") {
   // The vehicle moved kinematically (prescribed), the box integrated with explicit Euler from
   // the set's rates: this isolates the contact law.
   Payload payload;
@@ -592,7 +615,8 @@ TEST_CASE("payload: static friction holds the box until the pull exceeds mu N; a
     boxes[0].p += dt * rates[0].p;
     boxes[0].v += dt * rates[0].v;
     set.end_step(boxes);
-    CHECK((w.force - (tension > 0 ? Vec3(-tension * d / d.norm()) : Vec3::Zero())).norm() < 1e-15);  // toward the box
+    CHECK((w.force - (tension > 0 ? Vec3(-tension * d / d.norm()) : Vec3::Zero())).norm() <
+          1e-15);  // toward the box
     if ((boxes[0].p - box).norm() > 0.0 || boxes[0].v.norm() > 0.0) {
       breakaway = k;
       CHECK(pull > payload.friction_coefficient * normal);
@@ -626,10 +650,12 @@ TEST_CASE("payload: static friction holds the box until the pull exceeds mu N; a
 TEST_CASE("payload: a thread that would start stretched is rejected naming thread_length") {
   Payload payload;
   payload.thread_length = 0.6;  // the vehicle hovers 1 m above the box
-  CHECK_THROWS_WITH_AS(Simulator(paper_circle(), controller_config(TimeSource::clock), SimulatorConfig{}, {payload}),
-                       doctest::Contains("thread_length"), std::invalid_argument);
+  CHECK_THROWS_WITH_AS(
+      Simulator(paper_circle(), controller_config(TimeSource::clock), SimulatorConfig{}, {payload}),
+      doctest::Contains("thread_length"), std::invalid_argument);
   // A failed reset leaves the simulator as it was.
-  Simulator sim(paper_circle(), controller_config(TimeSource::clock), SimulatorConfig{}, {Payload{}});
+  Simulator sim(paper_circle(), controller_config(TimeSource::clock), SimulatorConfig{},
+                {Payload{}});
   sim.run(0.1);
   const RigidBodyState before = sim.state();
   RigidBodyState far = before;
@@ -664,7 +690,8 @@ TEST_CASE("wind: linear drag force, the same seed gives the same log, another se
   steady.gust_intensity = 0.0;
   const SimLog s = run(steady);
   for (int k = 0; k < s.size(); k += 97)
-    CHECK((row3(s.disturbance_force, k) - steady.drag_coefficient * (steady.mean - row3(s.v, k))).norm() < 1e-17);
+    CHECK((row3(s.disturbance_force, k) - steady.drag_coefficient * (steady.mean - row3(s.v, k)))
+              .norm() < 1e-17);
 }
 
 TEST_CASE("the undisturbed step and the disturbed one agree where the disturbance is nothing") {
@@ -736,7 +763,8 @@ TEST_CASE("model mismatch: attitude bias is compensated by the integral loop; th
   CHECK(row3(log.v, last).norm() < 1e-3);
   // Actual thrust balances the true weight 1.03 m g; the command asks 1 / 0.99 more.
   CHECK(log.thrust[last] == doctest::Approx(1.03 * VehicleParams{}.hover_thrust()).epsilon(1e-3));
-  CHECK(log.thrust_cmd[last] == doctest::Approx(1.03 / 0.99 * VehicleParams{}.hover_thrust()).epsilon(2e-3));
+  CHECK(log.thrust_cmd[last] ==
+        doctest::Approx(1.03 / 0.99 * VehicleParams{}.hover_thrust()).epsilon(2e-3));
 }
 
 // ------------------------------------------------------------------------------------------
@@ -782,7 +810,8 @@ TEST_CASE("crash: tumbling past 90 degrees is a tilt crash") {
   const int last = log.size() - 1;
   const Mat3 R = rotation_from_rpy(log.rpy[3 * last], log.rpy[3 * last + 1], log.rpy[3 * last + 2]);
   CHECK(R(2, 2) < 0.0);
-  const Mat3 R_before = rotation_from_rpy(log.rpy[3 * last - 3], log.rpy[3 * last - 2], log.rpy[3 * last - 1]);
+  const Mat3 R_before =
+      rotation_from_rpy(log.rpy[3 * last - 3], log.rpy[3 * last - 2], log.rpy[3 * last - 1]);
   CHECK(R_before(2, 2) >= 0.0);
 }
 
@@ -803,7 +832,8 @@ TEST_CASE("the physics step and a logged run allocate nothing") {
   config.motor_time_constant = 0.02;
   config.controller_start = 0.3;
   for (TimeSource source : {TimeSource::clock, TimeSource::projection}) {
-    Simulator sim(paper_circle(), controller_config(source), config, {hold, payload, wind, mismatch});
+    Simulator sim(paper_circle(), controller_config(source), config,
+                  {hold, payload, wind, mismatch});
     SimLog log;
     log.resize(sim.log_capacity(2.0));
     sim.step();  // the first projection is global
@@ -846,16 +876,16 @@ TEST_CASE("bad configurations are rejected naming the field") {
                        doctest::Contains("disturbances[1]: Hold.end"), std::invalid_argument);
   Hold stiff;
   stiff.stiffness = 1e6;
-  CHECK_THROWS_WITH_AS(Simulator(traj, cc, SimulatorConfig{}, {stiff}), doctest::Contains("stiffness"),
-                       std::invalid_argument);
+  CHECK_THROWS_WITH_AS(Simulator(traj, cc, SimulatorConfig{}, {stiff}),
+                       doctest::Contains("stiffness"), std::invalid_argument);
   Wind bad_wind;
   bad_wind.length_scale = 0.0;
-  CHECK_THROWS_WITH_AS(Simulator(traj, cc, SimulatorConfig{}, {bad_wind}), doctest::Contains("length_scale"),
-                       std::invalid_argument);
+  CHECK_THROWS_WITH_AS(Simulator(traj, cc, SimulatorConfig{}, {bad_wind}),
+                       doctest::Contains("length_scale"), std::invalid_argument);
   ModelMismatch bad_mismatch;
   bad_mismatch.thrust_scale = 0.0;
-  CHECK_THROWS_WITH_AS(Simulator(traj, cc, SimulatorConfig{}, {bad_mismatch}), doctest::Contains("thrust_scale"),
-                       std::invalid_argument);
+  CHECK_THROWS_WITH_AS(Simulator(traj, cc, SimulatorConfig{}, {bad_mismatch}),
+                       doctest::Contains("thrust_scale"), std::invalid_argument);
   Simulator sim(traj, cc);
   CHECK_THROWS_AS(sim.run(-1.0), std::invalid_argument);
 }
@@ -873,7 +903,9 @@ TEST_CASE("log decimation keeps every N-th sample of the same run") {
   }
 }
 
-TEST_CASE("path distance: the cursor's candidates give the full search's value on walks near, across and far from the path") {
+TEST_CASE(
+    "path distance: the cursor's candidates give the full search's value on walks near, across and "
+    "far from the path") {
   // A figure-eight polyline (it crosses itself at the origin), 5 mm apart like metrics.sample_path.
   std::vector<manreg::Vec3> vertices;
   const int m = 700;
@@ -903,7 +935,8 @@ TEST_CASE("path distance: the cursor's candidates give the full search's value o
   for (int walk = 0; walk < 4; ++walk) {
     const double offset = walk == 0 ? 0.01 : walk == 1 ? 0.002 : walk == 2 ? 0.8 : 0.03;
     for (int k = 0; k < 1500; ++k) {
-      const double s = 2.0 * manreg::kPi * (walk == 3 ? (k % 50) / 50.0 + 0.3 * (k / 50 % 2) : k / 1500.0);
+      const double s =
+          2.0 * manreg::kPi * (walk == 3 ? (k % 50) / 50.0 + 0.3 * (k / 50 % 2) : k / 1500.0);
       manreg::Vec3 q(0.5 * std::sin(s), 0.25 * std::sin(2.0 * s), -1.0 + 0.05 * std::cos(s));
       q += offset * manreg::Vec3(1.0 + uniform(), uniform(), 0.5 + uniform());
       const double got = path.distance(q, cursor);
@@ -915,7 +948,9 @@ TEST_CASE("path distance: the cursor's candidates give the full search's value o
   CHECK(queries == 6000);
 }
 
-TEST_CASE("wind: at 500 Hz the gust path is the 1 kHz one, each step's gust the mean of the two 1 ms values") {
+TEST_CASE(
+    "wind: at 500 Hz the gust path is the 1 kHz one, each step's gust the mean of the two 1 ms "
+    "values") {
   Wind wind;
   wind.mean = Vec3(1.5, -0.5, 0.0);
   wind.gust_intensity = 0.3;
@@ -932,7 +967,8 @@ TEST_CASE("wind: at 500 Hz the gust path is the 1 kHz one, each step's gust the 
     const Vec3 second = fine.air_velocity(0) - wind.mean;
     fine.end_step(boxes);
     const Vec3 expected = wind.mean + (first + second) / 2.0;
-    for (int a = 0; a < 3; ++a) CHECK(coarse.air_velocity(0)[a] == doctest::Approx(expected[a]).epsilon(1e-15));
+    for (int a = 0; a < 3; ++a)
+      CHECK(coarse.air_velocity(0)[a] == doctest::Approx(expected[a]).epsilon(1e-15));
     coarse.end_step(boxes);
   }
 }

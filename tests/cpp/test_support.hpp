@@ -31,8 +31,8 @@ inline manreg::Vec3 uniform3(double lo, double hi) {
 }
 
 // One RK4 step of dt on the reduced model (paper eq. 1) with the command u held over it.
-inline manreg::Vec7 rk4(const manreg::VehicleParams& v, const manreg::Vec7& x, const manreg::Vec4& u,
-                        double dt) {
+inline manreg::Vec7 rk4(const manreg::VehicleParams& v, const manreg::Vec7& x,
+                        const manreg::Vec4& u, double dt) {
   using manreg::reduced_dynamics;
   const manreg::Vec7 k1 = reduced_dynamics(v, x, u);
   const manreg::Vec7 k2 = reduced_dynamics(v, x + 0.5 * dt * k1, u);

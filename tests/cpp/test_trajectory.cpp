@@ -133,8 +133,8 @@ double joint_gap(const Trajectory& t, int order, int channels = 3) {
     for (int ch = 0; ch < channels; ++ch) {
       const double* left = c.data() + i * stride + ch * Trajectory::kCoefficients;
       const double* right = left + stride;
-      gap = std::max(gap, std::abs(poly_derivative(left, d[i], order) -
-                                   poly_derivative(right, 0.0, order)));
+      gap = std::max(
+          gap, std::abs(poly_derivative(left, d[i], order) - poly_derivative(right, 0.0, order)));
     }
   return gap;
 }
@@ -435,7 +435,8 @@ TEST_CASE("trajectory: Crazyswarm pieces must join (max_gap)") {
                        std::invalid_argument);
   CHECK_THROWS_WITH_AS(Trajectory::from_crazyswarm_text("d\n" + first + near),
                        doctest::Contains("0.002 m"), std::invalid_argument);
-  CHECK(Trajectory::from_crazyswarm_text("d\n" + first + near, Vec3::Zero(), 0.01).piece_count() == 2);
+  CHECK(Trajectory::from_crazyswarm_text("d\n" + first + near, Vec3::Zero(), 0.01).piece_count() ==
+        2);
   const Trajectory jumpy = Trajectory::from_crazyswarm_text(
       "d\n" + first + far, Vec3::Zero(), std::numeric_limits<double>::infinity());
   CHECK(jumpy.state(1.0)(1) == doctest::Approx(-0.35));  // loaded as written (NED y = -y)
@@ -483,18 +484,17 @@ TEST_CASE("trajectory: every Crazyswarm file in the data folder loads and is fin
       CHECK_THROWS_WITH_AS(Trajectory::from_crazyswarm_csv(entry.path().string()),
                            doctest::Contains("0.348 m from where piece"), std::invalid_argument);
     }
-    const Trajectory t = Trajectory::from_crazyswarm_csv(
-        entry.path().string(), Vec3::Zero(),
-        jumpy ? std::numeric_limits<double>::infinity() : 1e-3);
+    const Trajectory t =
+        Trajectory::from_crazyswarm_csv(entry.path().string(), Vec3::Zero(),
+                                        jumpy ? std::numeric_limits<double>::infinity() : 1e-3);
     CHECK(t.piece_count() >= 1);
     CHECK(std::isfinite(t.duration()));
     CHECK(t.duration() > 0.0);
     bool finite = true;
     for (int i = 0; i <= 200; ++i) {
       const FlatOutput f = flat(t, t.duration() * i / 200.0);
-      finite = finite && f.p.allFinite() && f.v.allFinite() && f.a.allFinite() &&
-               f.j.allFinite() && f.s.allFinite() &&
-               std::isfinite(f.yaw + f.yaw_rate + f.yaw_accel);
+      finite = finite && f.p.allFinite() && f.v.allFinite() && f.a.allFinite() && f.j.allFinite() &&
+               f.s.allFinite() && std::isfinite(f.yaw + f.yaw_rate + f.yaw_accel);
     }
     CHECK(finite);
   }
@@ -596,7 +596,8 @@ TEST_CASE("trajectory: sampled spline interpolates and reproduces quintics") {
   // that its largest step is 1 rad, whatever the draw.
   double largest_step = 0.0;
   for (std::size_t i = 1; i < times.size(); ++i)
-    largest_step = std::max(largest_step, std::abs(poly(3, times[i], 0) - poly(3, times[i - 1], 0)));
+    largest_step =
+        std::max(largest_step, std::abs(poly(3, times[i], 0) - poly(3, times[i - 1], 0)));
   for (double& x : c[3]) x /= std::max(largest_step, 1.0);
   std::vector<Vec3> positions;
   std::vector<double> yaw;
@@ -604,7 +605,8 @@ TEST_CASE("trajectory: sampled spline interpolates and reproduces quintics") {
     positions.emplace_back(poly(0, x, 0), poly(1, x, 0), poly(2, x, 0));
     yaw.push_back(poly(3, x, 0));
   }
-  for (std::size_t i = 1; i < yaw.size(); ++i) REQUIRE(std::abs(yaw[i] - yaw[i - 1]) <= 1.0 + 1e-12);
+  for (std::size_t i = 1; i < yaw.size(); ++i)
+    REQUIRE(std::abs(yaw[i] - yaw[i - 1]) <= 1.0 + 1e-12);
   const Trajectory s = Trajectory::from_samples(times, positions, yaw);
   CHECK(s.kind() == Trajectory::Kind::piecewise_polynomial);
   CHECK(s.piece_count() == 23 - 5);
@@ -824,7 +826,8 @@ Vec3 body_rate_fd(const Trajectory& t, const VehicleParams& vehicle, double tau,
     const AttitudeCommand u = t.input(vehicle, s);
     return manreg::rotation_from_rpy(u.roll, u.pitch, t.state(s)(6));
   };
-  const manreg::Mat3 W = attitude(tau).transpose() * (attitude(tau + h) - attitude(tau - h)) / (2 * h);
+  const manreg::Mat3 W =
+      attitude(tau).transpose() * (attitude(tau + h) - attitude(tau - h)) / (2 * h);
   return {0.5 * (W(2, 1) - W(1, 2)), 0.5 * (W(0, 2) - W(2, 0)), 0.5 * (W(1, 0) - W(0, 1))};
 }
 
@@ -856,7 +859,8 @@ TEST_CASE("trajectory: starting_at(tau0) is the same curve tau0 later") {
       for (int i = 0; i < 50; ++i) {
         const double tau = span * (i + 0.377) / 50.0;
         const FlatOutput want = flat(t, tau0 + tau);
-        const double scale = 1.0 + std::max(lower(want).cwiseAbs().maxCoeff(), want.s.cwiseAbs().maxCoeff());
+        const double scale =
+            1.0 + std::max(lower(want).cwiseAbs().maxCoeff(), want.s.cwiseAbs().maxCoeff());
         // The yaw of a periodic curve may differ by whole turns across the wrap.
         FlatOutput got = flat(late, tau);
         got.yaw = want.yaw + manreg::wrap_angle(got.yaw - want.yaw);
@@ -880,7 +884,8 @@ TEST_CASE("trajectory: starting_at re-expands the cut piece into its Taylor coef
       const double taylor = poly_derivative(t.piece_coefficients().data() + ch * 10, s0, k) / fact;
       CHECK(late.piece_coefficients()[ch * 10 + k] == doctest::Approx(taylor).epsilon(1e-13));
       // The uncut piece is copied as it is.
-      CHECK(late.piece_coefficients()[40 + ch * 10 + k] == t.piece_coefficients()[40 + ch * 10 + k]);
+      CHECK(late.piece_coefficients()[40 + ch * 10 + k] ==
+            t.piece_coefficients()[40 + ch * 10 + k]);
     }
   }
   // On a break (within 1e-12 relative) the next piece starts, unchanged.

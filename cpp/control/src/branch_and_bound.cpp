@@ -54,8 +54,9 @@ struct BranchAndBound::Search {
       }
       if (kk == Kink::none && convex(s, n.a, n.b, k)) {
         // One minimum here: Newton with both edges as clamps finds it.
-        const Solve r = Refine::newton(s, z, 0.5 * (n.a.tau + n.b.tau), n.a.tau, n.b.tau, true, true,
-                               std::max(s.options_.max_iterations, kPolishIterations));
+        const Solve r =
+            Refine::newton(s, z, 0.5 * (n.a.tau + n.b.tau), n.a.tau, n.b.tau, true, true,
+                           std::max(s.options_.max_iterations, kPolishIterations));
         evaluations += r.evaluations;
         used += r.evaluations;
         if (r.status != ProjectionStatus::not_converged) {
@@ -168,21 +169,24 @@ struct BranchAndBound::Search {
       if (!(threshold > 0.0)) return;
       const int g0 = g * kGroupIntervals;
       if (tau_of(std::min(g0 + kGroupIntervals, intervals)) <= floor) continue;
-      if (!below(Table::anchor(s, g0, kGroupIntervals), s.bound_group_radius_[static_cast<std::size_t>(g)]))
+      if (!below(Table::anchor(s, g0, kGroupIntervals),
+                 s.bound_group_radius_[static_cast<std::size_t>(g)]))
         continue;
-      for (int b = g * kPruneGroup; b < std::min((g + 1) * kPruneGroup,
-                                                  static_cast<int>(s.bound_block_radius_.size())); ++b) {
+      for (int b = g * kPruneGroup;
+           b < std::min((g + 1) * kPruneGroup, static_cast<int>(s.bound_block_radius_.size()));
+           ++b) {
         const int b0 = b * kPruneBlock, b1 = std::min(b0 + kPruneBlock, intervals);
         if (tau_of(b1) <= floor) continue;
-        if (!below(Table::anchor(s, b0, kPruneBlock), s.bound_block_radius_[static_cast<std::size_t>(b)]))
+        if (!below(Table::anchor(s, b0, kPruneBlock),
+                   s.bound_block_radius_[static_cast<std::size_t>(b)]))
           continue;
         End ea = sample_end(s, q, b0, tau_of(b0));
         for (int k = b0; k < b1 && !capped; ++k) {
           const End eb = sample_end(s, q, k + 1, tau_of(k + 1));
           // Quick Lipschitz test before the full bound.
           const double L = s.interval_speed_[static_cast<std::size_t>(k)];
-          const double lip = 0.5 * (std::sqrt(lattice_cost(s, ea)) + std::sqrt(lattice_cost(s, eb)) -
-                                    L * (eb.tau - ea.tau)) -
+          const double lip = 0.5 * (std::sqrt(lattice_cost(s, ea)) +
+                                    std::sqrt(lattice_cost(s, eb)) - L * (eb.tau - ea.tau)) -
                              s.max_interval_jump_;
           if (lip <= 0.0 || lip * lip < threshold) interval(k, ea, eb, floor);
           ea = eb;
@@ -193,15 +197,18 @@ struct BranchAndBound::Search {
 };
 
 bool BranchAndBound::certify(const Projector& s, const Vec7& z, const Table::Query& q,
-                             const Table::Scan& scan, Solve& best, int& evaluations,
-                             double floor, int polished) noexcept {
+                             const Table::Scan& scan, Solve& best, int& evaluations, double floor,
+                             int polished) noexcept {
   Search search{s, z, best, evaluations};
   if (polished >= 1 && polished + 1 < s.table_size_ &&
-      (s.knots_.empty() || std::upper_bound(s.knots_.begin(), s.knots_.end(), Table::sample_tau(s, polished - 1)) ==
-                               std::upper_bound(s.knots_.begin(), s.knots_.end(), Table::sample_tau(s, polished + 1)))) {
+      (s.knots_.empty() ||
+       std::upper_bound(s.knots_.begin(), s.knots_.end(), Table::sample_tau(s, polished - 1)) ==
+           std::upper_bound(s.knots_.begin(), s.knots_.end(),
+                            Table::sample_tau(s, polished + 1)))) {
     bool ok = true;
     for (int k = polished - 1; k <= polished && ok; ++k) {
-      const End ea = sample_end(s, q, k, Table::sample_tau(s, k)), eb = sample_end(s, q, k + 1, Table::sample_tau(s, k + 1));
+      const End ea = sample_end(s, q, k, Table::sample_tau(s, k)),
+                eb = sample_end(s, q, k + 1, Table::sample_tau(s, k + 1));
       ok = convex(s, ea, eb, k) &&
            kink(s, ea, eb, s.interval_yaw_rate_[static_cast<std::size_t>(k)]) == Kink::none;
     }

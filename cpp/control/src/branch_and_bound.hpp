@@ -28,7 +28,8 @@ struct BranchAndBound {
       const double d = q.q[r] - Table::row(s, r)[i];
       c += d * d;
     }
-    const double dy = Table::wrap_scaled(q.psi - Table::row(s, 7)[i], kPi * s.yaw_scale_, 2.0 * kPi * s.yaw_scale_);
+    const double dy = Table::wrap_scaled(q.psi - Table::row(s, 7)[i], kPi * s.yaw_scale_,
+                                         2.0 * kPi * s.yaw_scale_);
     const double cp = q.qa - Table::row(s, 6)[i];
     return End{tau, c + (dy + cp) * (dy + cp), dy, cp};
   }
@@ -63,7 +64,8 @@ struct BranchAndBound {
     return Kink::none;
   }
 
-  static double node_bound(const Projector& s, const End& a, const End& b, int k, Kink kk) noexcept {
+  static double node_bound(const Projector& s, const End& a, const End& b, int k,
+                           Kink kk) noexcept {
     const double w = b.tau - a.tau;
     const double L = s.interval_speed_[static_cast<std::size_t>(k)];
     const double A = s.interval_accel_[static_cast<std::size_t>(k)];
@@ -78,7 +80,8 @@ struct BranchAndBound {
     double out = kInf;
     for (int m = -1; m <= 1; ++m) {
       const double ya = a.dy + a.cp + m * period, yb = dyb + b.cp + m * period;
-      out = std::min(out, smooth_bound(std::max(pva, 0.0) + ya * ya, std::max(pvb, 0.0) + yb * yb, w, L, A));
+      out = std::min(
+          out, smooth_bound(std::max(pva, 0.0) + ya * ya, std::max(pvb, 0.0) + yb * yb, w, L, A));
     }
     return out;
   }
@@ -100,15 +103,17 @@ struct BranchAndBound {
   // polished: the table sample whose bracket [tau_i - h, tau_i + h] Newton searched to best
   // (a converged critical point), or -1.
   static bool certify(const Projector& s, const Vec7& z, const Table::Query& q,
-                      const Table::Scan& scan, Solve& best, int& evaluations,
-                      double floor = -kInf, int polished = -1) noexcept;
+                      const Table::Scan& scan, Solve& best, int& evaluations, double floor = -kInf,
+                      int polished = -1) noexcept;
 
   // The status of a point the branch-and-bound found: at an end of a finite maneuver its
   // clamp (floor: project_after's edge, which is not an end), inside it converged.
   static void end_status(const Projector& s, Solve& r, double floor) noexcept {
     if (r.status != ProjectionStatus::converged || s.trajectory_.periodic()) return;
-    if (r.p.tau >= s.trajectory_.duration() && r.p.g <= 0.0) r.status = ProjectionStatus::clamped_end;
-    else if (r.p.tau <= 0.0 && floor <= 0.0 && r.p.g >= 0.0) r.status = ProjectionStatus::clamped_start;
+    if (r.p.tau >= s.trajectory_.duration() && r.p.g <= 0.0)
+      r.status = ProjectionStatus::clamped_end;
+    else if (r.p.tau <= 0.0 && floor <= 0.0 && r.p.g >= 0.0)
+      r.status = ProjectionStatus::clamped_start;
   }
 };
 

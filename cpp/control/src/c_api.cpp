@@ -55,8 +55,8 @@ manreg_error_code convert_rows(const double* rows, std::size_t row_count, const 
         return report(error, MANREG_ERROR_BAD_TRAJECTORY, message);
       }
     if (!(row[0] > 0.0)) {
-      std::snprintf(message, sizeof message, "rows[%zu][0] (duration) = %.17g: must be positive",
-                    i, row[0]);
+      std::snprintf(message, sizeof message, "rows[%zu][0] (duration) = %.17g: must be positive", i,
+                    row[0]);
       return report(error, MANREG_ERROR_BAD_TRAJECTORY, message);
     }
     durations[i] = row[0];
@@ -125,8 +125,8 @@ void manreg_config_init(manreg_config* config) {
 }
 
 manreg_error_code manreg_controller_create(const double* rows, std::size_t row_count,
-                                           const manreg_config* config,
-                                           manreg_controller** out, manreg_error* error) {
+                                           const manreg_config* config, manreg_controller** out,
+                                           manreg_error* error) {
   if (error) {
     error->code = MANREG_OK;
     error->message[0] = '\0';
@@ -196,8 +196,7 @@ std::uint32_t manreg_controller_step(manreg_controller* controller, double t, co
   return status;
 }
 
-void manreg_controller_reference(const manreg_controller* controller, double tau,
-                                 double z_ref[7]) {
+void manreg_controller_reference(const manreg_controller* controller, double tau, double z_ref[7]) {
   if (!controller || !z_ref) return;
   const manreg::Vec7 z = controller->controller.trajectory().state(tau);
   for (int i = 0; i < 7; ++i) z_ref[i] = z[i];

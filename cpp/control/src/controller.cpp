@@ -37,7 +37,8 @@ void clamp_each(Vec3& x, const Vec3& limit, Status& status) noexcept {
   }
 }
 
-const std::shared_ptr<const ManeuverModel>& not_null(const std::shared_ptr<const ManeuverModel>& m) {
+const std::shared_ptr<const ManeuverModel>& not_null(
+    const std::shared_ptr<const ManeuverModel>& m) {
   if (!m) detail::fail("Controller: the ManeuverModel is null");
   return m;
 }
@@ -48,8 +49,7 @@ Controller::Controller(Trajectory trajectory, const ControllerConfig& config)
     : Controller(ManeuverModel::make(std::move(trajectory), config)) {}
 
 Controller::Controller(std::shared_ptr<const ManeuverModel> model)
-    : model_(std::move(not_null(model))),
-      time_(model_, model_->config().reference_time_rules()) {}
+    : model_(std::move(not_null(model))), time_(model_, model_->config().reference_time_rules()) {}
 
 ControllerConfig Controller::config() const {
   ControllerConfig c = model_->config();
@@ -98,8 +98,9 @@ void Controller::set_time_source(TimeSource source) noexcept {
   time_.set_source(source);  // a changed law re-initializes on the next step
 }
 
-MANREG_STEP_PART Vec3 Controller::disturbance_feedforward(const Vec7& z, const FlatOutput& ref, const Vec3& e_v,
-                                         double dt, Status& status) noexcept {
+MANREG_STEP_PART Vec3 Controller::disturbance_feedforward(const Vec7& z, const FlatOutput& ref,
+                                                          const Vec3& e_v, double dt,
+                                                          Status& status) noexcept {
   // Along the path direction t (z_d'(tau)) f stays within along_path_limit, so that a hand
   // holding the vehicle back outpushes it (docs/disturbance-rejection.md).
   const ControllerConfig& config = model_->config();
@@ -122,7 +123,8 @@ MANREG_STEP_PART Vec3 Controller::disturbance_feedforward(const Vec7& z, const F
     double scale = 1.0;
     for (int i = 0; i < 3; ++i) {
       const double size = std::abs(estimate[i]);
-      if (size > config.feedforward_limit[i]) scale = std::min(scale, config.feedforward_limit[i] / size);
+      if (size > config.feedforward_limit[i])
+        scale = std::min(scale, config.feedforward_limit[i] / size);
     }
     if (scale < 1.0) {
       estimate *= scale;
@@ -145,12 +147,14 @@ MANREG_STEP_PART Vec3 Controller::disturbance_feedforward(const Vec7& z, const F
   return Vec3::Zero();
 }
 
-MANREG_STEP_PART void Controller::update_integrators(const Vec7& z, const Vec3& e_p, double dt, Status command_status,
-                                    const Vec4& mu_applied, bool integral, Status& status) noexcept {
+MANREG_STEP_PART void Controller::update_integrators(const Vec7& z, const Vec3& e_p, double dt,
+                                                     Status command_status, const Vec4& mu_applied,
+                                                     bool integral, Status& status) noexcept {
   // Conditional integration: near the path and with the command achieved.
   const ControllerConfig& config = model_->config();
-  const bool saturated = has(command_status, Status::thrust_saturated_high |
-                                                 Status::thrust_saturated_low | Status::tilt_saturated);
+  const bool saturated =
+      has(command_status,
+          Status::thrust_saturated_high | Status::thrust_saturated_low | Status::tilt_saturated);
   const bool integrate_now = config.disturbance_rejection == DisturbanceRejection::paper ||
                              (!saturated && e_p.norm() <= config.integration_band);
   law_.v_prev = z.segment<3>(zi::v);
@@ -196,8 +200,8 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   // The law at z_d(tau): PD (+ I) on the error, the disturbance feedforward f, then the
   // feedback linearization. The observer takes the integrator's place: eta stays 0, so pi
   // projects z itself (P_z is a Lyapunov matrix of that PD loop too).
-  const bool integral = k.has_integral() &&
-                        model.config().disturbance_rejection != DisturbanceRejection::observer;
+  const bool integral =
+      k.has_integral() && model.config().disturbance_rejection != DisturbanceRejection::observer;
   const Vec3 e_p = z.segment<3>(zi::p) - ref.p;
   const Vec3 e_v = z.segment<3>(zi::v) - ref.v;
   const double e_psi = wrap_angle(z[zi::psi] - ref.yaw);

@@ -30,8 +30,7 @@ void ControllerConfig::validate() const {
     // Gains that pass validate() can still be so extreme (1e300) that P overflows.
     const LyapunovMetric metric = lyapunov_metric(gains);
     if (!metric.P_full.allFinite() || !metric.P_z.allFinite() || !metric.W.allFinite() ||
-        !metric.integral_shift.allFinite() ||
-        Eigen::LLT<Mat7>(metric.P_z).info() != Eigen::Success)
+        !metric.integral_shift.allFinite() || Eigen::LLT<Mat7>(metric.P_z).info() != Eigen::Success)
       detail::fail("ControllerConfig.gains: the Lyapunov metric P of kp = [", gains.kp.transpose(),
                    "], kd = [", gains.kd.transpose(), "], ki = [", gains.ki.transpose(),
                    "], kpsi = ", gains.kpsi,
@@ -52,8 +51,9 @@ void ControllerConfig::validate() const {
           "must be >= 0 (inf: no limit)");
   require(finite_at_least(arrival_radius, 0.0), field("arrival_radius"), arrival_radius,
           "must be finite and >= 0");
-  require(std::isfinite(observer_bandwidth) && observer_bandwidth > 0.0 && observer_bandwidth <= 50.0,
-          field("observer_bandwidth"), observer_bandwidth, "must be in (0, 50] rad/s");
+  require(
+      std::isfinite(observer_bandwidth) && observer_bandwidth > 0.0 && observer_bandwidth <= 50.0,
+      field("observer_bandwidth"), observer_bandwidth, "must be in (0, 50] rad/s");
   require(finite_at_least(along_path_limit, 0.0), field("along_path_limit"), along_path_limit,
           "must be finite and >= 0");
   for (int i = 0; i < 3; ++i)
@@ -65,7 +65,8 @@ void ControllerConfig::validate() const {
     case DisturbanceRejection::paper:
     case DisturbanceRejection::conditional_integration:
     case DisturbanceRejection::split_integrator:
-    case DisturbanceRejection::observer: break;
+    case DisturbanceRejection::observer:
+      break;
     default:
       reject(field("disturbance_rejection"), static_cast<int>(disturbance_rejection),
              "not a DisturbanceRejection");

@@ -38,8 +38,8 @@ Mat3 hat(const Vec3& w) noexcept {
 Vec7 reduced_dynamics(const VehicleParams& vehicle, const Vec7& x, const Vec4& u) noexcept {
   Vec7 dx;
   dx.segment<3>(zi::p) = x.segment<3>(zi::v);
-  dx.segment<3>(zi::v) = vehicle.gravity * Vec3::UnitZ() -
-                         (u[0] / vehicle.mass) * body_z_axis(u[1], u[2], x[zi::psi]);
+  dx.segment<3>(zi::v) =
+      vehicle.gravity * Vec3::UnitZ() - (u[0] / vehicle.mass) * body_z_axis(u[1], u[2], x[zi::psi]);
   dx[zi::psi] = u[3];
   return dx;
 }

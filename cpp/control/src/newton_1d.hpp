@@ -38,9 +38,9 @@ struct NewtonTolerances {
 
 // What to do with a last Newton step whose predicted error is far below the tau tolerance.
 enum class Extrapolation {
-  none,         // evaluate it like any other
+  none,          // evaluate it like any other
   taylor_model,  // accept it, cost and gradient from the Taylor model (a smooth cost)
-  evaluated,    // accept it, cost and gradient from an evaluation there (a cost with jumps)
+  evaluated,     // accept it, cost and gradient from an evaluation there (a cost with jumps)
 };
 
 // Safeguarded Newton on g = 0 inside [lo, hi] starting at tau. evaluate(tau, Point&) fills
@@ -103,8 +103,7 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, doubl
     }
     if (std::abs(next - p.tau) <= tol.tau && !(to_end && next != p.tau)) {
       // Pressed against an edge that was never bracketed: the minimum may lie beyond it.
-      out.status = toward_open_edge ? ProjectionStatus::not_converged
-                                    : ProjectionStatus::converged;
+      out.status = toward_open_edge ? ProjectionStatus::not_converged : ProjectionStatus::converged;
       break;
     }
     if (extrapolation != Extrapolation::none && out.evaluations >= 2 && !toward_open_edge &&

@@ -95,13 +95,20 @@ MANREG_PROJECTION_INLINE ProjectionResult checked(const Projector& s, const Proj
 
 const char* to_string(ProjectionStatus status) noexcept {
   switch (status) {
-    case ProjectionStatus::converged: return "converged";
-    case ProjectionStatus::clamped_start: return "clamped_start";
-    case ProjectionStatus::clamped_end: return "clamped_end";
-    case ProjectionStatus::degenerate: return "degenerate";
-    case ProjectionStatus::fell_back_to_global: return "fell_back_to_global";
-    case ProjectionStatus::not_converged: return "not_converged";
-    case ProjectionStatus::invalid_input: return "invalid_input";
+    case ProjectionStatus::converged:
+      return "converged";
+    case ProjectionStatus::clamped_start:
+      return "clamped_start";
+    case ProjectionStatus::clamped_end:
+      return "clamped_end";
+    case ProjectionStatus::degenerate:
+      return "degenerate";
+    case ProjectionStatus::fell_back_to_global:
+      return "fell_back_to_global";
+    case ProjectionStatus::not_converged:
+      return "not_converged";
+    case ProjectionStatus::invalid_input:
+      return "invalid_input";
   }
   return "unknown";
 }
@@ -167,8 +174,8 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   const double tie = Table::tie_tolerance(*this);
   // Flat over the whole table: every tau is as close as any other (circle centre at rest).
   if (scan.max_cost - scan.min_cost <= tie * scan.max_cost) {
-    const double tau = has_hint ? place(*this, tau_hint, tau_hint, true)
-                                : Table::sample_tau(*this, scan.argmin);
+    const double tau =
+        has_hint ? place(*this, tau_hint, tau_hint, true) : Table::sample_tau(*this, scan.argmin);
     Solve s;
     Refine::evaluate(*this, z, tau, s.p);
     s.evaluations = 1;
@@ -209,7 +216,8 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
     };
     const double local = place(*this, tau_hint, tau_hint, true);
     const double wrapped = periodic ? local - T * std::floor(local / T) : local;
-    int i = at(std::min(std::max(static_cast<int>(std::lround(wrapped / h)), 0), N - (periodic ? 0 : 1)));
+    int i = at(
+        std::min(std::max(static_cast<int>(std::lround(wrapped / h)), 0), N - (periodic ? 0 : 1)));
     // Down the sampled cost from the hint to its basin's sampled minimum, then polish.
     bool skip = covered(i);
     double c = Table::sample_cost(*this, q, i);
@@ -236,8 +244,8 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   // The best one's polish bracket, when its Newton converged to a critical point there.
   const bool critical = bracket[best] >= 0 && solved[best].status == ProjectionStatus::converged &&
                         solved[best].p.H > 0.0;
-  const bool certified = BranchAndBound::certify(*this, z, q, scan, solved[best], evaluations, -kInf,
-                                         critical ? bracket[best] : -1);
+  const bool certified = BranchAndBound::certify(*this, z, q, scan, solved[best], evaluations,
+                                                 -kInf, critical ? bracket[best] : -1);
   BranchAndBound::end_status(*this, solved[best], -kInf);
 
   // Near ties: another minimum as close within the hysteresis. Distinct minima make pi a
@@ -320,8 +328,8 @@ ProjectionResult Projector::project_after(const Vec7& z, double tau_min) const n
   // The edge's interval, searched from the edge and from inside (flat at a rest point).
   Solve best = polish_in(tau_min, tau_min, std::min(tau_min + h, T));
   {
-    const Solve inside = polish_in(std::min(tau_min + 0.5 * h, T), tau_min,
-                                           std::min(tau_min + h, T));
+    const Solve inside =
+        polish_in(std::min(tau_min + 0.5 * h, T), tau_min, std::min(tau_min + h, T));
     if (inside.p.cost < best.p.cost) best = inside;
   }
   for (int k = 0; k < scan.count; ++k) {
@@ -359,8 +367,7 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
       hi_end = true;
     }
   }
-  Solve s =
-      Refine::newton(*this, z, tau0, lo, hi, lo_end, hi_end, options_.max_iterations, true);
+  Solve s = Refine::newton(*this, z, tau0, lo, hi, lo_end, hi_end, options_.max_iterations, true);
   bool accept = s.status != ProjectionStatus::not_converged;
   // A knot in the bracket: a one-sided limit there is not a critical point, which the tube
   // does not cover. Both sides are checked; one that beats the answer sends it to global, and
@@ -386,7 +393,6 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
   // adversarial warm starts).
   if (accept && !(p.cost <= Tube::far_cost_at(*this, p.tau))) accept = false;
 
-
   // A P that couples yaw with p, v makes the wrapped cost jump where the yaw error crosses
   // +-pi, which the local certificates above do not cover: confirm globally.
   if (accept && yaw_coupled_) {
@@ -397,7 +403,8 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
     ProjectionResult out = project_global(z, tau_prev);
     out.evaluations += s.evaluations;
     // Keep the statuses a caller acts on; a plain success says where it came from.
-    if (out.status == ProjectionStatus::converged) out.status = ProjectionStatus::fell_back_to_global;
+    if (out.status == ProjectionStatus::converged)
+      out.status = ProjectionStatus::fell_back_to_global;
     return checked(*this, out, tau_prev);
   }
   ProjectionResult out = to_result(s);

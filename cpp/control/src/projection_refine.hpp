@@ -52,7 +52,6 @@ struct Refine {
     p.H = p.speed2 - p.curvature;
   }
 
-
   // Newton (newton_1d.hpp) on the exact cost, with the options' tolerances. extrapolate:
   // accept a last step of negligible predicted error; without knots the cost and gradient
   // then come from the Taylor model (equal to an evaluation to rounding), with knots from an
@@ -60,12 +59,13 @@ struct Refine {
   static Solve newton(const Projector& s, const Vec7& z, double tau, double lo, double hi,
                       bool lo_end, bool hi_end, int max_iterations,
                       bool extrapolate = false) noexcept {
-    const Extrapolation how = !extrapolate          ? Extrapolation::none
-                              : s.knots_.empty()    ? Extrapolation::taylor_model
-                                                    : Extrapolation::evaluated;
-    return projection::newton([&](double tau_i, Point& p) { evaluate(s, z, tau_i, p); },
-                              NewtonTolerances{s.options_.tau_tolerance, s.options_.gradient_tolerance},
-                              tau, lo, hi, lo_end, hi_end, max_iterations, how);
+    const Extrapolation how = !extrapolate       ? Extrapolation::none
+                              : s.knots_.empty() ? Extrapolation::taylor_model
+                                                 : Extrapolation::evaluated;
+    return projection::newton(
+        [&](double tau_i, Point& p) { evaluate(s, z, tau_i, p); },
+        NewtonTolerances{s.options_.tau_tolerance, s.options_.gradient_tolerance}, tau, lo, hi,
+        lo_end, hi_end, max_iterations, how);
   }
 
   // Both one-sided limits at each piece boundary inside [lo, hi]: keep the best point.

@@ -92,8 +92,9 @@ void Table::scan_pruned(const Projector& s, const Query& q, double extra, Scan& 
     return std::sqrt(anchor_cost) - s.bound_group_radius_[static_cast<std::size_t>(g)];
   };
   auto group_below = [&](int g) {
-    return g < kKeptGroups ? group_gap[g]
-                           : group_gap_of(g, sample_cost(s, q, anchor(s, g * kGroupSamples, kGroupSamples)));
+    return g < kKeptGroups
+               ? group_gap[g]
+               : group_gap_of(g, sample_cost(s, q, anchor(s, g * kGroupSamples, kGroupSamples)));
   };
   auto block_below = [&](int b) {
     return std::sqrt(sample_cost(s, q, anchor(s, b * kPruneBlock, kPruneBlock))) -
@@ -160,12 +161,12 @@ void Table::scan_pruned(const Projector& s, const Query& q, double extra, Scan& 
 
 // ------------------------------------------------------------------------------ build steps
 
-using projection::kInf;
-using projection::Table;
 using projection::kAutoTableSize;
 using projection::kAutoWarmWindow;
+using projection::kInf;
 using projection::kPruneBlock;
 using projection::kPruneGroup;
+using projection::Table;
 
 Vec7 Projector::whiten(const Vec7& d) const {
   Vec7 out;
@@ -186,7 +187,8 @@ void Projector::build_metric(const Mat7& P) {
   const Eigen::LLT<Mat7> llt(P_);
   if (llt.info() == Eigen::Success) W_ = llt.matrixU();
   if (llt.info() != Eigen::Success || !(W_.diagonal().minCoeff() > 0.0))
-    detail::reject("Projector: min eigenvalue of P", P_.selfadjointView<Eigen::Lower>().eigenvalues().minCoeff(),
+    detail::reject("Projector: min eigenvalue of P",
+                   P_.selfadjointView<Eigen::Lower>().eigenvalues().minCoeff(),
                    "P must be positive definite (Cholesky failed)");
 
   // Split off yaw so that its wrapped error enters one channel.
@@ -247,8 +249,8 @@ void Projector::size_table() {
   if (reinterpret_cast<std::uintptr_t>(table_.data()) % 16 != 0)
     throw std::logic_error("Projector: table storage is not 16-byte aligned");
   // Auto: at least a few 100 Hz control periods, which is how far the answer moves.
-  warm_window_ = options_.warm_window > 0.0 ? options_.warm_window
-                                            : std::max(4.0 * spacing_, kAutoWarmWindow);
+  warm_window_ =
+      options_.warm_window > 0.0 ? options_.warm_window : std::max(4.0 * spacing_, kAutoWarmWindow);
   if (periodic) warm_window_ = std::min(warm_window_, 0.5 * T);
 }
 
@@ -301,7 +303,8 @@ void Projector::bound_intervals() {
   // points at most T / 8000 apart (at least 5 per interval; 25 % spare on the acceleration,
   // and the speed between points moves by at most the acceleration times half their gap).
   const int intervals = periodic ? N : N - 1;
-  const int sub = 4 * std::max(1, static_cast<int>(std::ceil(spacing_ * kAutoTableSize / T - 1e-9)));
+  const int sub =
+      4 * std::max(1, static_cast<int>(std::ceil(spacing_ * kAutoTableSize / T - 1e-9)));
   const double step = spacing_ / sub;
   interval_speed_.assign(static_cast<std::size_t>(N), 0.0);
   interval_accel_.assign(static_cast<std::size_t>(N), 0.0);
@@ -324,7 +327,8 @@ void Projector::bound_intervals() {
     interval_speed_[static_cast<std::size_t>(k)] = v + 0.5 * a * step;
     interval_min_speed_[static_cast<std::size_t>(k)] = std::max(v_min - 0.5 * a * step, 0.0);
     interval_yaw_rate_[static_cast<std::size_t>(k)] = y + 0.5 * 1.25 * y_accel * step;
-    max_yaw_rate_ = std::max(max_yaw_rate_, interval_yaw_rate_[static_cast<std::size_t>(k)] / yaw_scale_);
+    max_yaw_rate_ =
+        std::max(max_yaw_rate_, interval_yaw_rate_[static_cast<std::size_t>(k)] / yaw_scale_);
   }
 }
 
@@ -390,7 +394,8 @@ void Projector::bound_blocks() {
   bound_block_accel_.assign(static_cast<std::size_t>(blocks), 0.0);
   bound_block_yaw_rate_.assign(static_cast<std::size_t>(blocks), 0.0);
   for (int k = 0; k < intervals; ++k) {
-    const std::size_t b = static_cast<std::size_t>(k / kPruneBlock), kk = static_cast<std::size_t>(k);
+    const std::size_t b = static_cast<std::size_t>(k / kPruneBlock),
+                      kk = static_cast<std::size_t>(k);
     bound_block_speed_[b] = std::max(bound_block_speed_[b], interval_speed_[kk]);
     bound_block_accel_[b] = std::max(bound_block_accel_[b], interval_accel_[kk]);
     bound_block_yaw_rate_[b] = std::max(bound_block_yaw_rate_[b], interval_yaw_rate_[kk]);

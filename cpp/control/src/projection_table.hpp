@@ -26,10 +26,10 @@ inline constexpr double kInf = std::numeric_limits<double>::infinity();
 inline constexpr int kAutoTableSize = 2000;
 inline constexpr double kAutoWarmWindow = 0.05;  // s
 inline constexpr int kMaxTableSize = 10'000'000;
-inline constexpr int kBlock = 256;         // scan block, costs kept on the stack
-inline constexpr int kMaxCandidates = 4;   // local minima of the table kept by the scan
-inline constexpr int kPruneBlock = 16;     // samples per block of the pruned scan
-inline constexpr int kPruneGroup = 16;     // blocks per group of the pruned scan
+inline constexpr int kBlock = 256;            // scan block, costs kept on the stack
+inline constexpr int kMaxCandidates = 4;      // local minima of the table kept by the scan
+inline constexpr int kPruneBlock = 16;        // samples per block of the pruned scan
+inline constexpr int kPruneGroup = 16;        // blocks per group of the pruned scan
 inline constexpr int kPolishIterations = 40;  // global mode is robustness first
 // Relative cost differences below this are rounding, whatever the hysteresis option says.
 inline constexpr double kTieFloor = 1e-12;
@@ -212,8 +212,8 @@ struct Table {
   // The costs of samples [begin, begin + n) into buf, and their range into r (max_cost,
   // min_cost, argmin: the first sample at the minimum). Returns the block's minimum.
   template <bool kCoupled>
-  static double block_into_scan(const Projector& s, const Query& q, int begin, int n,
-                                double* buf, Scan& r) noexcept {
+  static double block_into_scan(const Projector& s, const Query& q, int begin, int n, double* buf,
+                                Scan& r) noexcept {
     block_costs<kCoupled>(s, q, begin, n, buf);
     double lo, hi;
     block_range(buf, n, lo, hi);

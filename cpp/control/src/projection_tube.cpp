@@ -47,8 +47,8 @@ std::vector<double> far_bottleneck2(const TubeGrid& grid) {
 
       const double turn = cum[static_cast<std::size_t>(j)] - base;
       const bool near_forward = turn <= quarter && std::abs(dyaw) <= kPi;
-      const bool near_backward = periodic && total_turning - turn <= quarter &&
-                                 std::abs(dyaw - period_yaw) <= kPi;
+      const bool near_backward =
+          periodic && total_turning - turn <= quarter && std::abs(dyaw - period_yaw) <= kPi;
       auto taken = [&](long k) {
         return (near_forward && k == 0) || (near_backward && k == period_turns);
       };
@@ -56,7 +56,8 @@ std::vector<double> far_bottleneck2(const TubeGrid& grid) {
         const double dy = !taken(k0) ? std::abs(rest) : lap - std::abs(rest);
         const double far2 = d2 + dy * dy;
         best_far = std::min(best_far, far2);
-        bottleneck2[static_cast<std::size_t>(j)] = std::min(bottleneck2[static_cast<std::size_t>(j)], far2);
+        bottleneck2[static_cast<std::size_t>(j)] =
+            std::min(bottleneck2[static_cast<std::size_t>(j)], far2);
       }
     }
     bottleneck2[static_cast<std::size_t>(m)] = best_far;
@@ -176,7 +177,8 @@ projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
       if (last >= 0) add = angle(tangent[static_cast<std::size_t>(last)], t);
       last = i;
     }
-    turning[static_cast<std::size_t>(i)] = (i > 0 ? turning[static_cast<std::size_t>(i - 1)] : 0.0) + add;
+    turning[static_cast<std::size_t>(i)] =
+        (i > 0 ? turning[static_cast<std::size_t>(i - 1)] : 0.0) + add;
   }
   double total_turning = turning.back();
   if (periodic && last >= 0) {
@@ -205,12 +207,13 @@ projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
   inverse_duration_ = 1.0 / T;
   std::vector<double> coarse(static_cast<std::size_t>(8) * M);
   std::vector<double> cum(static_cast<std::size_t>(M)), cum_yaw(static_cast<std::size_t>(M));
-  std::vector<Vec7> unit(static_cast<std::size_t>(M));  // zero where at rest
+  std::vector<Vec7> unit(static_cast<std::size_t>(M));        // zero where at rest
   std::vector<char> free_point(static_cast<std::size_t>(M));  // competes without being critical
   for (int m = 0; m < M; ++m) {
     const std::size_t i = static_cast<std::size_t>(m) * stride;
     for (int r = 0; r < 8; ++r)
-      coarse[static_cast<std::size_t>(r) * M + m] = table_[static_cast<std::size_t>(r) * table_stride_ + i];
+      coarse[static_cast<std::size_t>(r) * M + m] =
+          table_[static_cast<std::size_t>(r) * table_stride_ + i];
     cum[static_cast<std::size_t>(m)] = turning[i];
     cum_yaw[static_cast<std::size_t>(m)] = yaw[i];
     const double speed = tangent[i].norm();

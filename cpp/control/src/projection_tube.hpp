@@ -17,18 +17,18 @@ inline constexpr int kMaxFarSamples = 512;
 
 // Every stride-th table sample, with what the tube's O(M^2) passes need of it.
 struct TubeGrid {
-  int M = 0;        // grid samples
-  int stride = 1;   // table samples per grid step
+  int M = 0;       // grid samples
+  int stride = 1;  // table samples per grid step
   bool periodic = false;
-  double yaw_scale = 1.0;             // s = sqrt(P_psipsi)
-  std::vector<double> coarse;         // 8 rows of M: the table's rows at the grid samples
-  std::vector<double> cum;            // cumulative turning of the whitened tangent
-  std::vector<double> cum_yaw;        // yaw, unwrapped along the curve
-  std::vector<Vec7> unit;             // unit whitened tangent, zero where at rest
-  std::vector<char> free_point;       // competes without being critical (an end, at rest)
-  std::vector<double> cell_slack;     // how far a curve point can lie from its grid sample
-  double period_yaw = 0.0;            // yaw gained over one period (periodic only)
-  double total_turning = 0.0;         // of the tangent over the curve (periodic: closed)
+  double yaw_scale = 1.0;          // s = sqrt(P_psipsi)
+  std::vector<double> coarse;      // 8 rows of M: the table's rows at the grid samples
+  std::vector<double> cum;         // cumulative turning of the whitened tangent
+  std::vector<double> cum_yaw;     // yaw, unwrapped along the curve
+  std::vector<Vec7> unit;          // unit whitened tangent, zero where at rest
+  std::vector<char> free_point;    // competes without being critical (an end, at rest)
+  std::vector<double> cell_slack;  // how far a curve point can lie from its grid sample
+  double period_yaw = 0.0;         // yaw gained over one period (periodic only)
+  double total_turning = 0.0;      // of the tangent over the curve (periodic: closed)
 };
 
 // Per grid sample: the squared distance to the nearest part of the curve reached only with the

@@ -11,13 +11,19 @@ namespace {
 
 Status status_of(ProjectionStatus s) noexcept {
   switch (s) {
-    case ProjectionStatus::converged: return Status::ok;
+    case ProjectionStatus::converged:
+      return Status::ok;
     case ProjectionStatus::clamped_start:
-    case ProjectionStatus::clamped_end: return Status::projection_clamped;
-    case ProjectionStatus::degenerate: return Status::projection_degenerate;
-    case ProjectionStatus::fell_back_to_global: return Status::projection_fallback;
-    case ProjectionStatus::not_converged: return Status::projection_not_converged;
-    case ProjectionStatus::invalid_input: return Status::invalid_input;
+    case ProjectionStatus::clamped_end:
+      return Status::projection_clamped;
+    case ProjectionStatus::degenerate:
+      return Status::projection_degenerate;
+    case ProjectionStatus::fell_back_to_global:
+      return Status::projection_fallback;
+    case ProjectionStatus::not_converged:
+      return Status::projection_not_converged;
+    case ProjectionStatus::invalid_input:
+      return Status::invalid_input;
   }
   return Status::ok;
 }
@@ -34,11 +40,16 @@ double ReferenceTime::rate() const noexcept {
 
 const char* to_string(TimeSource source) noexcept {
   switch (source) {
-    case TimeSource::clock: return "clock";
-    case TimeSource::projection: return "projection";
-    case TimeSource::time_stretch: return "time_stretch";
-    case TimeSource::leash: return "leash";
-    case TimeSource::update_law: return "update_law";
+    case TimeSource::clock:
+      return "clock";
+    case TimeSource::projection:
+      return "projection";
+    case TimeSource::time_stretch:
+      return "time_stretch";
+    case TimeSource::leash:
+      return "leash";
+    case TimeSource::update_law:
+      return "update_law";
   }
   return "";
 }
@@ -149,8 +160,7 @@ double ReferenceTime::update_rate(const Trajectory& trajectory, const Vec7& z, c
 }
 
 double ReferenceTime::next(const Projector& projector, double t, const Vec7& z, const Vec3& eta,
-                           FlatOutput& ref, ProjectionResult& projection,
-                           Status& status) noexcept {
+                           FlatOutput& ref, ProjectionResult& projection, Status& status) noexcept {
   const Trajectory& trajectory = projector.trajectory();
   const TimeSource source = rules_.source;
   double tau;
@@ -167,9 +177,10 @@ double ReferenceTime::next(const Projector& projector, double t, const Vec7& z, 
     case TimeSource::time_stretch:
     case TimeSource::update_law: {
       const double dt = warm_ && t > t_prev_ ? t - t_prev_ : 0.0;
-      rate_ = !warm_                              ? 1.0
-              : source == TimeSource::time_stretch ? stretch_rate(z)
-                                                   : update_rate(trajectory, z, eta, tau_prev_ + dt);
+      rate_ = !warm_ ? 1.0
+              : source == TimeSource::time_stretch
+                  ? stretch_rate(z)
+                  : update_rate(trajectory, z, eta, tau_prev_ + dt);
       tau = warm_ ? tau_prev_ + rate_ * dt : t - t_start_;
       break;
     }

@@ -33,19 +33,41 @@ inline void sin_cos(double x, double& s, double& c) noexcept {
   const double r2 = r * r;
   // 1/n! for the odd (sin) and even (cos) powers.
   const double sp =
-      r + r * r2 *
-              (-1.0 / 6 + r2 * (1.0 / 120 + r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 +
-              r2 * (-1.0 / 39916800 + r2 * (1.0 / 6227020800.0 + r2 * (-1.0 / 1307674368000.0 +
-              r2 * (1.0 / 355687428096000.0))))))));
+      r +
+      r * r2 *
+          (-1.0 / 6 +
+           r2 * (1.0 / 120 +
+                 r2 * (-1.0 / 5040 +
+                       r2 * (1.0 / 362880 + r2 * (-1.0 / 39916800 +
+                                                  r2 * (1.0 / 6227020800.0 +
+                                                        r2 * (-1.0 / 1307674368000.0 +
+                                                              r2 * (1.0 / 355687428096000.0))))))));
   const double cp =
-      1.0 + r2 * (-0.5 + r2 * (1.0 / 24 + r2 * (-1.0 / 720 + r2 * (1.0 / 40320 +
-            r2 * (-1.0 / 3628800 + r2 * (1.0 / 479001600 + r2 * (-1.0 / 87178291200.0 +
-            r2 * (1.0 / 20922789888000.0))))))));
+      1.0 +
+      r2 * (-0.5 +
+            r2 * (1.0 / 24 +
+                  r2 * (-1.0 / 720 +
+                        r2 * (1.0 / 40320 + r2 * (-1.0 / 3628800 +
+                                                  r2 * (1.0 / 479001600 +
+                                                        r2 * (-1.0 / 87178291200.0 +
+                                                              r2 * (1.0 / 20922789888000.0))))))));
   switch (static_cast<long long>(k) & 3) {
-    case 0: s = sp; c = cp; break;
-    case 1: s = cp; c = -sp; break;
-    case 2: s = -sp; c = -cp; break;
-    default: s = -cp; c = sp; break;
+    case 0:
+      s = sp;
+      c = cp;
+      break;
+    case 1:
+      s = cp;
+      c = -sp;
+      break;
+    case 2:
+      s = -sp;
+      c = -cp;
+      break;
+    default:
+      s = -cp;
+      c = sp;
+      break;
   }
 }
 
@@ -110,13 +132,13 @@ double channel_bound(const double* c, double T, int& order) {
 }
 
 const char* kChannelNames[kCh] = {"x", "y", "z", "yaw"};
-const char* kOrderNames[5] = {"value", "first derivative", "second derivative",
-                              "third derivative", "fourth derivative"};
+const char* kOrderNames[5] = {"value", "first derivative", "second derivative", "third derivative",
+                              "fourth derivative"};
 
 }  // namespace
 
-void trajectory_internal::check_piece(const std::string& where, const std::string& what, const double* piece,
-                 double T) {
+void trajectory_internal::check_piece(const std::string& where, const std::string& what,
+                                      const double* piece, double T) {
   if (!(T <= Trajectory::kMaxDuration))
     fail(where, what + ": duration " + num(T) + " s is beyond the bound " +
                     num(Trajectory::kMaxDuration) + " s");
@@ -128,9 +150,8 @@ void trajectory_internal::check_piece(const std::string& where, const std::strin
       for (int i = 0; i < kC; ++i) largest = std::max(largest, std::abs(piece[ch * kC + i]));
       fail(where, what + ", channel " + kChannelNames[ch] + ": its " + kOrderNames[order] +
                       " can reach " + num(bound) + " over the piece's " + num(T) +
-                      " s (largest |coefficient| " + num(largest) +
-                      "), beyond the bound " + num(Trajectory::kMaxMagnitude) +
-                      " that keeps evaluation finite");
+                      " s (largest |coefficient| " + num(largest) + "), beyond the bound " +
+                      num(Trajectory::kMaxMagnitude) + " that keeps evaluation finite");
     }
   }
 }
@@ -163,8 +184,8 @@ void Trajectory::check_evaluable(const std::string& where) const {
     case Kind::piecewise_polynomial:
     default:
       for (std::size_t i = 0; i < durations_.size(); ++i)
-        check_piece(where, "piece " + std::to_string(i),
-                    coefficients_.data() + i * kCh * kC, durations_[i]);
+        check_piece(where, "piece " + std::to_string(i), coefficients_.data() + i * kCh * kC,
+                    durations_[i]);
       break;
   }
 }
@@ -354,7 +375,9 @@ Trajectory Trajectory::starting_at(double tau0) const {
     i = (i + 1) % pieces;
     s0 = 0.0;
   }
-  const auto piece = [this](int k) { return coefficients_.data() + static_cast<std::size_t>(k) * kCh * kC; };
+  const auto piece = [this](int k) {
+    return coefficients_.data() + static_cast<std::size_t>(k) * kCh * kC;
+  };
   std::vector<double> durations;
   std::vector<double> coefficients;
   const auto append = [&](int k, double duration, double shift) {
@@ -388,7 +411,8 @@ Vec3 Trajectory::body_rate(const VehicleParams& vehicle, double tau) const noexc
   return {wx, wy, wz};
 }
 
-RigidBodyState Trajectory::rigid_body_state(const VehicleParams& vehicle, double tau) const noexcept {
+RigidBodyState Trajectory::rigid_body_state(const VehicleParams& vehicle,
+                                            double tau) const noexcept {
   const Vec7 z = state(tau);
   const AttitudeCommand u = input(vehicle, tau);
   RigidBodyState x;

@@ -31,8 +31,8 @@ void require_gap(const std::string& w, double max_gap) {
     fail(w, "max_gap = " + num(max_gap) + ": must be >= 0 (inf: no check)");
 }
 
-Trajectory parse_crazyswarm(const std::string& text, const std::string& source,
-                            const Vec3& offset, double max_gap, const std::string& w) {
+Trajectory parse_crazyswarm(const std::string& text, const std::string& source, const Vec3& offset,
+                            double max_gap, const std::string& w) {
   auto where = [&](int line) { return source + ":" + std::to_string(line); };
   std::vector<double> durations;
   std::vector<double> coefficients;
@@ -259,8 +259,8 @@ Trajectory Trajectory::from_samples(const std::vector<double>& times,
     if (!std::isfinite(times[i]))
       fail(w, "times[" + std::to_string(i) + "] must be finite, got " + num(times[i]));
     if (i > 0 && !(times[i] > times[i - 1]))
-      fail(w, "times must be strictly increasing, but times[" + std::to_string(i) + "] = " +
-                  num(times[i]) + " <= times[" + std::to_string(i - 1) +
+      fail(w, "times must be strictly increasing, but times[" + std::to_string(i) +
+                  "] = " + num(times[i]) + " <= times[" + std::to_string(i - 1) +
                   "] = " + num(times[i - 1]));
     if (!positions[i].allFinite()) fail(w, "positions[" + std::to_string(i) + "] must be finite");
     if (!yaw.empty() && !std::isfinite(yaw[i]))
@@ -326,6 +326,5 @@ Trajectory Trajectory::from_samples(const std::vector<double>& times,
   }
   return piecewise_polynomial(list.durations, list.coefficients, false);
 }
-
 
 }  // namespace manreg

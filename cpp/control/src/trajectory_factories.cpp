@@ -59,7 +59,6 @@ void hermite9(double T, const double* start, const double* end, double* c) {
   }
 }
 
-
 // A 3-D Hermite piece: p, v, a, j, s at both ends, constant yaw.
 void add_hermite_piece(PieceList& list, double T, const Vec3 (&start)[5], const Vec3 (&end)[5],
                        double yaw) {
@@ -212,8 +211,7 @@ Trajectory Trajectory::piecewise_polynomial(const std::vector<double>& durations
   t.coefficients_ = coefficients;
   t.breaks_.resize(durations.size() + 1);
   t.breaks_[0] = 0.0;
-  for (std::size_t i = 0; i < durations.size(); ++i)
-    t.breaks_[i + 1] = t.breaks_[i] + durations[i];
+  for (std::size_t i = 0; i < durations.size(); ++i) t.breaks_[i + 1] = t.breaks_[i] + durations[i];
   t.duration_ = t.breaks_.back();
   if (!std::isfinite(t.duration_)) fail(w, "the total duration must be finite");
   t.check_evaluable(w);
@@ -236,8 +234,8 @@ Trajectory Trajectory::piecewise_polynomial(const std::vector<double>& durations
     const double yaw_gap = std::abs(wrap_angle(last.yaw - first.yaw));
     const double rate_gap = std::abs(last.yaw_rate - first.yaw_rate);
     if (!(yaw_gap <= 1e-4) || !(rate_gap <= 1e-4 * (1.0 + std::abs(first.yaw_rate))))
-      fail(w, "periodic curve does not close: yaw jumps by " + num(yaw_gap) +
-                  " rad, yaw rate by " + num(rate_gap) + " rad/s across the wrap");
+      fail(w, "periodic curve does not close: yaw jumps by " + num(yaw_gap) + " rad, yaw rate by " +
+                  num(rate_gap) + " rad/s across the wrap");
   }
   return t;
 }
@@ -245,8 +243,8 @@ Trajectory Trajectory::piecewise_polynomial(const std::vector<double>& durations
 // ---------------------------------------------------------------- turn
 
 Trajectory Trajectory::turn(const Vec3& start, double heading, double turn_angle, double speed,
-                            double leg_in, double leg_out, double corner_radius,
-                            double ramp_time, double yaw) {
+                            double leg_in, double leg_out, double corner_radius, double ramp_time,
+                            double yaw) {
   const std::string w = "turn";
   require_finite(w, "start", start);
   require_finite(w, "heading", heading);
@@ -264,7 +262,7 @@ Trajectory Trajectory::turn(const Vec3& start, double heading, double turn_angle
   // NED: heading 0 = north (+x), pi/2 = east (+y); a positive turn goes clockwise from above.
   const Vec3 d1(std::cos(heading), std::sin(heading), 0.0);
   const Vec3 d2(std::cos(heading + turn_angle), std::sin(heading + turn_angle), 0.0);
-  const double ramp_length = 0.5 * speed * ramp_time;  // symmetric speed ramp
+  const double ramp_length = 0.5 * speed * ramp_time;        // symmetric speed ramp
   const double cut = corner_radius * std::tan(0.5 * angle);  // vertex to corner ends
   const double straight_in = leg_in - ramp_length - cut;
   const double straight_out = leg_out - ramp_length - cut;

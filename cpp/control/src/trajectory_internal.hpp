@@ -39,10 +39,10 @@ inline void require_finite(const std::string& where, const char* name, const Vec
 }
 
 // Value and derivatives 0..Order of sum_i c[i] t^i by repeated synthetic division:
-// acc[k] ends as the k-th Taylor coefficient at t.
+// acc[k] ends as the k-th Taylor coefficient at t. Unrolled at every optimisation level:
+// acc then lives in registers (at -O2 without the pragmas it stays on the stack, and each
+// step waits on a store-to-load forward).
 template <int Order>
-// Unrolled at every optimisation level: acc then lives in registers (at -O2 without the
-// pragmas it stays on the stack, and each step waits on a store-to-load forward).
 inline void horner_jet(const double* c, double t, double* d) noexcept {
   double acc[Order + 1] = {};
 #pragma GCC unroll 16
@@ -71,10 +71,8 @@ struct PieceList {
   }
 };
 
-
 // One polynomial piece: its duration within the bounds and each channel's jet within
 // kMaxMagnitude. `what` names the piece in the message ("piece 3", "file.csv:7").
-void check_piece(const std::string& where, const std::string& what, const double* piece,
-                 double T);
+void check_piece(const std::string& where, const std::string& what, const double* piece, double T);
 
 }  // namespace manreg::trajectory_internal

@@ -18,9 +18,9 @@ bool finite_positive(double x) { return std::isfinite(x) && x > 0.0; }
 
 // Bounds on what a disturbance can be, so that a run stays in floating-point range (a
 // 1e300 m/s wind, a thrust scaled by 1e300 are unit errors): see the validate() messages.
-constexpr double kMaxWindSpeed = 100.0;      // m/s
+constexpr double kMaxWindSpeed = 100.0;       // m/s
 constexpr double kMaxDragCoefficient = 10.0;  // N s/m
-constexpr double kMaxModelScale = 100.0;     // mass_scale in [1/100, 100], thrust_scale <= 100
+constexpr double kMaxModelScale = 100.0;      // mass_scale in [1/100, 100], thrust_scale <= 100
 
 // Largest |eigenvalue| of m x'' + c x' + k x = 0.
 double spring_damper_speed(double k, double c, double m) {
@@ -31,10 +31,14 @@ double spring_damper_speed(double k, double c, double m) {
 
 const char* kind_name(const Disturbance& d) {
   switch (d.index()) {
-    case 0: return "Hold";
-    case 1: return "Payload";
-    case 2: return "Wind";
-    default: return "ModelMismatch";
+    case 0:
+      return "Hold";
+    case 1:
+      return "Payload";
+    case 2:
+      return "Wind";
+    default:
+      return "ModelMismatch";
   }
 }
 
@@ -44,7 +48,8 @@ void Hold::validate() const {
   require(std::isfinite(start) && start >= 0.0, "Hold.start", start, "must be finite and >= 0");
   require(!std::isnan(end) && end > start, "Hold.end", end, "must be greater than start");
   if (point) {
-    for (int i = 0; i < 3; ++i) require(std::isfinite((*point)[i]), "Hold.point", (*point)[i], "must be finite");
+    for (int i = 0; i < 3; ++i)
+      require(std::isfinite((*point)[i]), "Hold.point", (*point)[i], "must be finite");
   }
   require(finite_non_negative(stiffness), "Hold.stiffness", stiffness, "must be finite and >= 0");
   require(finite_non_negative(damping), "Hold.damping", damping, "must be finite and >= 0");
@@ -62,9 +67,11 @@ void Payload::validate() const {
           "must be positive and finite");
   if (box_position) {
     for (int i = 0; i < 3; ++i)
-      require(std::isfinite((*box_position)[i]), "Payload.box_position", (*box_position)[i], "must be finite");
+      require(std::isfinite((*box_position)[i]), "Payload.box_position", (*box_position)[i],
+              "must be finite");
   }
-  require(std::isfinite(floor_altitude), "Payload.floor_altitude", floor_altitude, "must be finite");
+  require(std::isfinite(floor_altitude), "Payload.floor_altitude", floor_altitude,
+          "must be finite");
   require(finite_positive(thread_stiffness), "Payload.thread_stiffness", thread_stiffness,
           "must be positive and finite");
   require(finite_non_negative(thread_damping_ratio), "Payload.thread_damping_ratio",
@@ -72,14 +79,16 @@ void Payload::validate() const {
 }
 
 void Wind::validate() const {
-  for (int i = 0; i < 3; ++i) require(std::isfinite(mean[i]), "Wind.mean", mean[i], "must be finite");
+  for (int i = 0; i < 3; ++i)
+    require(std::isfinite(mean[i]), "Wind.mean", mean[i], "must be finite");
   require(finite_non_negative(gust_intensity), "Wind.gust_intensity", gust_intensity,
           "must be finite and >= 0");
   require(mean.norm() <= kMaxWindSpeed, "Wind.mean (|mean|)", mean.norm(),
           "must be at most 100 m/s (a wind faster than any storm is a wrong unit, not a test)");
   require(gust_intensity <= kMaxWindSpeed, "Wind.gust_intensity", gust_intensity,
           "must be at most 100 m/s");
-  require(finite_positive(length_scale), "Wind.length_scale", length_scale, "must be positive and finite");
+  require(finite_positive(length_scale), "Wind.length_scale", length_scale,
+          "must be positive and finite");
   require(finite_non_negative(drag_coefficient), "Wind.drag_coefficient", drag_coefficient,
           "must be finite and >= 0");
   require(drag_coefficient <= kMaxDragCoefficient, "Wind.drag_coefficient", drag_coefficient,
@@ -87,15 +96,17 @@ void Wind::validate() const {
 }
 
 void ModelMismatch::validate() const {
-  require(finite_positive(mass_scale), "ModelMismatch.mass_scale", mass_scale, "must be positive and finite");
-  require(mass_scale >= 1.0 / kMaxModelScale && mass_scale <= kMaxModelScale, "ModelMismatch.mass_scale",
-          mass_scale, "must be in [0.01, 100]");
+  require(finite_positive(mass_scale), "ModelMismatch.mass_scale", mass_scale,
+          "must be positive and finite");
+  require(mass_scale >= 1.0 / kMaxModelScale && mass_scale <= kMaxModelScale,
+          "ModelMismatch.mass_scale", mass_scale, "must be in [0.01, 100]");
   require(finite_positive(thrust_scale), "ModelMismatch.thrust_scale", thrust_scale,
           "must be positive and finite");
   require(thrust_scale <= kMaxModelScale, "ModelMismatch.thrust_scale", thrust_scale,
           "must be at most 100 (0 < thrust_scale: weak motors are allowed)");
   for (int i = 0; i < 3; ++i) {
-    require(std::isfinite(attitude_bias[i]), "ModelMismatch.attitude_bias", attitude_bias[i], "must be finite");
+    require(std::isfinite(attitude_bias[i]), "ModelMismatch.attitude_bias", attitude_bias[i],
+            "must be finite");
     require(std::abs(attitude_bias[i]) <= kPi, "ModelMismatch.attitude_bias", attitude_bias[i],
             "must be within [-pi, pi] rad");
   }
@@ -153,18 +164,21 @@ DisturbanceSet::DisturbanceSet(const std::vector<Disturbance>& list, const Vehic
   }
   // Several mismatches multiply: the product obeys the bounds of one.
   require(mass_scale_ >= 1.0 / kMaxModelScale && mass_scale_ <= kMaxModelScale,
-          "disturbances: the combined ModelMismatch.mass_scale", mass_scale_, "must be in [0.01, 100]");
+          "disturbances: the combined ModelMismatch.mass_scale", mass_scale_,
+          "must be in [0.01, 100]");
   require(thrust_scale_ <= kMaxModelScale, "disturbances: the combined ModelMismatch.thrust_scale",
           thrust_scale_, "must be at most 100");
   const double mass = vehicle.mass * mass_scale_;
   const double inertia_min = vehicle.inertia.minCoeff();
 
   for (std::size_t i = 0; i < list.size(); ++i) {
-    const std::string where = "disturbances[" + std::to_string(i) + "] (" + kind_name(list[i]) + ").";
+    const std::string where =
+        "disturbances[" + std::to_string(i) + "] (" + kind_name(list[i]) + ").";
     auto too_fast = [&](const char* field, double value, double speed) {
       if (speed * dt <= 1.0) return;
-      detail::fail(where, field, " = ", value, ": too stiff for the physics step ", dt, " s (mode at ",
-                   speed, " rad/s needs speed * dt <= 1; lower it or raise physics_rate)");
+      detail::fail(where, field, " = ", value, ": too stiff for the physics step ", dt,
+                   " s (mode at ", speed,
+                   " rad/s needs speed * dt <= 1; lower it or raise physics_rate)");
     };
     if (const auto* h = std::get_if<Hold>(&list[i])) {
       too_fast("stiffness", h->stiffness, spring_damper_speed(h->stiffness, h->damping, mass));
@@ -188,7 +202,8 @@ DisturbanceSet::DisturbanceSet(const std::vector<Disturbance>& list, const Vehic
       r.config = *w;
       const double correlation_time = w->length_scale / std::max(w->mean.norm(), 1.0);
       // Sub-steps of at most 1 ms (1 us of slack for a rounded dt); h = dt at 1 kHz and above.
-      r.substeps = std::min(kMaxGustSubsteps, std::max(1, static_cast<int>(std::ceil(dt / 1e-3 - 1e-3))));
+      r.substeps =
+          std::min(kMaxGustSubsteps, std::max(1, static_cast<int>(std::ceil(dt / 1e-3 - 1e-3))));
       const double h = dt / r.substeps;
       r.decay = std::exp(-h / correlation_time);
       r.innovation = w->gust_intensity * std::sqrt(std::max(0.0, 1.0 - r.decay * r.decay));
@@ -205,10 +220,11 @@ void DisturbanceSet::reset(const Vec3& vehicle_position, Boxes& boxes) {
   for (std::size_t i = 0; i < payloads_.size(); ++i) {
     const PayloadRuntime& pl = payloads_[i];
     BoxState& box = initial[i];
-    box.p = pl.config.box_position.value_or(Vec3(vehicle_position.x(), vehicle_position.y(), pl.floor_z));
+    box.p = pl.config.box_position.value_or(
+        Vec3(vehicle_position.x(), vehicle_position.y(), pl.floor_z));
     if (box.p.z() > pl.floor_z + floor_tolerance)
-      detail::fail("Payload.box_position = [", box.p.transpose(), "]: below its floor (floor_altitude ",
-                   pl.config.floor_altitude, ")");
+      detail::fail("Payload.box_position = [", box.p.transpose(),
+                   "]: below its floor (floor_altitude ", pl.config.floor_altitude, ")");
     if (box.p.z() >= pl.floor_z - floor_tolerance) {
       box.p.z() = pl.floor_z;
       contact[i] = BoxContact::stuck;
@@ -238,14 +254,16 @@ void DisturbanceSet::reset(const Vec3& vehicle_position, Boxes& boxes) {
     for (auto& g : w.path) g.setZero();
     if (w.config.gust_intensity > 0.0) {
       for (int a = 0; a < 3; ++a) w.path[0][a] = w.config.gust_intensity * w.rng.normal();
-      if (w.innovation > 0.0) advance_gust(w, w.path[0], 1);
-      else w.gust = w.path[0];
+      if (w.innovation > 0.0)
+        advance_gust(w, w.path[0], 1);
+      else
+        w.gust = w.path[0];
     }
   }
 }
 
-Vec3 DisturbanceSet::thread_force_on_box(const PayloadRuntime& payload, const Vec3& p, const Vec3& v,
-                                         const BoxState& box) const noexcept {
+Vec3 DisturbanceSet::thread_force_on_box(const PayloadRuntime& payload, const Vec3& p,
+                                         const Vec3& v, const BoxState& box) const noexcept {
   const Vec3 d = p - box.p;  // box toward vehicle
   const double length = d.norm();
   const double stretch = length - payload.config.thread_length;
@@ -256,7 +274,8 @@ Vec3 DisturbanceSet::thread_force_on_box(const PayloadRuntime& payload, const Ve
   return tension > 0.0 ? Vec3(tension * u) : Vec3::Zero();
 }
 
-double DisturbanceSet::thread_tension(int i, const Vec3& p, const Vec3& v, const Boxes& boxes) const noexcept {
+double DisturbanceSet::thread_tension(int i, const Vec3& p, const Vec3& v,
+                                      const Boxes& boxes) const noexcept {
   return thread_force_on_box(payloads_[i], p, v, boxes[i]).norm();
 }
 
@@ -334,7 +353,8 @@ void DisturbanceSet::evaluate(const Vec3& p, const Vec3& v, const Vec3& omega, c
         const double normal = std::max(0.0, m * gravity_ + pull.z());
         rate.p = Vec3(box.v.x(), box.v.y(), 0.0);
         rate.v = (Vec3(pull.x(), pull.y(), 0.0) -
-                  (pl.config.friction_coefficient * normal) * pl.slide_direction) / m;
+                  (pl.config.friction_coefficient * normal) * pl.slide_direction) /
+                 m;
         break;
       }
       case BoxContact::airborne:
@@ -357,7 +377,7 @@ void DisturbanceSet::end_step(Boxes& boxes) noexcept {
     } else if (pl.contact == BoxContact::airborne && box.p.z() >= pl.floor_z) {
       box.p.z() = pl.floor_z;
       if (box.v.z() < 0.0) continue;  // lifting off, not landing
-      box.v.z() = 0.0;  // inelastic landing
+      box.v.z() = 0.0;                // inelastic landing
       const double speed = Vec3(box.v.x(), box.v.y(), 0.0).norm();
       pl.contact = speed > 0.0 ? BoxContact::sliding : BoxContact::stuck;
       if (speed > 0.0) pl.slide_direction = Vec3(box.v.x(), box.v.y(), 0.0) / speed;

@@ -42,7 +42,8 @@ PathDistance::PathDistance(const double* vertices, int count) {
 }
 
 PathDistance::PathDistance(const std::vector<Vec3>& vertices)
-    : PathDistance(vertices.empty() ? nullptr : vertices[0].data(), static_cast<int>(vertices.size())) {}
+    : PathDistance(vertices.empty() ? nullptr : vertices[0].data(),
+                   static_cast<int>(vertices.size())) {}
 
 int PathDistance::build(int first, int last) {
   const int index = static_cast<int>(nodes_.size());
@@ -122,7 +123,8 @@ double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept 
   cursor.last = q;
   if (cursor.radius2 >= 0.0 && (q - cursor.center).squaredNorm() <= cursor.radius2) {
     double best2 = std::numeric_limits<double>::infinity();
-    for (int k = 0; k < cursor.count; ++k) best2 = std::min(best2, segment_distance2(q, cursor.segments[static_cast<std::size_t>(k)]));
+    for (int k = 0; k < cursor.count; ++k)
+      best2 = std::min(best2, segment_distance2(q, cursor.segments[static_cast<std::size_t>(k)]));
     return std::sqrt(best2);
   }
   // u >= d(q), so the segments within u + 2 rho hold the nearest one and the new candidates.
@@ -143,7 +145,8 @@ double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept 
   return distance(q, cursor.hint);
 }
 
-bool PathDistance::collect(const Vec3& q, double reach2, PathCursor& cursor, double& best2) const noexcept {
+bool PathDistance::collect(const Vec3& q, double reach2, PathCursor& cursor,
+                           double& best2) const noexcept {
   const double reach = std::sqrt(reach2);
   int stack[64];
   int top = 0;
@@ -181,7 +184,8 @@ void FlightMetricsOptions::validate() const {
   check("speed_floor", speed_floor, false);
   check("final_window", final_window, false);
   check("finish_radius", finish_radius, false);
-  detail::require(sample_every >= 1, "FlightMetricsOptions.sample_every", sample_every, "must be >= 1");
+  detail::require(sample_every >= 1, "FlightMetricsOptions.sample_every", sample_every,
+                  "must be >= 1");
 }
 
 // --- FlightRecorder ----------------------------------------------------------------------
@@ -202,7 +206,8 @@ void FlightRecorder::begin(const FlightMetricsOptions& options, const PathDistan
   t_.reserve(n);
   speed_.reserve(n);
   ref_speed_.reserve(n);
-  peak_speed_ = max_distance_ = peak_thrust_ = peak_tilt_ = -std::numeric_limits<double>::infinity();
+  peak_speed_ = max_distance_ = peak_thrust_ = peak_tilt_ =
+      -std::numeric_limits<double>::infinity();
   min_tilt_cos_ = 2.0;
   any_after_ = false;
   distance_sum_ = weight_sum_ = 0.0;
@@ -318,12 +323,14 @@ FlightMetrics FlightRecorder::finish(bool crashed, double crash_time, CrashReaso
   m.peak_speed = any_after_ ? peak_speed_ : kNaN;
   m.max_path_distance = any_after_ ? max_distance_ : kNaN;
   m.peak_thrust = any_after_ ? peak_thrust_ : kNaN;
-  const double tilt = min_tilt_cos_ <= 1.0 ? std::max(peak_tilt_, std::acos(min_tilt_cos_)) : peak_tilt_;
+  const double tilt =
+      min_tilt_cos_ <= 1.0 ? std::max(peak_tilt_, std::acos(min_tilt_cos_)) : peak_tilt_;
   m.peak_tilt = any_after_ ? tilt : kNaN;
   if (crashed || !any_after_ || !last_ok_) {
     m.reconverge_time = kNaN;
   } else {
-    m.reconverge_time = std::isnan(reconverge_from_) && !bad_pending_ ? 0.0 : reconverge_from_ - options_.t_eval;
+    m.reconverge_time =
+        std::isnan(reconverge_from_) && !bad_pending_ ? 0.0 : reconverge_from_ - options_.t_eval;
   }
   // Cruise: after t_eval where the reference speed is at least 90 % of its largest value.
   double top = -std::numeric_limits<double>::infinity();
@@ -386,11 +393,10 @@ double tilt_cos_of(const Vec4& q) noexcept {
 
 FlightMetrics fly(const FlightSpec& spec, FlightRecorder& recorder) {
   check_spec(spec, 0);
-  Simulator sim = spec.prototype
-                      ? Simulator(Controller(*spec.prototype), spec.simulator, spec.disturbances,
-                                  spec.true_vehicle)
-                      : Simulator(spec.trajectory, spec.controller, spec.simulator,
-                                  spec.disturbances, spec.true_vehicle);
+  Simulator sim = spec.prototype ? Simulator(Controller(*spec.prototype), spec.simulator,
+                                             spec.disturbances, spec.true_vehicle)
+                                 : Simulator(spec.trajectory, spec.controller, spec.simulator,
+                                             spec.disturbances, spec.true_vehicle);
   if (spec.initial_state) sim.reset(*spec.initial_state);
   const Trajectory& trajectory = sim.controller().trajectory();
   const long steps = std::lround(spec.duration * spec.simulator.physics_rate);
@@ -402,7 +408,7 @@ FlightMetrics fly(const FlightSpec& spec, FlightRecorder& recorder) {
   const RigidBody::State& body = sim.body_state();
   long countdown = 0;  // steps to the next sample
   for (long i = 0; i < steps; ++i) {
-    const bool sample = countdown == 0;  // SimLog rows: the state before the step, the
+    const bool sample = countdown == 0;       // SimLog rows: the state before the step, the
     Vec3 p = Vec3::Zero(), v = Vec3::Zero();  // command and forces applied over it
     double t = 0.0, tilt_cos = 1.0;
     if (sample) {
@@ -416,13 +422,15 @@ FlightMetrics fly(const FlightSpec& spec, FlightRecorder& recorder) {
     const bool was_crashed = sim.crashed();
     if (!sim.step()) break;
     if (sample)
-      recorder.add_tilt_cos(t, p, v, control.z_ref.segment<3>(zi::p), control.z_ref.segment<3>(zi::v),
+      recorder.add_tilt_cos(t, p, v, control.z_ref.segment<3>(zi::p),
+                            control.z_ref.segment<3>(zi::v),
                             static_cast<std::uint32_t>(control.status), sim.motor_saturated(),
                             sim.motor_forces().sum(), tilt_cos, control.tau);
     if (!was_crashed && sim.crashed()) {  // SimLog's extra row where the crash was detected
       recorder.add_tilt_cos(sim.time(), body.p, body.v, control.z_ref.segment<3>(zi::p),
-                            control.z_ref.segment<3>(zi::v), static_cast<std::uint32_t>(control.status),
-                            sim.motor_saturated(), sim.motor_forces().sum(), tilt_cos_of(body.q), control.tau);
+                            control.z_ref.segment<3>(zi::v),
+                            static_cast<std::uint32_t>(control.status), sim.motor_saturated(),
+                            sim.motor_forces().sum(), tilt_cos_of(body.q), control.tau);
     }
   }
   return recorder.finish(sim.crashed(), sim.crash_time(), sim.crash_reason());
@@ -432,14 +440,16 @@ std::vector<FlightMetrics> fly_batch(const std::vector<FlightSpec>& specs, int t
   for (std::size_t i = 0; i < specs.size(); ++i) check_spec(specs[i], i);
   std::vector<FlightMetrics> out(specs.size());
   if (threads <= 0) threads = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
-  threads = static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(threads), std::max<std::size_t>(specs.size(), 1)));
+  threads = static_cast<int>(std::min<std::size_t>(static_cast<std::size_t>(threads),
+                                                   std::max<std::size_t>(specs.size(), 1)));
   std::atomic<std::size_t> next{0};
   std::exception_ptr error;
   std::atomic<bool> failed{false};
   auto worker = [&](std::exception_ptr* slot) {
     FlightRecorder recorder;
     try {
-      for (std::size_t i = next++; i < specs.size() && !failed; i = next++) out[i] = fly(specs[i], recorder);
+      for (std::size_t i = next++; i < specs.size() && !failed; i = next++)
+        out[i] = fly(specs[i], recorder);
     } catch (...) {
       *slot = std::current_exception();
       failed = true;
@@ -450,7 +460,8 @@ std::vector<FlightMetrics> fly_batch(const std::vector<FlightSpec>& specs, int t
   } else {
     std::vector<std::exception_ptr> errors(static_cast<std::size_t>(threads));
     std::vector<std::thread> pool;
-    for (int k = 0; k < threads; ++k) pool.emplace_back(worker, &errors[static_cast<std::size_t>(k)]);
+    for (int k = 0; k < threads; ++k)
+      pool.emplace_back(worker, &errors[static_cast<std::size_t>(k)]);
     for (auto& th : pool) th.join();
     for (auto& e : errors)
       if (e && !error) error = e;

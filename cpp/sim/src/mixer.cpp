@@ -64,9 +64,13 @@ MixerStatus Mixer::mix(double thrust, const Vec3& torque, MixerOutput& out) cons
     // exactly as the loop over all pairs finds it.
     const double dy = yaw[0] - yaw[1];
     if (dy > 0.0) {
-      k = std::min(k, (range - (std::max(roll_pitch[0], roll_pitch[2]) - std::min(roll_pitch[1], roll_pitch[3]))) / dy);
+      k = std::min(k, (range - (std::max(roll_pitch[0], roll_pitch[2]) -
+                                std::min(roll_pitch[1], roll_pitch[3]))) /
+                          dy);
     } else if (dy < 0.0) {
-      k = std::min(k, (range - (std::max(roll_pitch[1], roll_pitch[3]) - std::min(roll_pitch[0], roll_pitch[2]))) / -dy);
+      k = std::min(k, (range - (std::max(roll_pitch[1], roll_pitch[3]) -
+                                std::min(roll_pitch[0], roll_pitch[2]))) /
+                          -dy);
     }
     k = std::max(k, 0.0);
     if (k < 1.0) {

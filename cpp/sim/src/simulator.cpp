@@ -90,8 +90,8 @@ void rk_weights(double h, Packed& half, Packed& full, Packed& sixth) noexcept {
 #endif
 
 template <bool kForce>
-MANREG_HOT_INLINE void packed_rate(const VehicleParams& vehicle, const Packed& x, double thrust, const Vec3& torque,
-                        const Vec3& force, Packed& k) noexcept {
+MANREG_HOT_INLINE void packed_rate(const VehicleParams& vehicle, const Packed& x, double thrust,
+                                   const Vec3& torque, const Vec3& force, Packed& k) noexcept {
   const Vec4 q = x.segment<4>(pk::q);
   const double qw = q[0], qx = q[1], qy = q[2], qz = q[3];
   const double n2 = q.squaredNorm();
@@ -119,8 +119,8 @@ MANREG_HOT_INLINE void packed_rate(const VehicleParams& vehicle, const Packed& x
 // One RK4 step of x; rate(x, stage, k) writes the derivative at stage 0..3 (t, t + h/2 twice,
 // t + h). The sum k1 + 2 k2 + 2 k3 + k4 accumulates in that order. Then q is renormalized.
 template <class Rate>
-MANREG_HOT_INLINE void rk4_step(Packed& x, const Packed& half, const Packed& full, const Packed& sixth,
-                     Rate&& rate) noexcept {
+MANREG_HOT_INLINE void rk4_step(Packed& x, const Packed& half, const Packed& full,
+                                const Packed& sixth, Rate&& rate) noexcept {
   Packed k, sum, y;
   rate(x, 0, k);
   sum = k;
@@ -144,7 +144,6 @@ inline void unpack(const Packed& s, BodyState& x) noexcept {
   x.omega = s.segment<3>(pk::w);
 }
 
-
 Vec4 quaternion_from_rotation(const Mat3& R) {
   const Eigen::Quaterniond q(R);
   Vec4 out(q.w(), q.x(), q.y(), q.z());
@@ -155,15 +154,18 @@ Vec4 quaternion_from_rotation(const Mat3& R) {
 
 void check_state(const RigidBodyState& x) {
   auto finite3 = [](const Vec3& a, const char* name) {
-    for (int i = 0; i < 3; ++i) require(std::isfinite(a[i]), std::string("initial_state.") + name, a[i], "must be finite");
+    for (int i = 0; i < 3; ++i)
+      require(std::isfinite(a[i]), std::string("initial_state.") + name, a[i], "must be finite");
   };
   finite3(x.p, "p");
   finite3(x.v, "v");
   finite3(x.omega, "omega");
   require(x.R.allFinite(), "initial_state.R", x.R.sum(), "must be finite");
   const double orthogonality = (x.R.transpose() * x.R - Mat3::Identity()).cwiseAbs().maxCoeff();
-  require(orthogonality <= 1e-6, "initial_state.R (max |R^T R - I|)", orthogonality, "not a rotation matrix");
-  require(x.R.determinant() > 0.0, "initial_state.R (det)", x.R.determinant(), "not a rotation matrix");
+  require(orthogonality <= 1e-6, "initial_state.R (max |R^T R - I|)", orthogonality,
+          "not a rotation matrix");
+  require(x.R.determinant() > 0.0, "initial_state.R (det)", x.R.determinant(),
+          "not a rotation matrix");
 }
 
 }  // namespace
@@ -182,7 +184,8 @@ void RigidBody::set_state(const RigidBodyState& x) {
 
 RigidBodyState RigidBody::state() const noexcept { return full_state(x_); }
 
-void RigidBody::step(double dt, double thrust, const Vec3& torque, const Vec3& external_force) noexcept {
+void RigidBody::step(double dt, double thrust, const Vec3& torque,
+                     const Vec3& external_force) noexcept {
   Packed x = pack(x_), half, full, sixth;
   rk_weights(dt, half, full, sixth);
   rk4_step(x, half, full, sixth, [&](const Packed& y, int, Packed& k) {
@@ -222,7 +225,8 @@ std::shared_ptr<const ManeuverModel> build_hover_model(const ManeuverModel& mane
 
 // Building a projector costs milliseconds even on a hover: the simulators of one maneuver
 // model (a batch of flights copying one prototype controller) share one hover model.
-std::shared_ptr<const ManeuverModel> hover_model(const std::shared_ptr<const ManeuverModel>& maneuver) {
+std::shared_ptr<const ManeuverModel> hover_model(
+    const std::shared_ptr<const ManeuverModel>& maneuver) {
   struct Entry {
     std::weak_ptr<const ManeuverModel> maneuver;
     std::shared_ptr<const ManeuverModel> hover;
@@ -276,7 +280,8 @@ Simulator::Simulator(Controller controller, const SimulatorConfig& config,
   // Strictly inside: sqrt(x) <= sqrt(max2) < max, so the norm is needed only beyond.
   max_distance2_ = config_.max_distance * config_.max_distance * (1.0 - 1e-10);
   max_speed2_ = config_.max_speed * config_.max_speed * (1.0 - 1e-10);
-  has_disturbance_state_ = disturbances_.hold_count() + disturbances_.payload_count() + disturbances_.wind_count() > 0;
+  has_disturbance_state_ =
+      disturbances_.hold_count() + disturbances_.payload_count() + disturbances_.wind_count() > 0;
   rk_weights(dt_, rk_half_, rk_full_, rk_sixth_);
   true_vehicle_.mass *= disturbances_.mass_scale();
   delay_line_.assign(static_cast<std::size_t>(config_.latency_steps() + 1), Vec7::Zero());
@@ -300,7 +305,8 @@ void Simulator::reset(const RigidBodyState& initial) {
   body_.omega = initial.omega;
 
   const double trim = true_vehicle_.hover_thrust() / (4.0 * disturbances_.thrust_scale());
-  motor_state_.setConstant(std::clamp(trim, true_vehicle_.motor_thrust_min, true_vehicle_.motor_thrust_max));
+  motor_state_.setConstant(
+      std::clamp(trim, true_vehicle_.motor_thrust_min, true_vehicle_.motor_thrust_max));
   motor_target_ = motor_state_;
   target_wrench_ = true_mixer_.wrench_from_forces(disturbances_.thrust_scale() * motor_target_);
   motor_force_ = disturbances_.thrust_scale() * motor_state_;
@@ -352,12 +358,14 @@ void Simulator::measure_and_control(bool log_now) noexcept {
       for (int i = 0; i < 3; ++i) z[zi::p + i] += config_.position_noise * noise_.normal();
     if (config_.velocity_noise > 0.0)
       for (int i = 0; i < 3; ++i) z[zi::v + i] += config_.velocity_noise * noise_.normal();
-    if (config_.attitude_noise > 0.0) z[zi::psi] = wrap_angle(z[zi::psi] + config_.attitude_noise * noise_.normal());
+    if (config_.attitude_noise > 0.0)
+      z[zi::psi] = wrap_angle(z[zi::psi] + config_.attitude_noise * noise_.normal());
 
     // Half a physics step of slack so that controller_start = k dt switches at step k.
     if (t + 0.5 * dt_ < config_.controller_start) {
       hover_.step(t, z, control_);
-      control_.tau = control_.projection.tau = 0.0;  // the maneuver's tau starts at controller_start
+      control_.tau = control_.projection.tau =
+          0.0;  // the maneuver's tau starts at controller_start
     } else {
       if (!maneuver_started_) {
         controller_.reset(config_.controller_start);
@@ -417,10 +425,12 @@ void Simulator::integrate(bool with_disturbances) noexcept {
     // D over the step from the rotor speeds at its start (f_i = k_eta w_i^2).
     double rotor_speed_sum = 0.0;
     for (int i = 0; i < 4; ++i)
-      rotor_speed_sum += std::sqrt(std::max(motor_force_[i], 0.0) / true_vehicle_.thrust_coefficient);
+      rotor_speed_sum +=
+          std::sqrt(std::max(motor_force_[i], 0.0) / true_vehicle_.thrust_coefficient);
     rotor_drag_ = rotor_speed_sum * true_vehicle_.rotor_drag;
     air_velocity_.setZero();
-    for (int i = 0; i < disturbances_.wind_count(); ++i) air_velocity_ += disturbances_.air_velocity(i);
+    for (int i = 0; i < disturbances_.wind_count(); ++i)
+      air_velocity_ += disturbances_.air_velocity(i);
   }
   if (!with_disturbances && !drag) {
     rk4_step(x, rk_half_, rk_full_, rk_sixth_, [&](const Packed& y, int stage, Packed& k) {
@@ -552,8 +562,10 @@ bool Simulator::advance(SimLog* log) noexcept {
                         body_.omega.allFinite();
     if (!finite) {
       crash_reason_ = CrashReason::non_finite;
-    } else if ((!(body_.p.squaredNorm() <= max_distance2_) && !(body_.p.norm() <= config_.max_distance)) ||
-               (!(body_.v.squaredNorm() <= max_speed2_) && !(body_.v.norm() <= config_.max_speed))) {
+    } else if ((!(body_.p.squaredNorm() <= max_distance2_) &&
+                !(body_.p.norm() <= config_.max_distance)) ||
+               (!(body_.v.squaredNorm() <= max_speed2_) &&
+                !(body_.v.norm() <= config_.max_speed))) {
       crash_reason_ = CrashReason::out_of_bounds;
     } else if (-body_.p.z() < config_.floor_altitude) {
       crash_reason_ = CrashReason::floor;

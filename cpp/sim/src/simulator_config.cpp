@@ -18,17 +18,24 @@ namespace {
 using detail::require;
 
 // True when x is an integer multiple of nothing but rounding: |x - round(x)| <= tol max(1, |x|).
-bool near_integer(double x, double tol) { return std::abs(x - std::round(x)) <= tol * std::max(1.0, std::abs(x)); }
+bool near_integer(double x, double tol) {
+  return std::abs(x - std::round(x)) <= tol * std::max(1.0, std::abs(x));
+}
 
 }  // namespace
 
 const char* to_string(CrashReason reason) noexcept {
   switch (reason) {
-    case CrashReason::none: return "";
-    case CrashReason::floor: return "floor";
-    case CrashReason::tilt: return "tilt";
-    case CrashReason::non_finite: return "non_finite";
-    case CrashReason::out_of_bounds: return "out_of_bounds";
+    case CrashReason::none:
+      return "";
+    case CrashReason::floor:
+      return "floor";
+    case CrashReason::tilt:
+      return "tilt";
+    case CrashReason::non_finite:
+      return "non_finite";
+    case CrashReason::out_of_bounds:
+      return "out_of_bounds";
   }
   return "";
 }
@@ -39,13 +46,14 @@ void SimulatorConfig::validate() const {
           "must be positive and finite");
   require(std::isfinite(attitude_rate) && attitude_rate > 0.0 && attitude_rate <= physics_rate &&
               near_integer(physics_rate / attitude_rate, 1e-9),
-          s + "attitude_rate", attitude_rate, "must divide physics_rate (physics_rate / attitude_rate an integer)");
-  require(std::isfinite(controller_rate) && controller_rate > 0.0 && controller_rate <= physics_rate &&
-              near_integer(physics_rate / controller_rate, 1e-9),
+          s + "attitude_rate", attitude_rate,
+          "must divide physics_rate (physics_rate / attitude_rate an integer)");
+  require(std::isfinite(controller_rate) && controller_rate > 0.0 &&
+              controller_rate <= physics_rate && near_integer(physics_rate / controller_rate, 1e-9),
           s + "controller_rate", controller_rate,
           "must divide physics_rate (physics_rate / controller_rate an integer)");
-  require(std::isfinite(motor_time_constant) && motor_time_constant >= 0.0, s + "motor_time_constant",
-          motor_time_constant, "must be finite and >= 0");
+  require(std::isfinite(motor_time_constant) && motor_time_constant >= 0.0,
+          s + "motor_time_constant", motor_time_constant, "must be finite and >= 0");
   require(std::isfinite(floor_altitude), s + "floor_altitude", floor_altitude, "must be finite");
   require(std::isfinite(max_tilt_crash) && max_tilt_crash > 0.0 && max_tilt_crash <= kPi,
           s + "max_tilt_crash", max_tilt_crash, "must be in (0, pi]");
@@ -53,15 +61,16 @@ void SimulatorConfig::validate() const {
           "must be positive and finite");
   require(std::isfinite(max_speed) && max_speed > 0.0, s + "max_speed", max_speed,
           "must be positive and finite");
-  require(std::isfinite(position_noise) && position_noise >= 0.0, s + "position_noise", position_noise,
-          "must be finite and >= 0");
-  require(std::isfinite(velocity_noise) && velocity_noise >= 0.0, s + "velocity_noise", velocity_noise,
-          "must be finite and >= 0");
-  require(std::isfinite(attitude_noise) && attitude_noise >= 0.0, s + "attitude_noise", attitude_noise,
-          "must be finite and >= 0");
+  require(std::isfinite(position_noise) && position_noise >= 0.0, s + "position_noise",
+          position_noise, "must be finite and >= 0");
+  require(std::isfinite(velocity_noise) && velocity_noise >= 0.0, s + "velocity_noise",
+          velocity_noise, "must be finite and >= 0");
+  require(std::isfinite(attitude_noise) && attitude_noise >= 0.0, s + "attitude_noise",
+          attitude_noise, "must be finite and >= 0");
   require(std::isfinite(latency) && latency >= 0.0 && latency <= 10.0 &&
               near_integer(latency * physics_rate, 1e-6),
-          s + "latency", latency, "must be in [0, 10] s and a multiple of the physics step 1 / physics_rate");
+          s + "latency", latency,
+          "must be in [0, 10] s and a multiple of the physics step 1 / physics_rate");
   require(log_decimation >= 1, s + "log_decimation", log_decimation, "must be >= 1");
   require(std::isfinite(controller_start) && controller_start >= 0.0, s + "controller_start",
           controller_start, "must be finite and >= 0");
@@ -137,7 +146,8 @@ void SimLog::write_csv(const std::string& path) const {
     num(tau[k]);
     for (const auto* c : {&p_ref, &v_ref})
       for (int i = 0; i < 3; ++i) num((*c)[3 * k + i]);
-    for (const auto* c : {&yaw_ref, &thrust_cmd, &roll_cmd, &pitch_cmd, &yaw_rate_cmd, &thrust}) num((*c)[k]);
+    for (const auto* c : {&yaw_ref, &thrust_cmd, &roll_cmd, &pitch_cmd, &yaw_rate_cmd, &thrust})
+      num((*c)[k]);
     for (int i = 0; i < 4; ++i) num(motor_forces[4 * k + i]);
     f << ',' << static_cast<unsigned>(motor_saturated[k]) << ',' << status[k] << ','
       << static_cast<unsigned>(projection_status[k]);

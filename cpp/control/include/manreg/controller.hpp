@@ -26,12 +26,12 @@ struct ControlOutput {
   // rad, the heading an attitude interface (rotorpy's cmd_q, a firmware attitude setpoint)
   // should hold: psi_d(tau), beside command.yaw_rate.
   double yaw_setpoint = 0.0;
-  Vec4 mu = Vec4::Zero();     // virtual input asked for
-  Vec4 mu_applied = Vec4::Zero();  // what the command achieves after limits
-  Vec3 integral = Vec3::Zero();    // eta
+  Vec4 mu = Vec4::Zero();           // virtual input asked for
+  Vec4 mu_applied = Vec4::Zero();   // what the command achieves after limits
+  Vec3 integral = Vec3::Zero();     // eta
   Vec3 feedforward = Vec3::Zero();  // m/s^2, disturbance feedforward f (mu_p -= f)
-  double lyapunov = 0.0;      // ||z - z_d(tau)||_P^2 (plus the integral terms with PID)
-  ProjectionResult projection{};  // valid in maneuver regulation
+  double lyapunov = 0.0;            // ||z - z_d(tau)||_P^2 (plus the integral terms with PID)
+  ProjectionResult projection{};    // valid in maneuver regulation
   Status status = Status::ok;
 };
 
@@ -84,8 +84,8 @@ class Controller {
     double speed_integral = 0.0;          // split_integrator: int (v - v_d) . t dt, m
     double t_start = 0.0;
     double t_prev = 0.0;
-    bool integrate_prev = false;          // the last step allowed integration
-    bool started = false;                 // t_prev valid: integrate from it
+    bool integrate_prev = false;  // the last step allowed integration
+    bool started = false;         // t_prev valid: integrate from it
   };
 
   // The disturbance feedforward f (mu_p -= f) of this step; advances the observer or the

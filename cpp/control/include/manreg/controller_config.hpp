@@ -44,10 +44,10 @@ struct ControllerConfig {
   // close to the end and never sets off. 0 = the exact argmin.
   double branch_hysteresis = 0.05;
   // s. On a finite maneuver tau never falls more than this behind the furthest tau pi(z)
-  // has given (pi(z) is searched after that point instead): a maneuver whose end comes back near its
-  // start, at the same speed (a figure8 that starts and ends at rest, flown with a lag),
-  // is flown once rather than again from the start. Shorter returns (a vehicle pushed back
-  // along the path) are pi's own answer. inf = pi over the whole curve, as in the paper.
+  // has given (pi(z) is searched after that point instead): a maneuver whose end comes back near
+  // its start, at the same speed (a figure8 that starts and ends at rest, flown with a lag), is
+  // flown once rather than again from the start. Shorter returns (a vehicle pushed back along the
+  // path) are pi's own answer. inf = pi over the whole curve, as in the paper.
   double max_rewind = 1.0;
   // m. On a finite maneuver, once the vehicle is within this of the end point and pi(z) has
   // less than this of path left, the maneuver has arrived: from then on tau never falls

@@ -33,7 +33,7 @@ struct Gains {
 };
 
 // Per-axis closed forms of P solving A_c^T P + P A_c = -I (design notes).
-Eigen::Matrix2d pd_axis_metric(double kp, double kd);             // state [e, e']
+Eigen::Matrix2d pd_axis_metric(double kp, double kd);              // state [e, e']
 Eigen::Matrix3d pid_axis_metric(double kp, double kd, double ki);  // state [int e, e, e']
 
 // The metric used by the projection and its relation to the integrator state.

@@ -62,9 +62,7 @@ class ManeuverModel {
   const VehicleParams& command_vehicle() const noexcept { return command_vehicle_; }
   const CommandLimits& command_limits() const noexcept { return command_limits_; }
   // Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
-  double remaining_length(double tau) const noexcept {
-    return arc_length_.remaining_length(tau);
-  }
+  double remaining_length(double tau) const noexcept { return arc_length_.remaining_length(tau); }
 
  private:
   ControllerConfig config_;

@@ -35,8 +35,8 @@ typedef struct manreg_error {
 } manreg_error;
 
 typedef enum manreg_time_source {
-  MANREG_TIME_CLOCK = 0,      /* trajectory tracking: tau = t - t_start */
-  MANREG_TIME_PROJECTION = 1  /* maneuver regulation: tau = pi(z) */
+  MANREG_TIME_CLOCK = 0,     /* trajectory tracking: tau = t - t_start */
+  MANREG_TIME_PROJECTION = 1 /* maneuver regulation: tau = pi(z) */
 } manreg_time_source;
 
 /* mu_p = a_d - kp (p - p_d) - kd (v - v_d) - ki eta, mu_psi = psi_d' - kpsi (psi - psi_d);
@@ -49,11 +49,11 @@ typedef struct manreg_gains {
 } manreg_gains;
 
 typedef struct manreg_config {
-  int time_source;         /* a manreg_time_source; an int, so that a bad value is defined */
-  manreg_gains gains;      /* manreg_config_init: the Crazyflie Mellinger gains */
-  int table_size;          /* projection table samples over the duration; 0 = auto (~2000) */
-  double offset_ned[3];    /* m, added to the trajectory after the z-up to NED conversion */
-  double max_gap;          /* m, largest jump allowed between consecutive pieces */
+  int time_source;      /* a manreg_time_source; an int, so that a bad value is defined */
+  manreg_gains gains;   /* manreg_config_init: the Crazyflie Mellinger gains */
+  int table_size;       /* projection table samples over the duration; 0 = auto (~2000) */
+  double offset_ned[3]; /* m, added to the trajectory after the z-up to NED conversion */
+  double max_gap;       /* m, largest jump allowed between consecutive pieces */
 } manreg_config;
 
 /* Status flags of a step (several at once), the values of manreg::Status. */
@@ -94,8 +94,8 @@ void manreg_config_init(manreg_config* config);
  * defaults). On success *out owns the controller (allocated here, the only allocations) and
  * MANREG_OK is returned; otherwise *out is NULL and error (optional) says why. */
 manreg_error_code manreg_controller_create(const double* rows, size_t row_count,
-                                           const manreg_config* config,
-                                           manreg_controller** out, manreg_error* error);
+                                           const manreg_config* config, manreg_controller** out,
+                                           manreg_error* error);
 void manreg_controller_destroy(manreg_controller* controller); /* NULL is ignored */
 
 /* Restarts the maneuver at t_start (the clock of tracking; the next projection is global). */
@@ -107,8 +107,7 @@ uint32_t manreg_controller_step(manreg_controller* controller, double t, const d
                                 manreg_output* out);
 
 /* The reference z_d(tau) = [p; v; psi] (NED) at tau (s). */
-void manreg_controller_reference(const manreg_controller* controller, double tau,
-                                 double z_ref[7]);
+void manreg_controller_reference(const manreg_controller* controller, double tau, double z_ref[7]);
 
 /* s: the trajectory's length in time. */
 double manreg_controller_duration(const manreg_controller* controller);

@@ -55,13 +55,13 @@ struct ProjectionResult {
 };
 
 struct ProjectorOptions {
-  int table_size = 0;           // samples over one duration; 0 = auto (about 2000)
-  int max_iterations = 8;       // Newton cap
-  double tau_tolerance = 1e-10;  // s, stop when |delta tau| is below
+  int table_size = 0;                 // samples over one duration; 0 = auto (about 2000)
+  int max_iterations = 8;             // Newton cap
+  double tau_tolerance = 1e-10;       // s, stop when |delta tau| is below
   double gradient_tolerance = 1e-13;  // where the cost is flat in tau (the Newton step says
                                       // nothing), stop when |g| <= tol * (1 + ||z_d'||_P^2)
-  double warm_window = 0.0;     // s, half-width of the warm bracket; 0 = max(4 table spacings, 0.05 s)
-  double hysteresis = 1e-9;     // relative cost; ties within it go to the candidate near tau_prev
+  double warm_window = 0.0;  // s, half-width of the warm bracket; 0 = max(4 table spacings, 0.05 s)
+  double hysteresis = 1e-9;  // relative cost; ties within it go to the candidate near tau_prev
   // Absolute cost. With a hint (tau_prev), a minimum whose cost is within this of the best
   // is chosen when it lies nearer the hint: a branch is kept until another part of the
   // curve is closer by this much (a rest-to-rest maneuver that ends where it starts).
@@ -123,12 +123,12 @@ class Projector {
   friend struct projection::Tube;            // the warm answer's certificate
 
   // The constructor's build steps, in order (projection_table.cpp, projection_tube.cpp).
-  void build_metric(const Mat7& P);  // checks P, splits off yaw
-  void find_knots();                 // where the state jumps; checks the duration
-  void size_table();                 // size, spacing, storage, the warm window
+  void build_metric(const Mat7& P);       // checks P, splits off yaw
+  void find_knots();                      // where the state jumps; checks the duration
+  void size_table();                      // size, spacing, storage, the warm window
   projection::SampleJets fill_samples();  // the whitened samples
-  void bound_intervals();            // speed, acceleration, yaw rate per interval
-  void bound_blocks();               // knot jumps, block and group radii
+  void bound_intervals();                 // speed, acceleration, yaw rate per interval
+  void bound_blocks();                    // knot jumps, block and group radii
   void build_tube(const projection::SampleJets& jets);  // the uniqueness tube
   projection::TubeGrid tube_grid(const projection::SampleJets& jets);
   Vec7 whiten(const Vec7& tangent) const;  // a tangent in the table's coordinates
@@ -147,7 +147,7 @@ class Projector {
   int table_stride_ = 0;
   Eigen::Matrix<double, 6, 6> scan_U_ = Eigen::Matrix<double, 6, 6>::Identity();
   Eigen::Matrix<double, 6, 1> yaw_coupling_ = Eigen::Matrix<double, 6, 1>::Zero();  // s b
-  double yaw_scale_ = 1.0;    // s
+  double yaw_scale_ = 1.0;                                                          // s
   bool yaw_coupled_ = false;  // b != 0: P couples yaw with p, v
   bool axis_blocks_ = false;  // P only couples p_i with v_i (the Lyapunov metrics): fast path
   double block_pp_[3] = {}, block_pv_[3] = {}, block_vv_[3] = {}, block_yy_ = 0.0;  // its entries
@@ -176,7 +176,7 @@ class Projector {
   // Piece boundaries where the state jumps (periodic: with 0 and T). Real data jumps there by
   // its rounding and a minimum can sit at a one-sided limit: both sides are checked.
   std::vector<double> knots_;
-  std::vector<double> knot_jump_;  // lattice distance between the two sides of each knot
+  std::vector<double> knot_jump_;   // lattice distance between the two sides of each knot
   double max_interval_jump_ = 0.0;  // the largest sum of knot jumps inside one table interval
   UniquenessTube tube_;
 };

@@ -62,9 +62,8 @@ class ReferenceTime {
  public:
   ReferenceTime(const std::shared_ptr<const ManeuverModel>& model, const ReferenceTimeRules& rules);
   // Builds its own arc-length table and copies the metric.
-  [[deprecated("share a ManeuverModel: ReferenceTime(model, rules)")]]
-  ReferenceTime(const Trajectory& trajectory, const ReferenceTimeRules& rules,
-                const LyapunovMetric& metric);
+  [[deprecated("share a ManeuverModel: ReferenceTime(model, rules)")]] ReferenceTime(
+      const Trajectory& trajectory, const ReferenceTimeRules& rules, const LyapunovMetric& metric);
 
   // Restarts at t_start: the clock starts there, the projection searches globally next.
   void reset(double t_start) noexcept;
@@ -76,11 +75,11 @@ class ReferenceTime {
   // (a finite maneuver's end at rest once past it) and projection (pi(z) where a law uses it;
   // else tau and the cost there). Sets the progress bits of `status`. Allocation-free.
   // t and z must be finite (the controller checks them).
-  double next(const Projector& projector, double t, const Vec7& z, const Vec3& eta,
-              FlatOutput& ref, ProjectionResult& projection, Status& status) noexcept;
+  double next(const Projector& projector, double t, const Vec7& z, const Vec3& eta, FlatOutput& ref,
+              ProjectionResult& projection, Status& status) noexcept;
 
-  double tau() const noexcept { return tau_prev_; }   // the last tau given (0 after reset)
-  double rate() const noexcept;  // d tau / dt of the last step
+  double tau() const noexcept { return tau_prev_; }  // the last tau given (0 after reset)
+  double rate() const noexcept;                      // d tau / dt of the last step
   bool arrived() const noexcept { return arrived_; }
   // Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
   double remaining_length(double tau) const noexcept;
@@ -93,8 +92,8 @@ class ReferenceTime {
     bool arrived, warm;
   };
   Progress progress() const noexcept {
-    return {t_start_, t_prev_, tau_prev_, tau_reached_, rate_, step_dt_, step_dtau_, prev_ref_,
-            arrived_, warm_};
+    return {t_start_, t_prev_,    tau_prev_, tau_reached_, rate_,
+            step_dt_, step_dtau_, prev_ref_, arrived_,     warm_};
   }
   void restore(const Progress& p) noexcept {
     t_start_ = p.t_start, t_prev_ = p.t_prev, tau_prev_ = p.tau_prev;
@@ -121,13 +120,13 @@ class ReferenceTime {
   double t_prev_ = 0.0;
   double tau_prev_ = 0.0;
   double tau_reached_ = 0.0;  // the furthest tau pi gave so far (max_rewind)
-  double rate_ = 1.0;          // time_stretch, update_law: the law's d tau / dt
-  double step_dt_ = 0.0;       // the other laws: the last step's dt and d tau
+  double rate_ = 1.0;         // time_stretch, update_law: the law's d tau / dt
+  double step_dt_ = 0.0;      // the other laws: the last step's dt and d tau
   double step_dtau_ = 0.0;
-  FlatOutput prev_ref_{};     // z_d(tau_prev_): time_stretch reads the last reference
-  FlatOutput predicted_{};    // update_law's workspace
-  bool arrived_ = false;      // arrival_radius reached: tau keeps up with the clock
-  bool warm_ = false;         // tau_prev_, t_prev_, prev_ref_ valid
+  FlatOutput prev_ref_{};   // z_d(tau_prev_): time_stretch reads the last reference
+  FlatOutput predicted_{};  // update_law's workspace
+  bool arrived_ = false;    // arrival_radius reached: tau keeps up with the clock
+  bool warm_ = false;       // tau_prev_, t_prev_, prev_ref_ valid
 };
 
 }  // namespace manreg

@@ -17,8 +17,8 @@ enum class Status : std::uint32_t {
   projection_not_converged = 1u << 7,
   integrator_saturated = 1u << 8,
   reference_at_rest = 1u << 9,  // maneuver at rest at pi(z): tau advanced with the clock
-  rewind_held = 1u << 10,  // pi(z) lay further back than max_rewind: tau kept after it
-  arrived = 1u << 11,      // near the end of a finite maneuver (arrival_radius): tau with the clock
+  rewind_held = 1u << 10,       // pi(z) lay further back than max_rewind: tau kept after it
+  arrived = 1u << 11,  // near the end of a finite maneuver (arrival_radius): tau with the clock
   // Faults from bit 16 on. The command is then the safe level hover (thrust = m g, roll =
   // pitch = yaw rate = 0) and the controller state is what it was before the step.
   non_finite_output = 1u << 16,  // the control law produced a non-finite value (overflow)

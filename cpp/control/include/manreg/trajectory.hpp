@@ -142,7 +142,7 @@ class Trajectory {
   double radius_ = 0.0;            // circle radius
   double rate_ = 0.0;              // circle signed angular rate, lemniscate w, line speed
   double phase_ = 0.0;
-  double ax_ = 0.0, ay_ = 0.0;     // lemniscate half sizes
+  double ax_ = 0.0, ay_ = 0.0;  // lemniscate half sizes
   double yaw_ = 0.0;
   // piecewise polynomial data
   std::vector<double> durations_;

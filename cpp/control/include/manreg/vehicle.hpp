@@ -14,7 +14,8 @@ struct VehicleParams {
   double thrust_to_torque = 0.006993;  // m, yaw torque per newton of motor thrust
   double motor_thrust_min = 0.0128;    // N per motor (idle)
   double motor_thrust_max = 0.12;      // N per motor
-  double max_tilt = 0.5235987755982988;  // rad (30 deg): command limit on the tilt of the thrust axis
+  double max_tilt =
+      0.5235987755982988;  // rad (30 deg): command limit on the tilt of the thrust axis
   // Rotor drag (the H force), for the simulator: each rotor at speed w_i exerts
   // -w_i diag(k_d, k_d, k_z) (body-frame air-relative velocity), so the vehicle feels
   // -R D R^T (v - v_air) with D = diag(rotor_drag) sum_i w_i, w_i = sqrt(f_i / thrust_coefficient).

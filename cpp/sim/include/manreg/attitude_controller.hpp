@@ -4,8 +4,8 @@
 //   angle loop (roll, pitch):  euler_rate_sp = kp e + ki int e,  e = wrap(cmd - angle)
 //   yaw:                        euler_rate_sp_z = the commanded yaw rate psi'
 //   body rates:                 omega_sp = W(roll, pitch) euler_rate_sp   (exact Euler kinematics)
-//   rate loop (x, y, z):        alpha = kp e_w + ki int e_w - kd d omega/dt,  e_w = omega_sp - omega
-//   torque:                     tau = I alpha + omega x I omega
+//   rate loop (x, y, z):        alpha = kp e_w + ki int e_w - kd d omega/dt,  e_w = omega_sp -
+//   omega torque:                     tau = I alpha + omega x I omega
 #pragma once
 
 #include "manreg/feedback_linearization.hpp"
@@ -27,12 +27,12 @@ namespace manreg {
 // Kp 120, Ki 16.7 -> 17 1/s, 2.4 1/s^2 (yaw torque is c / d ~ 5x weaker per unit).
 // Integral limits are the firmware's: 20 deg s (angle), 33.3 deg and 166.7 deg (rates).
 struct AttitudeGains {
-  Vec2 attitude_kp{6.0, 6.0};  // 1/s (roll, pitch)
-  Vec2 attitude_ki{3.0, 3.0};  // 1/s^2
+  Vec2 attitude_kp{6.0, 6.0};                                            // 1/s (roll, pitch)
+  Vec2 attitude_ki{3.0, 3.0};                                            // 1/s^2
   Vec2 attitude_integral_limit{0.3490658503988659, 0.3490658503988659};  // rad s
-  Vec3 rate_kp{100.0, 100.0, 17.0};   // 1/s
-  Vec3 rate_ki{200.0, 200.0, 2.4};    // 1/s^2
-  Vec3 rate_kd{0.0, 0.0, 0.0};        // dimensionless (rad/s^2 per rad/s^2)
+  Vec3 rate_kp{100.0, 100.0, 17.0};                                      // 1/s
+  Vec3 rate_ki{200.0, 200.0, 2.4};                                       // 1/s^2
+  Vec3 rate_kd{0.0, 0.0, 0.0};  // dimensionless (rad/s^2 per rad/s^2)
   Vec3 rate_integral_limit{0.5811946409141118, 0.5811946409141118, 2.909488935525478};  // rad
 
   static AttitudeGains crazyflie() { return AttitudeGains{}; }
@@ -41,11 +41,11 @@ struct AttitudeGains {
 };
 
 struct AttitudeOutput {
-  double thrust = 0.0;                     // N, passed through from the command
-  Vec3 torque = Vec3::Zero();              // N m, body frame
-  Vec3 rate_setpoint = Vec3::Zero();       // rad/s, body frame
+  double thrust = 0.0;                       // N, passed through from the command
+  Vec3 torque = Vec3::Zero();                // N m, body frame
+  Vec3 rate_setpoint = Vec3::Zero();         // rad/s, body frame
   Vec3 angular_acceleration = Vec3::Zero();  // rad/s^2 asked for
-  bool valid = true;                       // false: non-finite measurement, zero torque written
+  bool valid = true;                         // false: non-finite measurement, zero torque written
   // The command was not finite: the loop flew the level hover command instead (a fault, never
   // hidden as zero torque).
   bool command_fault = false;

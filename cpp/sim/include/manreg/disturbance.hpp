@@ -23,13 +23,13 @@ namespace manreg {
 // damper (time constant I / c ~ 80 ms) slows the body's rotation without pinning it, so
 // the angles still follow the commands as in the paper's experiment.
 struct Hold {
-  double start = 0.0;           // s
-  double end = 5.0;             // s, may be +inf (never released)
-  std::optional<Vec3> point{};  // NED m; none: the vehicle's position when the hold starts
-  double stiffness = 20.0;      // N/m
-  double damping = 1.5;         // N s/m, on the vehicle velocity
+  double start = 0.0;             // s
+  double end = 5.0;               // s, may be +inf (never released)
+  std::optional<Vec3> point{};    // NED m; none: the vehicle's position when the hold starts
+  double stiffness = 20.0;        // N/m
+  double damping = 1.5;           // N s/m, on the vehicle velocity
   double angular_damping = 2e-4;  // N m s, on the body rate
-  double force_limit = 1.0;     // N, bound on |spring + damper force|
+  double force_limit = 1.0;       // N, bound on |spring + damper force|
 
   void validate() const;  // throws std::invalid_argument naming the field
 };
@@ -41,13 +41,13 @@ struct Hold {
 // otherwise, N = m g minus the thread's lift), leaves the floor when the thread lifts more
 // than its weight, lands inelastically.
 struct Payload {
-  double mass = 0.005;                // kg
-  double friction_coefficient = 0.5;  // mu, static and kinetic
-  double thread_length = 1.2;         // m; > the hover altitude, so the box starts on the floor
+  double mass = 0.005;                 // kg
+  double friction_coefficient = 0.5;   // mu, static and kinetic
+  double thread_length = 1.2;          // m; > the hover altitude, so the box starts on the floor
   std::optional<Vec3> box_position{};  // NED m; none: on the floor right below the vehicle at reset
-  double floor_altitude = 0.0;        // m, the box's floor (altitude, = -z)
-  double thread_stiffness = 500.0;    // N/m when taut (0.1 mm stretch per 0.05 N)
-  double thread_damping_ratio = 0.5;  // of the taut thread's box-vehicle mode
+  double floor_altitude = 0.0;         // m, the box's floor (altitude, = -z)
+  double thread_stiffness = 500.0;     // N/m when taut (0.1 mm stretch per 0.05 N)
+  double thread_damping_ratio = 0.5;   // of the taut thread's box-vehicle mode
 
   void validate() const;
 };
@@ -71,9 +71,9 @@ struct Payload {
 inline constexpr double kIsotropicWindDrag = 7.7e-3;  // N s/m
 
 struct Wind {
-  Vec3 mean = Vec3::Zero();       // m/s, NED
-  double gust_intensity = 0.0;    // m/s, std per axis
-  double length_scale = 1.0;      // m
+  Vec3 mean = Vec3::Zero();     // m/s, NED
+  double gust_intensity = 0.0;  // m/s, std per axis
+  double length_scale = 1.0;    // m
   std::uint64_t seed = 0;
   double drag_coefficient = 0.0;  // N s/m, on top of the rotor drag
 
@@ -165,9 +165,12 @@ class DisturbanceSet {
   void end_step(Boxes& boxes) noexcept;
 
   // Diagnostics for the log (valid after begin_step).
-  double thread_tension(int payload, const Vec3& p, const Vec3& v, const Boxes& boxes) const noexcept;
+  double thread_tension(int payload, const Vec3& p, const Vec3& v,
+                        const Boxes& boxes) const noexcept;
   BoxContact box_contact(int payload) const noexcept { return payloads_[payload].contact; }
-  Vec3 air_velocity(int wind) const noexcept { return winds_[wind].config.mean + winds_[wind].gust; }
+  Vec3 air_velocity(int wind) const noexcept {
+    return winds_[wind].config.mean + winds_[wind].gust;
+  }
   bool hold_active(int hold) const noexcept { return holds_[hold].active; }
   bool any_hold_active() const noexcept {
     for (const auto& h : holds_)
@@ -189,8 +192,8 @@ class DisturbanceSet {
   };
   struct PayloadRuntime {
     Payload config;
-    double damping = 0.0;   // N s/m of the taut thread
-    double floor_z = 0.0;   // NED z of the floor
+    double damping = 0.0;  // N s/m of the taut thread
+    double floor_z = 0.0;  // NED z of the floor
     BoxContact contact = BoxContact::stuck;
     Vec3 slide_direction = Vec3::Zero();  // horizontal unit vector while sliding
   };

@@ -24,7 +24,7 @@ struct PathCursor {
   Vec3 center = Vec3::Zero();
   double radius2 = -1.0;  // squared; < 0: no candidate set (the next query searches)
   int count = 0;
-  int hint = 0;  // nearest segment at the last refresh
+  int hint = 0;              // nearest segment at the last refresh
   Vec3 last = Vec3::Zero();  // the last query
   std::array<int, kMaxCandidates> segments{};
 };
@@ -51,7 +51,7 @@ class PathDistance {
   struct Node {
     Vec3 center = Vec3::Zero();
     double radius = 0.0;
-    int first = 0, last = 0;   // segments [first, last)
+    int first = 0, last = 0;    // segments [first, last)
     int left = -1, right = -1;  // children, -1 for a leaf
   };
   int build(int first, int last);
@@ -113,7 +113,7 @@ struct FlightSpec {
   std::vector<Disturbance> disturbances{};
   std::optional<VehicleParams> true_vehicle{};
   std::optional<RigidBodyState> initial_state{};  // none: hovering at p_d(0)
-  double duration = 20.0;                          // s
+  double duration = 20.0;                         // s
   FlightMetricsOptions metrics{};
   std::shared_ptr<const PathDistance> path{};  // the desired path (metrics.sample_path)
   // Optional: a controller built once from (trajectory, controller) for many flights; the

@@ -39,20 +39,20 @@
 namespace manreg {
 
 struct SimulatorConfig {
-  double physics_rate = 1000.0;    // Hz; a multiple of attitude_rate and of controller_rate
-  double attitude_rate = 500.0;    // Hz, onboard attitude/rate loop
-  double controller_rate = 100.0;  // Hz, outer loop
-  double motor_time_constant = 0.0;  // s, first-order motor lag; 0 = none
-  double floor_altitude = 0.0;     // m; crash when the altitude -p3 is below it
+  double physics_rate = 1000.0;       // Hz; a multiple of attitude_rate and of controller_rate
+  double attitude_rate = 500.0;       // Hz, onboard attitude/rate loop
+  double controller_rate = 100.0;     // Hz, outer loop
+  double motor_time_constant = 0.0;   // s, first-order motor lag; 0 = none
+  double floor_altitude = 0.0;        // m; crash when the altitude -p3 is below it
   double max_tilt_crash = 0.5 * kPi;  // rad; crash when the body z axis tilts beyond it
-  double max_distance = 1e4;       // m; crash (out_of_bounds) when |p| is beyond it
-  double max_speed = 1e3;          // m/s; crash (out_of_bounds) when |v| is beyond it
-  double position_noise = 0.0;     // m, std of the mocap position
-  double velocity_noise = 0.0;     // m/s, std of the mocap velocity
-  double attitude_noise = 0.0;     // rad, std of the mocap yaw used by the outer loop
-  double latency = 0.0;            // s, mocap delay; a multiple of the physics step
-  std::uint64_t seed = 0;          // measurement noise
-  int log_decimation = 1;          // log every N physics steps
+  double max_distance = 1e4;          // m; crash (out_of_bounds) when |p| is beyond it
+  double max_speed = 1e3;             // m/s; crash (out_of_bounds) when |v| is beyond it
+  double position_noise = 0.0;        // m, std of the mocap position
+  double velocity_noise = 0.0;        // m/s, std of the mocap velocity
+  double attitude_noise = 0.0;        // rad, std of the mocap yaw used by the outer loop
+  double latency = 0.0;               // s, mocap delay; a multiple of the physics step
+  std::uint64_t seed = 0;             // measurement noise
+  int log_decimation = 1;             // log every N physics steps
   bool stop_on_crash = true;
   // Rotor drag on the true vehicle: F = -R D R^T (v - v_air), D = diag(vehicle.rotor_drag) times
   // the summed rotor speeds sum_i sqrt(f_i / thrust_coefficient) (the motor forces at the start
@@ -62,7 +62,7 @@ struct SimulatorConfig {
   // Before this time the outer loop is a second Controller, of the same configuration, on
   // Trajectory::hover at p_d(0) (level, yaw psi_d(0)) by the clock, its tau logged as 0;
   // from it on, the maneuver controller, restarted at controller_start.
-  double controller_start = 0.0;   // s
+  double controller_start = 0.0;  // s
   AttitudeGains attitude_gains{};
 
   // Throws std::invalid_argument naming the field.
@@ -106,7 +106,7 @@ class RigidBody {
   void step(double dt, double thrust, const Vec3& torque,
             const Vec3& external_force = Vec3::Zero()) noexcept;
 
-  Vec3 angular_momentum() const noexcept;  // R I omega, inertial frame
+  Vec3 angular_momentum() const noexcept;     // R I omega, inertial frame
   double rotational_energy() const noexcept;  // omega^T I omega / 2
   const VehicleParams& vehicle() const noexcept { return vehicle_; }
 
@@ -204,7 +204,7 @@ class Simulator {
 
   SimulatorConfig config_;
   Controller controller_;
-  Controller hover_;  // before controller_start: the same law holding p_d(0)
+  Controller hover_;            // before controller_start: the same law holding p_d(0)
   VehicleParams nominal_;       // the onboard software's vehicle
   VehicleParams true_vehicle_;  // the physics (mass scaled)
   AttitudeController attitude_;
@@ -218,7 +218,7 @@ class Simulator {
   int log_every_ = 1;
   double motor_decay_half_ = 0.0;  // exp(-dt / (2 T)), 0 without lag
   double motor_decay_full_ = 0.0;
-  double cos_max_tilt_ = 0.0;  // cos(config_.max_tilt_crash)
+  double cos_max_tilt_ = 0.0;                      // cos(config_.max_tilt_crash)
   double max_distance2_ = 0.0, max_speed2_ = 0.0;  // squared limits, just inside
   bool has_disturbance_state_ = false;  // any hold, payload or wind (begin_step / end_step)
   // RK4 weights of dt_: h/2, h, h/6 per packed coordinate (see simulator.cpp).
@@ -229,12 +229,12 @@ class Simulator {
   // Run-time state.
   RigidBody::State body_;
   DisturbanceSet::Boxes boxes_{};
-  Vec4 motor_state_ = Vec4::Zero();   // N per motor, before thrust_scale
-  Vec4 motor_target_ = Vec4::Zero();  // N per motor, clipped to the true limits
-  Vec4 motor_force_ = Vec4::Zero();   // N per motor, applied now (after thrust_scale)
+  Vec4 motor_state_ = Vec4::Zero();    // N per motor, before thrust_scale
+  Vec4 motor_target_ = Vec4::Zero();   // N per motor, clipped to the true limits
+  Vec4 motor_force_ = Vec4::Zero();    // N per motor, applied now (after thrust_scale)
   Vec4 target_wrench_ = Vec4::Zero();  // true wrench of thrust_scale motor_target_
   bool motor_saturated_ = false;
-  Vec3 rotor_drag_ = Vec3::Zero();  // N s/m, body diagonal of D over this physics step
+  Vec3 rotor_drag_ = Vec3::Zero();    // N s/m, body diagonal of D over this physics step
   Vec3 air_velocity_ = Vec3::Zero();  // m/s NED, summed winds over this physics step
   ControlOutput control_{};
   AttitudeOutput attitude_out_{};
