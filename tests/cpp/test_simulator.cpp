@@ -958,7 +958,7 @@ TEST_CASE(
   const VehicleParams vehicle;
   DisturbanceSet fine({wind}, vehicle, 1.0 / 1000.0), coarse({wind}, vehicle, 1.0 / 500.0);
   DisturbanceSet::Boxes boxes{};
-  const Vec3 p(0.0, 0.0, -1.0), v = Vec3::Zero();
+  const Vec3 p(0.0, 0.0, -1.0);
   fine.reset(p, boxes);
   coarse.reset(p, boxes);
   for (int k = 0; k < 500; ++k) {
