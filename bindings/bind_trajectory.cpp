@@ -37,6 +37,21 @@ py::array_t<double> matrix(py::ssize_t rows, py::ssize_t cols) {
   return py::array_t<double>({rows, cols});
 }
 
+// (N,) taus -> (N, Cols) rows, row i = row_at(tau_i) (a fixed-size Eigen vector).
+template <int Cols, class RowAt>
+py::array_t<double> rows_at_taus(const DoubleArray& taus_in, RowAt row_at) {
+  const DoubleArray taus = as_taus(taus_in, "taus");
+  const py::ssize_t n = taus.shape(0);
+  py::array_t<double> out = matrix(n, Cols);
+  auto o = out.mutable_unchecked<2>();
+  const double* tau = taus.data();
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const Eigen::Matrix<double, Cols, 1> row = row_at(tau[i]);
+    for (int k = 0; k < Cols; ++k) o(i, k) = row(k);
+  }
+  return out;
+}
+
 std::string shape_str(const py::array& a) {
   std::ostringstream s;
   s << "(";
@@ -272,18 +287,9 @@ void bind_trajectory(py::module_& m) {
            "u_d(tau) by differential flatness (exact, no limits), an AttitudeCommand.")
       .def(
           "inputs",
-          [](const Trajectory& t, const manreg::VehicleParams& vehicle,
-             const DoubleArray& taus_in) {
-            const DoubleArray taus = as_taus(taus_in, "taus");
-            const py::ssize_t n = taus.shape(0);
-            py::array_t<double> out = matrix(n, 4);
-            auto o = out.mutable_unchecked<2>();
-            const double* tau = taus.data();
-            for (py::ssize_t i = 0; i < n; ++i) {
-              const manreg::Vec4 u = t.input(vehicle, tau[i]).as_vector();
-              for (int k = 0; k < 4; ++k) o(i, k) = u(k);
-            }
-            return out;
+          [](const Trajectory& t, const manreg::VehicleParams& vehicle, const DoubleArray& taus) {
+            return rows_at_taus<4>(taus,
+                                   [&](double tau) { return t.input(vehicle, tau).as_vector(); });
           },
           py::arg("vehicle"), py::arg("taus"),
           "u_d at each tau: (N,) -> (N, 4) rows [thrust, roll, pitch, yaw_rate].")
@@ -297,18 +303,8 @@ void bind_trajectory(py::module_& m) {
            "from the jerk and the yaw rate.")
       .def(
           "body_rates",
-          [](const Trajectory& t, const manreg::VehicleParams& vehicle,
-             const DoubleArray& taus_in) {
-            const DoubleArray taus = as_taus(taus_in, "taus");
-            const py::ssize_t n = taus.shape(0);
-            py::array_t<double> out = matrix(n, 3);
-            auto o = out.mutable_unchecked<2>();
-            const double* tau = taus.data();
-            for (py::ssize_t i = 0; i < n; ++i) {
-              const Vec3 w = t.body_rate(vehicle, tau[i]);
-              for (int k = 0; k < 3; ++k) o(i, k) = w(k);
-            }
-            return out;
+          [](const Trajectory& t, const manreg::VehicleParams& vehicle, const DoubleArray& taus) {
+            return rows_at_taus<3>(taus, [&](double tau) { return t.body_rate(vehicle, tau); });
           },
           py::arg("vehicle"), py::arg("taus"), "omega_d at each tau: (N,) -> (N, 3).")
       .def("rigid_body_state", &Trajectory::rigid_body_state, py::arg("vehicle"), py::arg("tau"),
