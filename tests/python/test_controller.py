@@ -6,17 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from conftest import rk4
 
 import manreg_core as mc
-
-
-def rk4(vehicle, x, u, dt):
-    f = lambda s: mc.reduced_dynamics(vehicle, s, u)  # noqa: E731
-    k1 = f(x)
-    k2 = f(x + 0.5 * dt * k1)
-    k3 = f(x + 0.5 * dt * k2)
-    k4 = f(x + dt * k3)
-    return x + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
 
 
 def paper_circle():
