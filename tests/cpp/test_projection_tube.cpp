@@ -1,7 +1,8 @@
 // The uniqueness tube (cpp/control/src/projection_tube.hpp) against a dense search written
 // here: a strict local minimum whose cost is below the tube's bound at its tau must be the
 // global minimum, on curves that come back near themselves (a crossing lemniscate, a helix of
-// close laps, a finite turn, real data with knots).
+// close laps, a finite turn, real data with knots); and so must one that the second
+// certificate (Tube::certify: the competitor blocks checked against the query) accepts.
 #include <doctest/doctest.h>
 
 #include <algorithm>
@@ -14,11 +15,14 @@
 
 #include "manreg/gains.hpp"
 #include "manreg/projection.hpp"
+#include "projection_families.hpp"
+#include "projection_refine.hpp"
 #include "projection_tube.hpp"
 #include "test_support.hpp"
 
 using manreg::kPi;
 using manreg::Mat7;
+using manreg::ProjectionStatus;
 using manreg::Projector;
 using manreg::ProjectorOptions;
 using manreg::Trajectory;
@@ -167,5 +171,85 @@ TEST_CASE(
   for (double tau : {0.0, 0.7, 2.1, 4.4}) {
     CHECK(Tube::far_cost_at(p, tau) <= (0.64 + 1.0) * (1.0 + 1e-9));
     CHECK(Tube::far_cost_at(p, tau) >= 0.5 * (0.64 + 1.0));
+  }
+}
+
+namespace {
+
+// The statuses a warm answer at a local minimum of the dense search would carry.
+manreg::projection::Solve answer_at(const Projector& p, const Vec7& z, double tau) {
+  manreg::projection::Solve r;
+  manreg::projection::Refine::evaluate(p, z, tau, r.p);
+  const double T = p.trajectory().duration();
+  if (!p.trajectory().periodic() && tau <= 0.0) r.status = ProjectionStatus::clamped_start;
+  if (!p.trajectory().periodic() && tau >= T) r.status = ProjectionStatus::clamped_end;
+  return r;
+}
+
+}  // namespace
+
+TEST_CASE(
+    "projection_tube: a local minimum the second certificate (competitor blocks, the window) "
+    "accepts is the global minimum (dense search)") {
+  struct Case {
+    std::string name;
+    Trajectory t;
+  };
+  std::vector<Case> cases;
+  // Laps 1 mm apart: the competitor blocks hold the neighbouring laps' critical points.
+  cases.push_back({"laps", manreg_test::helix(3, 0.5, 1.0, 0.001)});
+  cases.push_back({"laps_yaw", manreg_test::helix(4, 0.4, 1.5, 0.002, 2.0)});
+  cases.push_back({"lemniscate", Trajectory::lemniscate(Vec3(0, 0, -1), 1.5, 1.0, 8.0, 0.5)});
+  cases.push_back(
+      {"turn", Trajectory::turn(Vec3(0, 0, -1), 0.0, 2.5, 1.0, 2.0, 2.5, 0.4, 1.0, 0.1)});
+  // At rest at the same point at both ends: the end's branch competes with the start's.
+  cases.push_back(
+      {"figure8", Trajectory::from_crazyswarm_csv(
+                      manreg_test::data_dir() +
+                      "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv")});
+  cases.push_back({"take_off", manreg_test::take_off(1.0, 2.0, 2.0, 0.0)});
+  const Mat7 P = manreg::lyapunov_metric(manreg::Gains{}).P_z;
+  const Eigen::LLT<Mat7> llt(P);
+  const Mat7 W = llt.matrixU();
+  for (const Case& k : cases) {
+    ProjectorOptions o;
+    o.table_size = 2000;
+    const Projector p(k.t, P, o);
+    const double T = k.t.duration();
+    int second = 0, checked = 0;
+    for (int draw = 0; draw < 200; ++draw) {
+      // Near the curve at a random tau (a quarter of the draws at an end, where a finite
+      // maneuver rests), at up to twice the competitor radius there.
+      double tau0 = manreg_test::uniform(0.0, T);
+      if (draw % 4 == 0)
+        tau0 =
+            draw % 8 == 0 ? manreg_test::uniform(0.0, 0.05 * T) : manreg_test::uniform(0.95 * T, T);
+      const double bound = Tube::competitor_cost_at(p, tau0);
+      const double radius = std::isfinite(bound) && bound > 0.0 ? std::sqrt(bound) : 0.3;
+      Vec7 u;
+      for (int i = 0; i < 7; ++i) u(i) = manreg_test::uniform(-1.0, 1.0);
+      u.normalize();
+      const Vec7 z = k.t.state(tau0) + W.triangularView<Eigen::Upper>().solve(
+                                           u * radius * manreg_test::uniform(0.05, 2.0));
+      const std::vector<Minimum> minima = dense_minima(k.t, P, z, 40000);
+      REQUIRE(!minima.empty());
+      double best = minima.front().cost;
+      for (const Minimum& m : minima) best = std::min(best, m.cost);
+      for (const Minimum& m : minima) {
+        const manreg::projection::Solve r = answer_at(p, z, m.tau);
+        int evaluations = 0;
+        if (!Tube::certify(p, z, r, manreg::kProjectionEvaluationCap, evaluations)) continue;
+        ++checked;
+        if (!(r.p.cost <= Tube::far_cost_at(p, m.tau))) ++second;
+        CAPTURE(k.name);
+        CAPTURE(draw);
+        CAPTURE(m.tau);
+        CHECK(r.p.cost <= best + 1e-9 * best + 1e-15 * (1.0 + z.dot(P * z)));
+      }
+    }
+    CAPTURE(k.name);
+    MESSAGE(k.name << ": " << checked << " certified minima, " << second
+                   << " by the second certificate");
+    CHECK(checked >= 50);
   }
 }

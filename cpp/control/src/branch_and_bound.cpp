@@ -11,6 +11,9 @@ struct BranchAndBound::Search {
   Solve& best;
   int& evaluations;
   int used = 0;
+  int cap = kProjectionEvaluationCap;
+  // A window [window_a, window_b] known to hold no point better than best (empty: a >= b).
+  double window_a = 0.0, window_b = 0.0;
   bool capped = false;
   double rel = 0.0, abs = 0.0, threshold = 0.0;
   // Table intervals done - 1 and done: Newton found a critical point in them and the cost
@@ -48,7 +51,7 @@ struct BranchAndBound::Search {
       const Pair n = stack[--top];
       const Kink kk = kink(s, n.a, n.b, Y);
       if (!(node_bound(s, n.a, n.b, k, kk) < threshold)) continue;
-      if (used >= kProjectionEvaluationCap) {
+      if (used >= cap) {
         capped = true;
         return;
       }
@@ -173,26 +176,55 @@ struct BranchAndBound::Search {
                  s.bound_group_radius_[static_cast<std::size_t>(g)]))
         continue;
       for (int b = g * kPruneGroup;
-           b < std::min((g + 1) * kPruneGroup, static_cast<int>(s.bound_block_radius_.size()));
-           ++b) {
-        const int b0 = b * kPruneBlock, b1 = std::min(b0 + kPruneBlock, intervals);
-        if (tau_of(b1) <= floor) continue;
-        if (!below(Table::anchor(s, b0, kPruneBlock),
-                   s.bound_block_radius_[static_cast<std::size_t>(b)]))
-          continue;
-        End ea = sample_end(s, q, b0, tau_of(b0));
-        for (int k = b0; k < b1 && !capped; ++k) {
-          const End eb = sample_end(s, q, k + 1, tau_of(k + 1));
-          // Quick Lipschitz test before the full bound.
-          const double L = s.interval_speed_[static_cast<std::size_t>(k)];
-          const double lip = 0.5 * (std::sqrt(lattice_cost(s, ea)) +
-                                    std::sqrt(lattice_cost(s, eb)) - L * (eb.tau - ea.tau)) -
-                             s.max_interval_jump_;
-          if (lip <= 0.0 || lip * lip < threshold) interval(k, ea, eb, floor);
-          ea = eb;
-        }
-      }
+           b < std::min((g + 1) * kPruneGroup, static_cast<int>(s.bound_block_radius_.size())) &&
+           !capped;
+           ++b)
+        block(q, b, floor);
     }
+  }
+
+  // Every interval of block b that the triangle inequality and the Lipschitz bound leave.
+  void block(const Table::Query& q, int b, double floor) noexcept {
+    const int N = s.table_size_;
+    const bool periodic = s.trajectory_.periodic();
+    const int intervals = periodic ? N : N - 1;
+    const double T = s.trajectory_.duration();
+    auto tau_of = [&](int i) { return i >= N || (!periodic && i == N - 1) ? T : i * s.spacing_; };
+    const int b0 = b * kPruneBlock, b1 = std::min(b0 + kPruneBlock, intervals);
+    if (tau_of(b1) <= floor || b0 >= b1) return;
+    const double d =
+        std::sqrt(lattice_cost(s, sample_end(s, q, Table::anchor(s, b0, kPruneBlock),
+                                             tau_of(Table::anchor(s, b0, kPruneBlock))))) -
+        s.bound_block_radius_[static_cast<std::size_t>(b)];
+    if (!(d <= 0.0 || d * d < threshold)) return;
+    End ea = sample_end(s, q, b0, tau_of(b0));
+    for (int k = b0; k < b1 && !capped; ++k) {
+      const End eb = sample_end(s, q, k + 1, tau_of(k + 1));
+      // Quick Lipschitz test before the full bound.
+      const double L = s.interval_speed_[static_cast<std::size_t>(k)];
+      const double lip = 0.5 * (std::sqrt(lattice_cost(s, ea)) + std::sqrt(lattice_cost(s, eb)) -
+                                L * (eb.tau - ea.tau)) -
+                         s.max_interval_jump_;
+      if (lip <= 0.0 || lip * lip < threshold) outside_window(k, ea, eb, floor);
+      ea = eb;
+    }
+  }
+
+  // Table interval k less the window.
+  void outside_window(int k, const End& ea, const End& eb, double floor) noexcept {
+    if (!(window_a < window_b) || !(eb.tau > window_a && ea.tau < window_b)) {
+      interval(k, ea, eb, floor);
+      return;
+    }
+    if (ea.tau >= window_a && eb.tau <= window_b) return;
+    const bool knot_free = std::upper_bound(s.knots_.begin(), s.knots_.end(), ea.tau) ==
+                           std::upper_bound(s.knots_.begin(), s.knots_.end(), eb.tau);
+    if (!knot_free || floor > -kInf) {
+      interval(k, ea, eb, floor);
+      return;
+    }
+    if (ea.tau < window_a) node(ea, eval(window_a), k);
+    if (eb.tau > window_b && !capped) node(eval(window_b), eb, k);
   }
 };
 
@@ -222,6 +254,26 @@ bool BranchAndBound::certify(const Projector& s, const Vec7& z, const Table::Que
     search.run_kept(q, scan);
   else
     search.run(q, floor);
+  return !search.capped;
+}
+
+bool BranchAndBound::certify_blocks(const Projector& s, const Vec7& z, const Table::Query& q,
+                                    Solve& best, int& evaluations,
+                                    const std::array<int, 2 * kCompetitorRuns>& runs, int cap,
+                                    double a, double b) noexcept {
+  Search search{s, z, best, evaluations};
+  search.cap = cap;
+  search.window_a = a;
+  search.window_b = b;
+  search.rel = std::max(s.options_.hysteresis, kProjectionRelativeTolerance);
+  search.abs = kProjectionAbsoluteTolerance * (1.0 + z.dot(s.P_ * z));
+  search.threshold = best.p.cost - search.rel * best.p.cost - search.abs;
+  if (!(search.abs < kInf)) return false;
+  if (!(search.threshold > 0.0)) return true;  // nothing is better by more than the tolerance
+  const int blocks = static_cast<int>(s.bound_block_radius_.size());
+  for (int r = 0; r < 2 * kCompetitorRuns && !search.capped; r += 2)
+    for (int b = std::max(runs[r], 0); b < std::min(runs[r + 1], blocks) && !search.capped; ++b)
+      search.block(q, b, -kInf);
   return !search.capped;
 }
 

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstddef>
 
@@ -105,6 +106,14 @@ struct BranchAndBound {
   static bool certify(const Projector& s, const Vec7& z, const Table::Query& q,
                       const Table::Scan& scan, Solve& best, int& evaluations, double floor = -kInf,
                       int polished = -1) noexcept;
+
+  // The same search over the table blocks of the runs [runs[0], runs[1]), [runs[2],
+  // runs[3]), ... only, less the window [a, b] (where best is known to be the minimum), with
+  // at most cap evaluations: afterwards no point there costs less than best - (rel best +
+  // abs) unless the cap was hit (returns false).
+  static bool certify_blocks(const Projector& s, const Vec7& z, const Table::Query& q, Solve& best,
+                             int& evaluations, const std::array<int, 2 * kCompetitorRuns>& runs,
+                             int cap, double a, double b) noexcept;
 
   // The status of a point the branch-and-bound found: at an end of a finite maneuver its
   // clamp (floor: project_after's edge, which is not an end), inside it converged.

@@ -37,6 +37,9 @@ using projection::Solve;
 using projection::Table;
 using projection::Tube;
 
+// Evaluations the warm answer's second certificate may spend before it falls back.
+constexpr int kWarmCompetitorCap = 24;
+
 // Cyclic or plain distance between two times.
 double tau_distance(double a, double b, double period, bool periodic) noexcept {
   double d = std::abs(a - b);
@@ -391,7 +394,8 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
   // curve is as close and no second critical point lies on the near part (a check of the
   // table samples beside the answer adds nothing to it: tests/python/test_projection.py,
   // adversarial warm starts).
-  if (accept && !(p.cost <= Tube::far_cost_at(*this, p.tau))) accept = false;
+  // Outside it, the few far parts that limit the tube there are checked against z directly.
+  if (accept && !Tube::certify(*this, z, s, kWarmCompetitorCap, s.evaluations)) accept = false;
 
   // A P that couples yaw with p, v makes the wrapped cost jump where the yaw error crosses
   // +-pi, which the local certificates above do not cover: confirm globally.

@@ -310,19 +310,27 @@ void Projector::bound_intervals() {
   interval_accel_.assign(static_cast<std::size_t>(N), 0.0);
   interval_min_speed_.assign(static_cast<std::size_t>(N), 0.0);
   interval_yaw_rate_.assign(static_cast<std::size_t>(N), 0.0);
+  interval_jerk_.assign(static_cast<std::size_t>(N), 0.0);
   for (int k = 0; k < intervals; ++k) {
-    double v = 0.0, a = 0.0, v_min = kInf, y = 0.0, y_accel = 0.0;
+    double v = 0.0, a = 0.0, v_min = kInf, y = 0.0, y_accel = 0.0, jerk = 0.0;
     const double t0 = Table::sample_tau(*this, k);
+    Vec7 prev_ddz = Vec7::Zero();
     for (int j = 0; j <= sub; ++j) {
       trajectory_.evaluate_state(std::min(t0 + j * step, periodic ? kInf : T), jet);
       const double speed = whiten(jet.dz).norm();
       v = std::max(v, speed);
       v_min = std::min(v_min, speed);
-      a = std::max(a, whiten(jet.ddz).norm());
+      const Vec7 ddz = whiten(jet.ddz);
+      a = std::max(a, ddz.norm());
+      if (j > 0) jerk = std::max(jerk, (ddz - prev_ddz).norm() / step);
+      prev_ddz = ddz;
       y = std::max(y, yaw_scale_ * std::abs(jet.dz(zi::psi)));
       y_accel = std::max(y_accel, yaw_scale_ * std::abs(jet.ddz(zi::psi)));
     }
     a *= 1.25;
+    // The third derivative from the differences of the second (a knot inside makes it large,
+    // never small), with the same 25 % spare.
+    interval_jerk_[static_cast<std::size_t>(k)] = 1.25 * jerk;
     interval_accel_[static_cast<std::size_t>(k)] = a;
     interval_speed_[static_cast<std::size_t>(k)] = v + 0.5 * a * step;
     interval_min_speed_[static_cast<std::size_t>(k)] = std::max(v_min - 0.5 * a * step, 0.0);
@@ -393,12 +401,14 @@ void Projector::bound_blocks() {
   bound_block_speed_.assign(static_cast<std::size_t>(blocks), 0.0);
   bound_block_accel_.assign(static_cast<std::size_t>(blocks), 0.0);
   bound_block_yaw_rate_.assign(static_cast<std::size_t>(blocks), 0.0);
+  bound_block_jerk_.assign(static_cast<std::size_t>(blocks), 0.0);
   for (int k = 0; k < intervals; ++k) {
     const std::size_t b = static_cast<std::size_t>(k / kPruneBlock),
                       kk = static_cast<std::size_t>(k);
     bound_block_speed_[b] = std::max(bound_block_speed_[b], interval_speed_[kk]);
     bound_block_accel_[b] = std::max(bound_block_accel_[b], interval_accel_[kk]);
     bound_block_yaw_rate_[b] = std::max(bound_block_yaw_rate_[b], interval_yaw_rate_[kk]);
+    bound_block_jerk_[b] = std::max(bound_block_jerk_[b], interval_jerk_[kk]);
   }
   bound_group_radius_.resize(static_cast<std::size_t>(groups));
   for (int b = 0; b < blocks; ++b)

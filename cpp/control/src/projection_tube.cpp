@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "branch_and_bound.hpp"
 #include "projection_table.hpp"
 
 namespace manreg {
@@ -65,7 +66,16 @@ std::vector<double> far_bottleneck2(const TubeGrid& grid) {
   return bottleneck2;
 }
 
-std::vector<double> local_radii(const TubeGrid& grid) {
+namespace {
+
+// The local radius at grid sample m (before its own cell slack): the smallest, over the
+// competitor samples j, of the distance a state can have from c(tau_m) with j's cell
+// competing. dropped (or null): samples left out, their cells checked against the query
+// instead (the competitor blocks); a sample kept beside a dropped one competes from |D| / 2
+// alone (a critical point between the two may lie in its cell). per_j (or
+// null): each sample's own bound, for choosing what to drop.
+double radius_at(const TubeGrid& grid, int m, const std::vector<char>* dropped,
+                 std::vector<double>* per_j) {
   const int M = grid.M;
   const bool periodic = grid.periodic;
   const double yaw_scale = grid.yaw_scale;
@@ -76,78 +86,291 @@ std::vector<double> local_radii(const TubeGrid& grid) {
   const std::vector<char>& free_point = grid.free_point;
   const std::vector<double>& cell_slack = grid.cell_slack;
   const double lap = 2.0 * kPi * yaw_scale;
-  std::vector<double> local(static_cast<std::size_t>(M), kInf);
-  // Local tube: every other sample j (in order along the curve, so that the sign of
-  // f = D.u_j can be followed: where it changes between two samples the hyperplanes meet
-  // arbitrarily close to c_m, and only |D| / 2 is left), for the two nearest turns of the
-  // yaw circle.
-  for (int m = 0; m < M; ++m) {
-    const double base_yaw = cum_yaw[static_cast<std::size_t>(m)];
-    const Vec7& um = unit[static_cast<std::size_t>(m)];
-    const bool m_free = free_point[static_cast<std::size_t>(m)] != 0;
-    const double* c[8];
-    double a[8];
-    for (int r = 0; r < 8; ++r) {
-      c[r] = coarse.data() + static_cast<std::size_t>(r) * M;
-      a[r] = c[r][m];
-    }
-    double best = kInf;  // a distance: min over competitors j of sqrt(bound) - slack
-    long prev_k[2] = {0, 0};
-    double prev_f[2] = {0.0, 0.0}, prev_q[2] = {0.0, 0.0};
-    bool have_prev = false;
-    int prev_j = m;
-    for (int step = 1; step < M; ++step) {
-      int j = m + step;
-      double dyaw;
-      if (periodic) {
-        const bool wrapped = j >= M;
-        if (wrapped) j -= M;
-        dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw + (wrapped ? period_yaw : 0.0);
-      } else {
-        if (j >= M) j -= M;  // then 0 .. m - 1: not contiguous with the part after m
-        if (j == 0) have_prev = false;
-        dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw;
-      }
-      const Vec7& uj = unit[static_cast<std::size_t>(j)];
-      const bool j_free = free_point[static_cast<std::size_t>(j)] != 0;
-      double d2 = 0.0, cj = 0.0;
-      for (int r = 0; r < 6; ++r) {
-        const double d = c[r][j] - a[r];
-        d2 += d * d;
-        cj += d * uj(r);
-      }
-      const double y = yaw_scale * dyaw + (c[6][j] - a[6]);
-      const double x = y / lap;
-      const long k0 = static_cast<long>(x + (x >= 0.0 ? 0.5 : -0.5));
-      const long ks[2] = {k0, k0 + (y - static_cast<double>(k0) * lap > 0.0 ? 1 : -1)};
-      const double cos_mj = um.dot(uj);
-      const double denom = m_free ? 1.0 : std::max(1.0 - cos_mj * cos_mj, 1e-300);
-      double f[2], q[2];
-      for (int n = 0; n < 2; ++n) {
-        const double yk = y - static_cast<double>(ks[n]) * lap;
-        q[n] = 0.25 * (d2 + yk * yk);
-        f[n] = cj + yk * uj(6);
-        double bound = j_free ? q[n] : std::max(q[n], f[n] * f[n] / denom);
-        double slack_j = cell_slack[static_cast<std::size_t>(j)];
-        if (have_prev && !j_free)
-          for (int o = 0; o < 2; ++o)
-            if (prev_k[o] == ks[n] && prev_f[o] * f[n] <= 0.0) {
-              bound = std::min(q[n], prev_q[o]);
-              slack_j = std::max(slack_j, cell_slack[static_cast<std::size_t>(prev_j)]);
-            }
-        best = std::min(best, std::sqrt(bound) - slack_j);
-      }
-      for (int n = 0; n < 2; ++n) {
-        prev_k[n] = ks[n];
-        prev_f[n] = j_free ? 0.0 : f[n];  // a free point restarts the sign
-        prev_q[n] = q[n];
-      }
-      have_prev = !j_free;
-      prev_j = j;
-    }
-    local[static_cast<std::size_t>(m)] = best - cell_slack[static_cast<std::size_t>(m)];
+  // Every other sample j (in order along the curve, so that the sign of f = D.u_j can be
+  // followed: where it changes between two samples the hyperplanes meet arbitrarily close
+  // to c_m, and only |D| / 2 is left), for the two nearest turns of the yaw circle.
+  const double base_yaw = cum_yaw[static_cast<std::size_t>(m)];
+  const Vec7& um = unit[static_cast<std::size_t>(m)];
+  const bool m_free = free_point[static_cast<std::size_t>(m)] != 0;
+  const double* c[8];
+  double a[8];
+  for (int r = 0; r < 8; ++r) {
+    c[r] = coarse.data() + static_cast<std::size_t>(r) * M;
+    a[r] = c[r][m];
   }
+  double best = kInf;  // a distance: min over competitors j of sqrt(bound) - slack
+  long prev_k[2] = {0, 0};
+  double prev_f[2] = {0.0, 0.0}, prev_q[2] = {0.0, 0.0};
+  bool have_prev = false, after_drop = false;
+  int prev_j = m;
+  for (int step = 1; step < M; ++step) {
+    int j = m + step;
+    double dyaw;
+    if (periodic) {
+      const bool wrapped = j >= M;
+      if (wrapped) j -= M;
+      dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw + (wrapped ? period_yaw : 0.0);
+    } else {
+      if (j >= M) j -= M;  // then 0 .. m - 1: not contiguous with the part after m
+      if (j == 0) have_prev = after_drop = false;
+      dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw;
+    }
+    if (dropped != nullptr && (*dropped)[static_cast<std::size_t>(j)] != 0) {
+      have_prev = false;
+      after_drop = true;
+      continue;
+    }
+    // A neighbour along the curve dropped: the hyperplane bound does not cover the part of
+    // this cell towards it either.
+    const int after = periodic ? (j + 1 == M ? 0 : j + 1) : j + 1;
+    const bool before_drop = dropped != nullptr && after < M && after != m &&
+                             (*dropped)[static_cast<std::size_t>(after)] != 0;
+    const Vec7& uj = unit[static_cast<std::size_t>(j)];
+    const bool j_free = free_point[static_cast<std::size_t>(j)] != 0;
+    double d2 = 0.0, cj = 0.0;
+    for (int r = 0; r < 6; ++r) {
+      const double d = c[r][j] - a[r];
+      d2 += d * d;
+      cj += d * uj(r);
+    }
+    const double y = yaw_scale * dyaw + (c[6][j] - a[6]);
+    const double x = y / lap;
+    const long k0 = static_cast<long>(x + (x >= 0.0 ? 0.5 : -0.5));
+    const long ks[2] = {k0, k0 + (y - static_cast<double>(k0) * lap > 0.0 ? 1 : -1)};
+    const double cos_mj = um.dot(uj);
+    const double denom = m_free ? 1.0 : std::max(1.0 - cos_mj * cos_mj, 1e-300);
+    double f[2], q[2], own = kInf;
+    for (int n = 0; n < 2; ++n) {
+      const double yk = y - static_cast<double>(ks[n]) * lap;
+      q[n] = 0.25 * (d2 + yk * yk);
+      f[n] = cj + yk * uj(6);
+      double bound =
+          j_free || after_drop || before_drop ? q[n] : std::max(q[n], f[n] * f[n] / denom);
+      double slack_j = cell_slack[static_cast<std::size_t>(j)];
+      if (have_prev && !j_free)
+        for (int o = 0; o < 2; ++o)
+          if (prev_k[o] == ks[n] && prev_f[o] * f[n] <= 0.0) {
+            bound = std::min(q[n], prev_q[o]);
+            slack_j = std::max(slack_j, cell_slack[static_cast<std::size_t>(prev_j)]);
+          }
+      own = std::min(own, std::sqrt(bound) - slack_j);
+    }
+    best = std::min(best, own);
+    if (per_j != nullptr) (*per_j)[static_cast<std::size_t>(j)] = own;
+    for (int n = 0; n < 2; ++n) {
+      prev_k[n] = ks[n];
+      prev_f[n] = j_free ? 0.0 : f[n];  // a free point restarts the sign
+      prev_q[n] = q[n];
+    }
+    have_prev = !j_free;
+    after_drop = false;
+    prev_j = j;
+  }
+  return best;
+}
+
+}  // namespace
+
+std::vector<double> local_radii(const TubeGrid& grid) {
+  std::vector<double> local(static_cast<std::size_t>(grid.M), kInf);
+  for (int m = 0; m < grid.M; ++m)
+    local[static_cast<std::size_t>(m)] =
+        radius_at(grid, m, nullptr, nullptr) - grid.cell_slack[static_cast<std::size_t>(m)];
   return local;
+}
+
+CompetitorTube competitor_radii(const TubeGrid& grid, const std::vector<double>& local) {
+  const int M = grid.M, N = grid.table_size, stride = grid.stride;
+  const bool periodic = grid.periodic;
+  const int intervals = periodic ? N : N - 1;
+  const int blocks = (N + kPruneBlock - 1) / kPruneBlock;
+  CompetitorTube out;
+  out.radius = local;
+  out.runs.assign(static_cast<std::size_t>(M), CompetitorRuns{});
+  // A grid cell's table intervals: [first, first + count), cyclic for a periodic curve.
+  const int reach = (stride + 1) / 2;
+  auto cell = [&](int j, int& first, int& count) {
+    const int i = j * stride;
+    const bool last = !periodic && j == M - 1 && stride > 1;
+    first = i - (last ? stride : reach);
+    count = 2 * (last ? stride : reach);
+    if (!periodic) {
+      const int end = std::min(first + count, intervals);
+      first = std::max(first, 0);
+      count = std::max(end - first, 0);
+    }
+  };
+  auto block_of = [&](int k) { return (periodic ? ((k % N) + N) % N : k) / kPruneBlock; };
+  // Cells of more than a block's intervals are never inside a few blocks: nothing to drop.
+  if (2 * reach > kCompetitorBlocks * kPruneBlock || blocks < 4) return out;
+  std::vector<double> per_j(static_cast<std::size_t>(M));
+  std::vector<char> dropped(static_cast<std::size_t>(M));
+  std::vector<char> in_set(static_cast<std::size_t>(blocks));
+  for (int m = 0; m < M; ++m) {
+    std::fill(per_j.begin(), per_j.end(), kInf);
+    radius_at(grid, m, nullptr, &per_j);
+    std::fill(dropped.begin(), dropped.end(), 0);
+    std::fill(in_set.begin(), in_set.end(), 0);
+    // The blocks beside the answer's own are its near part: the tube must cover them.
+    const int own = block_of(m * stride);
+    auto near_own = [&](int b) {
+      int d = std::abs(b - own);
+      if (periodic) d = std::min(d, blocks - d);
+      return d <= 1;
+    };
+    CompetitorRuns runs;
+    int chosen = 0, chosen_blocks[kCompetitorBlocks];
+    // Greedy: drop the cell that limits the radius, with the blocks holding it, while the
+    // set stays small (at most kCompetitorBlocks blocks in kCompetitorRuns runs).
+    while (chosen < kCompetitorBlocks) {
+      int worst = -1;
+      for (int j = 0; j < M; ++j)
+        if (!dropped[static_cast<std::size_t>(j)] &&
+            (worst < 0 ||
+             per_j[static_cast<std::size_t>(j)] < per_j[static_cast<std::size_t>(worst)]))
+          worst = j;
+      if (worst < 0 || !std::isfinite(per_j[static_cast<std::size_t>(worst)])) break;
+      int first, count;
+      cell(worst, first, count);
+      if (count <= 0) break;
+      // Its blocks, and a block between one of them and the set (one run, not two).
+      int want[6], n_want = 0;
+      auto wish = [&](int b) {
+        if (b < 0 || b >= blocks || in_set[static_cast<std::size_t>(b)]) return;
+        for (int t = 0; t < n_want; ++t)
+          if (want[t] == b) return;
+        want[n_want++] = b;
+      };
+      const int b0 = block_of(first), b1 = block_of(first + count - 1);
+      wish(b0);
+      wish(b1);
+      for (int b : {b0, b1}) {
+        if (b >= 2 && in_set[static_cast<std::size_t>(b - 2)]) wish(b - 1);
+        if (b + 2 < blocks && in_set[static_cast<std::size_t>(b + 2)]) wish(b + 1);
+      }
+      bool ok = chosen + n_want <= kCompetitorBlocks;
+      for (int t = 0; t < n_want && ok; ++t) ok = !kKeepOwn || !near_own(want[t]);
+      if (!ok) break;
+      // The set's runs of consecutive blocks, at most kCompetitorRuns of them.
+      int members[kCompetitorBlocks + 6], n_members = 0;
+      for (int t = 0; t < chosen; ++t) members[n_members++] = chosen_blocks[t];
+      for (int t = 0; t < n_want; ++t) members[n_members++] = want[t];
+      std::sort(members, members + n_members);
+      CompetitorRuns next;
+      int n_runs = 0;
+      for (int t = 0; t < n_members && ok; ++t) {
+        if (n_runs > 0 && members[t] == next.end[n_runs - 1]) {
+          ++next.end[n_runs - 1];
+        } else if (n_runs < kCompetitorRuns) {
+          next.begin[n_runs] = members[t];
+          next.end[n_runs] = members[t] + 1;
+          ++n_runs;
+        } else {
+          ok = false;
+        }
+      }
+      if (!ok) break;
+      runs = next;
+      for (int t = 0; t < n_want; ++t) {
+        in_set[static_cast<std::size_t>(want[t])] = 1;
+        chosen_blocks[chosen++] = want[t];
+      }
+      // Every cell now inside the set is dropped (at least the one that limited).
+      for (int r = 0; r < kCompetitorRuns; ++r)
+        for (int b = runs.begin[r]; b < runs.end[r]; ++b) {
+          const int j_lo = std::max(0, (b * kPruneBlock) / stride - 1);
+          const int j_hi = std::min(M - 1, ((b + 1) * kPruneBlock) / stride + 1);
+          for (int j = j_lo; j <= j_hi; ++j) {
+            int f, n;
+            cell(j, f, n);
+            bool inside = n > 0;
+            for (int k = f; k < f + n && inside; k += kPruneBlock)
+              inside = in_set[static_cast<std::size_t>(block_of(k))] != 0;
+            inside = inside && in_set[static_cast<std::size_t>(block_of(f + n - 1))] != 0;
+            if (inside) dropped[static_cast<std::size_t>(j)] = 1;
+          }
+        }
+      if (!dropped[static_cast<std::size_t>(worst)]) break;  // cannot happen: its blocks are in
+      // The bounds again: a cell kept beside a dropped one competes from |D| / 2.
+      std::fill(per_j.begin(), per_j.end(), kInf);
+      radius_at(grid, m, &dropped, &per_j);
+    }
+    if (chosen == 0) continue;
+    const double r2 =
+        radius_at(grid, m, &dropped, nullptr) - grid.cell_slack[static_cast<std::size_t>(m)];
+    if (!(r2 > local[static_cast<std::size_t>(m)])) continue;
+    out.radius[static_cast<std::size_t>(m)] = r2;
+    out.runs[static_cast<std::size_t>(m)] = runs;
+  }
+  return out;
+}
+
+void Tube::window(const Projector& s, const Solve& r, double& a, double& b) noexcept {
+  const Point& p = r.p;
+  a = b = p.tau;
+  const bool periodic = s.trajectory_.periodic();
+  const double T = s.trajectory_.duration();
+  // A critical point, or an end with the cost falling into it.
+  const bool minimum = r.status == ProjectionStatus::converged ||
+                       (r.status == ProjectionStatus::clamped_start && p.g >= 0.0) ||
+                       (r.status == ProjectionStatus::clamped_end && p.g <= 0.0);
+  if (!minimum || !(p.H > 0.0) || !(p.cost >= 0.0)) return;
+  double tau = p.tau;
+  if (periodic) tau -= T * std::floor(tau * s.inverse_duration_);
+  if (!(tau >= 0.0 && tau <= T)) return;
+  const int N = s.table_size_;
+  const int intervals = periodic ? N : N - 1;
+  const int blocks = static_cast<int>(s.bound_block_radius_.size());
+  const int k = std::min(std::max(static_cast<int>(tau / s.spacing_), 0), intervals - 1);
+  const int own = k / kPruneBlock;
+  // Bounds over the answer's block and its two neighbours, which the window stays inside.
+  const int b0 = std::max(own - 1, 0), b1 = std::min(own + 1, blocks - 1);
+  double L = 0.0, A = 0.0, J = 0.0;
+  for (int i = b0; i <= b1; ++i) {
+    L = std::max(L, s.bound_block_speed_[static_cast<std::size_t>(i)]);
+    A = std::max(A, s.bound_block_accel_[static_cast<std::size_t>(i)]);
+    J = std::max(J, s.bound_block_jerk_[static_cast<std::size_t>(i)]);
+  }
+  const double lo = Table::sample_tau(s, b0 * kPruneBlock);
+  const double hi = std::min(Table::sample_tau(s, std::min((b1 + 1) * kPruneBlock, intervals)), T);
+  // g' = H = |z_d'|^2 - e.z_d'' (P inner products) moves at |dH/dt| = |3 z_d'.z_d'' -
+  // e.z_d^(3)| <= D(u) = 3 L A + (sqrt(cost) + L u) J at u = |t - tau| (|e| grows at most
+  // by L u). From g(tau) = 0 (or of the sign that falls into an end), the cost at t is at
+  // least cost + H u^2 - D u^3 / 3: no lower while D(u) u <= 3 H.
+  const double B = 3.0 * L * A + std::sqrt(p.cost) * J;
+  const double disc = B * B + 12.0 * L * J * p.H;
+  double w = B > 0.0 ? 6.0 * p.H / (B + std::sqrt(disc)) : kInf;
+  w *= 1.0 - 1e-6;
+  // No yaw wrap inside: the wrapped yaw error stays below pi.
+  if (s.max_yaw_rate_ > 0.0) w = std::min(w, 0.99 * (kPi - std::abs(p.ey)) / s.max_yaw_rate_);
+  // No knot inside (the cost may jump there).
+  if (!s.knots_.empty()) {
+    auto it = std::lower_bound(s.knots_.begin(), s.knots_.end(), tau);
+    if (it != s.knots_.end()) w = std::min(w, *it - tau);
+    if (it != s.knots_.begin()) w = std::min(w, tau - *(it - 1));
+  }
+  if (!(w > 0.0)) return;
+  a = std::max(tau - w, lo);
+  b = std::min(tau + w, hi);
+}
+
+bool Tube::certify(const Projector& s, const Vec7& z, const Solve& r, int cap,
+                   int& evaluations) noexcept {
+  const Point& p = r.p;
+  if (s.far_cost_.empty()) return true;
+  const std::size_t k = cell(s, p.tau);
+  if (p.cost <= s.far_cost_[k]) return true;
+  // The competitor blocks' bounds use the triangle inequality: P without yaw coupling only.
+  const auto& runs = s.competitor_blocks_[k];
+  if (s.yaw_coupled_ || !(p.cost <= s.competitor_cost_[k])) return false;
+  if (runs[0] == runs[1]) return false;  // none (the first run is filled first)
+  double a, b;
+  window(s, r, a, b);
+  Solve best;
+  best.p = p;
+  const bool searched = BranchAndBound::certify_blocks(s, z, Table::prepare(s, z), best,
+                                                       evaluations, runs, cap, a, b);
+  return searched && !(best.p.cost < p.cost);
 }
 
 }  // namespace projection
@@ -244,6 +467,7 @@ projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
   }
   projection::TubeGrid grid;
   grid.M = M;
+  grid.table_size = N;
   grid.stride = stride;
   grid.periodic = periodic;
   grid.yaw_scale = yaw_scale_;
@@ -268,13 +492,25 @@ void Projector::build_tube(const projection::SampleJets& jets) {
   // Curve points lie within max_speed * grid / 2 of a grid sample (up to a whole grid step
   // before the end of a finite maneuver when the grid is coarser than the table).
   const double slack = (!periodic && stride > 1 ? 1.5 : 1.0) * far_spacing_ * max_speed_;
+  const projection::CompetitorTube competitors = projection::competitor_radii(grid, local);
   far_cost_.assign(static_cast<std::size_t>(M), kInf);
+  competitor_cost_.assign(static_cast<std::size_t>(M), kInf);
+  competitor_blocks_.assign(static_cast<std::size_t>(M), {});
   double min_bottleneck = kInf;
   for (int m = 0; m < M; ++m) {
     const double b = std::sqrt(bottleneck2[static_cast<std::size_t>(m)]);
     if (std::isfinite(b)) min_bottleneck = std::min(min_bottleneck, std::max(b - slack, 0.0));
     const double r = std::max(local[static_cast<std::size_t>(m)], 0.0);
     far_cost_[static_cast<std::size_t>(m)] = std::isfinite(r) ? r * r : kInf;
+    const double r2 = std::max(competitors.radius[static_cast<std::size_t>(m)], 0.0);
+    competitor_cost_[static_cast<std::size_t>(m)] = std::isfinite(r2) ? r2 * r2 : kInf;
+    const projection::CompetitorRuns& runs = competitors.runs[static_cast<std::size_t>(m)];
+    for (int r = 0; r < projection::kCompetitorRuns; ++r) {
+      competitor_blocks_[static_cast<std::size_t>(m)][static_cast<std::size_t>(2 * r)] =
+          runs.begin[r];
+      competitor_blocks_[static_cast<std::size_t>(m)][static_cast<std::size_t>(2 * r + 1)] =
+          runs.end[r];
+    }
   }
   tube_.rho_local = rho;
   tube_.bottleneck = min_bottleneck;

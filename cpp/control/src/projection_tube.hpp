@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "manreg/projection.hpp"
+#include "newton_1d.hpp"
 #include "projection_table.hpp"
 
 namespace manreg::projection {
@@ -19,6 +20,7 @@ inline constexpr int kMaxFarSamples = 512;
 struct TubeGrid {
   int M = 0;       // grid samples
   int stride = 1;  // table samples per grid step
+  int table_size = 0;
   bool periodic = false;
   double yaw_scale = 1.0;          // s = sqrt(P_psipsi)
   std::vector<double> coarse;      // 8 rows of M: the table's rows at the grid samples
@@ -38,12 +40,25 @@ std::vector<double> far_bottleneck2(const TubeGrid& grid);
 // minimizer, its cell slack taken off (negative: none).
 std::vector<double> local_radii(const TubeGrid& grid);
 
+// The second certificate: where the tube is limited by a few far parts of the curve, those
+// parts' table blocks (at most kCompetitorBlocks, in kCompetitorRuns runs of consecutive
+// blocks; begin == end: none) are checked against the query by the branch-and-bound's
+// bounds, and the radius without them is the larger competitor radius.
+inline constexpr int kCompetitorBlocks = 16;
+inline constexpr bool kKeepOwn = false;
+struct CompetitorRuns {
+  int begin[kCompetitorRuns] = {}, end[kCompetitorRuns] = {};
+};
+struct CompetitorTube {
+  std::vector<double> radius;  // per grid sample, as local_radii's (negative: none)
+  std::vector<CompetitorRuns> runs;
+};
+CompetitorTube competitor_radii(const TubeGrid& grid, const std::vector<double>& local);
+
 struct Tube {
-  // The local tube's cost bound at tau: a warm answer there with a lower cost is the unique
-  // minimizer.
-  static double far_cost_at(const Projector& s, double tau) noexcept {
+  // The grid sample of tau.
+  static std::size_t cell(const Projector& s, double tau) noexcept {
     const int M = static_cast<int>(s.far_cost_.size());
-    if (M == 0) return kInf;
     const double T = s.trajectory_.duration();
     if (s.trajectory_.periodic()) tau -= T * std::floor(tau * s.inverse_duration_);
     long k = static_cast<long>(tau * s.inverse_far_spacing_ + 0.5);  // tau >= 0 here
@@ -53,8 +68,32 @@ struct Tube {
     } else {
       k = std::min<long>(std::max<long>(k, 0), M - 1);
     }
-    return s.far_cost_[static_cast<std::size_t>(k)];
+    return static_cast<std::size_t>(k);
   }
+
+  // The local tube's cost bound at tau: a warm answer there with a lower cost is the unique
+  // minimizer.
+  static double far_cost_at(const Projector& s, double tau) noexcept {
+    if (s.far_cost_.empty()) return kInf;
+    return s.far_cost_[cell(s, tau)];
+  }
+  // The competitor tube's bound at tau (at least far_cost_at's).
+  static double competitor_cost_at(const Projector& s, double tau) noexcept {
+    if (s.competitor_cost_.empty()) return kInf;
+    return s.competitor_cost_[cell(s, tau)];
+  }
+
+  // Is the strict local minimum r (a warm answer, P without yaw coupling) the global one?
+  // Inside the local tube it is; inside the competitor tube it is when the competitor blocks
+  // hold no point better than it by more than the search's tolerance (their bounds, and at
+  // most `cap` evaluations to refine them; false if the cap is hit or a better point found).
+  static bool certify(const Projector& s, const Vec7& z, const Solve& r, int cap,
+                      int& evaluations) noexcept;
+
+  // [a, b] (table times) around the answer r where no point costs less than r (a == b:
+  // none): from r's curvature H and bounds on the speed, acceleration and third derivative
+  // of the curve, without a knot or the yaw wrap inside.
+  static void window(const Projector& s, const Solve& r, double& a, double& b) noexcept;
 };
 
 }  // namespace manreg::projection

@@ -2,6 +2,7 @@
 // a precomputed table of whitened samples plus safeguarded Newton refinement.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <limits>
 #include <vector>
@@ -19,6 +20,7 @@ struct BranchAndBound;
 struct Tube;
 struct SampleJets;
 struct TubeGrid;
+inline constexpr int kCompetitorRuns = 4;  // runs of competitor blocks per tube cell
 }  // namespace projection
 
 enum class ProjectionStatus : std::uint8_t {
@@ -159,18 +161,27 @@ class Projector {
   // ... and a lower bound on ||z_d'||_P and an upper bound on s |psi_d'| (the whitened yaw
   // rate alone) across it: the branch-and-bound's convexity and yaw-kink tests.
   std::vector<double> interval_min_speed_, interval_yaw_rate_;
+  // ... and a bound on ||z_d'''||_P: the warm certificate's convexity window.
+  std::vector<double> interval_jerk_;
   double max_yaw_rate_ = 0.0;  // rad/s, bound on |psi_d'|
   // Branch-and-bound blocks (kPruneBlock intervals) and groups (kPruneGroup blocks): every
   // curve point of the span lies within this lattice distance (whitened, yaw modulo a turn)
   // of the span's anchor sample (its middle one), jumps at knots included.
   // The pruned scan uses the same radii.
   std::vector<double> bound_block_radius_, bound_group_radius_;
-  // The largest interval_speed_, interval_accel_, interval_yaw_rate_ of each block.
-  std::vector<double> bound_block_speed_, bound_block_accel_, bound_block_yaw_rate_;
+  // The largest interval_speed_, interval_accel_, interval_yaw_rate_, interval_jerk_ of each
+  // block.
+  std::vector<double> bound_block_speed_, bound_block_accel_, bound_block_yaw_rate_,
+      bound_block_jerk_;
   // Local tube: at tau near k * far_spacing_, a warm answer with cost below far_cost_[k] is
   // the unique minimizer (no far part as close: local bottleneck / 2; no second critical
   // point on the near part: where normal hyperplanes meet).
   std::vector<double> far_cost_;
+  // The second certificate (projection_tube.hpp): with the few table blocks
+  // competitor_blocks_[k] (runs [begin, end) of block indices, in pairs) checked against the
+  // query, a warm answer with cost below competitor_cost_[k] is the unique minimizer.
+  std::vector<double> competitor_cost_;
+  std::vector<std::array<int, 2 * projection::kCompetitorRuns>> competitor_blocks_;
   double far_spacing_ = 0.0;
   double inverse_far_spacing_ = 0.0, inverse_duration_ = 0.0;  // multiplications in far_cost_at
   // Piece boundaries where the state jumps (periodic: with 0 and T). Real data jumps there by
