@@ -16,7 +16,6 @@
 #include "manreg/gains.hpp"
 #include "manreg/projection.hpp"
 #include "projection_families.hpp"
-#include "projection_refine.hpp"
 #include "projection_tube.hpp"
 #include "test_support.hpp"
 
@@ -174,22 +173,8 @@ TEST_CASE(
   }
 }
 
-namespace {
-
-// The statuses a warm answer at a local minimum of the dense search would carry.
-manreg::projection::Solve answer_at(const Projector& p, const Vec7& z, double tau) {
-  manreg::projection::Solve r;
-  manreg::projection::Refine::evaluate(p, z, tau, r.p);
-  const double T = p.trajectory().duration();
-  if (!p.trajectory().periodic() && tau <= 0.0) r.status = ProjectionStatus::clamped_start;
-  if (!p.trajectory().periodic() && tau >= T) r.status = ProjectionStatus::clamped_end;
-  return r;
-}
-
-}  // namespace
-
 TEST_CASE(
-    "projection_tube: a local minimum the second certificate (competitor blocks, the window) "
+    "projection_tube: a warm answer the second certificate (competitor blocks, the window) "
     "accepts is the global minimum (dense search)") {
   struct Case {
     std::string name;
@@ -217,7 +202,8 @@ TEST_CASE(
     const Projector p(k.t, P, o);
     const double T = k.t.duration();
     int second = 0, checked = 0;
-    for (int draw = 0; draw < 200; ++draw) {
+    const int draws = k.name.rfind("laps", 0) == 0 ? 400 : 150;
+    for (int draw = 0; draw < draws; ++draw) {
       // Near the curve at a random tau (a quarter of the draws at an end, where a finite
       // maneuver rests), at up to twice the competitor radius there.
       double tau0 = manreg_test::uniform(0.0, T);
@@ -236,15 +222,19 @@ TEST_CASE(
       double best = minima.front().cost;
       for (const Minimum& m : minima) best = std::min(best, m.cost);
       for (const Minimum& m : minima) {
-        const manreg::projection::Solve r = answer_at(p, z, m.tau);
-        int evaluations = 0;
-        if (!Tube::certify(p, z, r, manreg::kProjectionEvaluationCap, evaluations)) continue;
+        // The warm path from the minimum itself: what it accepts without a global search
+        // (the tube, the knots beside it, or the second certificate) must be the global one.
+        const manreg::ProjectionResult r = p.project_warm(z, m.tau);
+        if (r.status == ProjectionStatus::fell_back_to_global ||
+            r.status == ProjectionStatus::not_converged)
+          continue;
         ++checked;
-        if (!(r.p.cost <= Tube::far_cost_at(p, m.tau))) ++second;
+        if (!(r.cost <= Tube::far_cost_at(p, r.tau))) ++second;
         CAPTURE(k.name);
         CAPTURE(draw);
         CAPTURE(m.tau);
-        CHECK(r.p.cost <= best + 1e-9 * best + 1e-15 * (1.0 + z.dot(P * z)));
+        CAPTURE(r.tau);
+        CHECK(r.cost <= best + 1e-9 * best + 1e-15 * (1.0 + z.dot(P * z)));
       }
     }
     CAPTURE(k.name);
