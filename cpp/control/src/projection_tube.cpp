@@ -71,8 +71,9 @@ namespace {
 // The local radius at grid sample m (before its own cell slack): the smallest, over the
 // competitor samples j, of the distance a state can have from c(tau_m) with j's cell
 // competing. dropped (or null): samples left out, their cells checked against the query
-// instead (the competitor blocks); a sample kept beside a dropped one competes from |D| / 2
-// alone (a critical point between the two may lie in its cell). per_j (or
+// instead (the competitor blocks); where the sign of f changes between a kept sample and a
+// dropped one, the kept one competes from |D| / 2 (the critical point between them may lie
+// in its cell). per_j (or
 // null): each sample's own bound, for choosing what to drop.
 double radius_at(const TubeGrid& grid, int m, const std::vector<char>* dropped,
                  std::vector<double>* per_j) {
@@ -101,7 +102,7 @@ double radius_at(const TubeGrid& grid, int m, const std::vector<char>* dropped,
   double best = kInf;  // a distance: min over competitors j of sqrt(bound) - slack
   long prev_k[2] = {0, 0};
   double prev_f[2] = {0.0, 0.0}, prev_q[2] = {0.0, 0.0};
-  bool have_prev = false, after_drop = false;
+  bool have_prev = false, prev_dropped = false;
   int prev_j = m;
   for (int step = 1; step < M; ++step) {
     int j = m + step;
@@ -112,19 +113,10 @@ double radius_at(const TubeGrid& grid, int m, const std::vector<char>* dropped,
       dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw + (wrapped ? period_yaw : 0.0);
     } else {
       if (j >= M) j -= M;  // then 0 .. m - 1: not contiguous with the part after m
-      if (j == 0) have_prev = after_drop = false;
+      if (j == 0) have_prev = false;
       dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw;
     }
-    if (dropped != nullptr && (*dropped)[static_cast<std::size_t>(j)] != 0) {
-      have_prev = false;
-      after_drop = true;
-      continue;
-    }
-    // A neighbour along the curve dropped: the hyperplane bound does not cover the part of
-    // this cell towards it either.
-    const int after = periodic ? (j + 1 == M ? 0 : j + 1) : j + 1;
-    const bool before_drop = dropped != nullptr && after < M && after != m &&
-                             (*dropped)[static_cast<std::size_t>(after)] != 0;
+    const bool j_dropped = dropped != nullptr && (*dropped)[static_cast<std::size_t>(j)] != 0;
     const Vec7& uj = unit[static_cast<std::size_t>(j)];
     const bool j_free = free_point[static_cast<std::size_t>(j)] != 0;
     double d2 = 0.0, cj = 0.0;
@@ -144,26 +136,42 @@ double radius_at(const TubeGrid& grid, int m, const std::vector<char>* dropped,
       const double yk = y - static_cast<double>(ks[n]) * lap;
       q[n] = 0.25 * (d2 + yk * yk);
       f[n] = cj + yk * uj(6);
-      double bound =
-          j_free || after_drop || before_drop ? q[n] : std::max(q[n], f[n] * f[n] / denom);
+      // A sign change between a kept and a dropped sample: the critical point between them
+      // lies in one of their cells; the dropped one's is checked against the query, the
+      // kept one's competes from its own |D| / 2.
+      if (j_dropped) {
+        if (have_prev && !prev_dropped && !j_free)
+          for (int o = 0; o < 2; ++o)
+            if (prev_k[o] == ks[n] && prev_f[o] * f[n] <= 0.0)
+              best = std::min(best,
+                              std::sqrt(prev_q[o]) - cell_slack[static_cast<std::size_t>(prev_j)]);
+        continue;
+      }
+      double bound = j_free ? q[n] : std::max(q[n], f[n] * f[n] / denom);
       double slack_j = cell_slack[static_cast<std::size_t>(j)];
       if (have_prev && !j_free)
         for (int o = 0; o < 2; ++o)
           if (prev_k[o] == ks[n] && prev_f[o] * f[n] <= 0.0) {
-            bound = std::min(q[n], prev_q[o]);
-            slack_j = std::max(slack_j, cell_slack[static_cast<std::size_t>(prev_j)]);
+            if (prev_dropped) {
+              bound = std::min(bound, q[n]);
+            } else {
+              bound = std::min(q[n], prev_q[o]);
+              slack_j = std::max(slack_j, cell_slack[static_cast<std::size_t>(prev_j)]);
+            }
           }
       own = std::min(own, std::sqrt(bound) - slack_j);
     }
-    best = std::min(best, own);
-    if (per_j != nullptr) (*per_j)[static_cast<std::size_t>(j)] = own;
+    if (!j_dropped) {
+      best = std::min(best, own);
+      if (per_j != nullptr) (*per_j)[static_cast<std::size_t>(j)] = own;
+    }
     for (int n = 0; n < 2; ++n) {
       prev_k[n] = ks[n];
       prev_f[n] = j_free ? 0.0 : f[n];  // a free point restarts the sign
       prev_q[n] = q[n];
     }
     have_prev = !j_free;
-    after_drop = false;
+    prev_dropped = j_dropped;
     prev_j = j;
   }
   return best;
@@ -291,7 +299,7 @@ CompetitorTube competitor_radii(const TubeGrid& grid, const std::vector<double>&
           }
         }
       if (!dropped[static_cast<std::size_t>(worst)]) break;  // cannot happen: its blocks are in
-      // The bounds again: a cell kept beside a dropped one competes from |D| / 2.
+      // The bounds again, with the cells beside the dropped ones.
       std::fill(per_j.begin(), per_j.end(), kInf);
       radius_at(grid, m, &dropped, &per_j);
     }
