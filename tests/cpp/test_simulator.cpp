@@ -717,6 +717,64 @@ TEST_CASE("the undisturbed step and the disturbed one agree where the disturbanc
   }
 }
 
+TEST_CASE("normal generator: the ziggurat's strips close and its draws are N(0, 1)") {
+  const NormalRng::Ziggurat& z = NormalRng::ziggurat();
+  const int layers = NormalRng::kZigguratLayers;
+  // Equal strips: the top one, [0, x[N-1]] x [f(x[N-1]), 1], has the area of the others too.
+  CHECK(z.x[layers - 1] * (1.0 - z.f[layers - 1]) == doctest::Approx(z.area).epsilon(1e-9));
+  // They cover the half bell (area sqrt(pi / 2)) with about 1 % to spare.
+  CHECK(z.area * layers > std::sqrt(0.5 * kPi));
+  CHECK(z.area * layers < 1.02 * std::sqrt(0.5 * kPi));
+  for (int i = 1; i < layers; ++i) REQUIRE(z.x[i + 1] < z.x[i]);
+
+  NormalRng rng(20260);
+  const long n = 4000000;
+  // Moments, and the empirical CDF on a grid against Phi(x) = erfc(-x / sqrt 2) / 2: the
+  // largest gap is a Kolmogorov-Smirnov statistic restricted to the grid.
+  const double lo = -6.0, width = 0.01;
+  std::vector<long> bins(1200, 0);
+  long below = 0, above = 0, beyond_r = 0;
+  double m1 = 0, m2 = 0, m3 = 0, m4 = 0;
+  for (long k = 0; k < n; ++k) {
+    const double x = rng.normal();
+    m1 += x, m2 += x * x, m3 += x * x * x, m4 += x * x * x * x;
+    const long b = static_cast<long>(std::floor((x - lo) / width));
+    if (b < 0) {
+      ++below;
+    } else if (b >= static_cast<long>(bins.size())) {
+      ++above;
+    } else {
+      ++bins[static_cast<std::size_t>(b)];
+    }
+    if (std::abs(x) >= NormalRng::kZigguratR) ++beyond_r;
+  }
+  m1 /= n, m2 /= n, m3 /= n, m4 /= n;
+  const double sd = 1.0 / std::sqrt(static_cast<double>(n));
+  CHECK(std::abs(m1) < 5.0 * sd);
+  CHECK(std::abs(m2 - 1.0) < 5.0 * std::sqrt(2.0) * sd);
+  CHECK(std::abs(m3) < 5.0 * std::sqrt(15.0) * sd);
+  CHECK(std::abs(m4 - 3.0) < 5.0 * std::sqrt(96.0) * sd);
+  auto phi = [](double x) { return 0.5 * std::erfc(-x / std::sqrt(2.0)); };
+  double gap = 0.0;
+  long cumulative = below;
+  for (std::size_t b = 0; b < bins.size(); ++b) {
+    cumulative += bins[b];
+    const double x = lo + width * static_cast<double>(b + 1);
+    gap = std::max(gap, std::abs(static_cast<double>(cumulative) / n - phi(x)));
+  }
+  CHECK(gap < 1.63 * sd);  // the KS bound at the 1 % level
+  CHECK(below + above < 20);  // P(|x| > 6) = 2e-9
+  // The tail (2.6e-4 of the draws, sampled apart from the strips): its mass within 5 sigma.
+  const double tail = 2.0 * phi(-NormalRng::kZigguratR) * n;
+  CHECK(std::abs(static_cast<double>(beyond_r) - tail) < 5.0 * std::sqrt(tail));
+  // Far in the tail: P(|x| > 4.5) = 6.8e-6.
+  NormalRng again(7);
+  long far = 0;
+  for (long k = 0; k < n; ++k) far += std::abs(again.normal()) > 4.5 ? 1 : 0;
+  const double expected_far = 2.0 * phi(-4.5) * n;
+  CHECK(std::abs(static_cast<double>(far) - expected_far) < 5.0 * std::sqrt(expected_far));
+}
+
 TEST_CASE("wind gusts: stationary standard deviation and correlation time") {
   Wind wind;
   wind.gust_intensity = 0.8;

@@ -490,12 +490,14 @@ def test_arrival_finishes_a_maneuver_a_headwind_holds_short_of_its_end(arrival_r
     """A Crazyswarm sequence piece in a 1 m/s wind: it slows to rest at its end, where the
     law's push along the path (about kd |v_d|) falls below the wind's pull, and maneuver
     regulation stops a centimetre or two short. Within arrival_radius of the end, with less
-    path than that left, the clock finishes it; without (0) it waits there."""
+    path than that left, the clock finishes it; without (0) it waits there. Whether it waits
+    depends on the gusts: in about a quarter of their seeds (11 of seeds 0-39) none pushes it
+    over the end; seed 0 is one."""
     traj = mc.Trajectory.from_crazyswarm_csv(
         str(crazyswarm_dir / "crazyswarm__scripts__sequence_trajectories__1__4.csv"),
         np.array([0.0, 0.0, -1.0]))
     T = traj.duration
-    wind = [mc.Wind(mean=np.array([1.0, 0.0, 0.0]), gust_intensity=0.3, seed=1)]
+    wind = [mc.Wind(mean=np.array([1.0, 0.0, 0.0]), gust_intensity=0.3, seed=0)]
     scen = scenarios.trajectory_scenario(traj, "sequence", settle=2.0 * T + 5.0, disturbances=wind)
     # The paper's law (the default observer rejects this wind and finishes without arrival).
     r = scenarios.run_scenario(scen, "maneuver-regulation",

@@ -114,33 +114,46 @@ void ModelMismatch::validate() const {
 
 // ---------------------------------------------------------------------------------------------
 
-void NormalRng::reseed(std::uint64_t seed) noexcept {
-  state_ = seed;
-  has_spare_ = false;
-  spare_ = 0.0;
+// The ziggurat of f(x) = exp(-x^2 / 2) on x >= 0: kZigguratLayers strips of equal area v.
+// Strip 0 is [0, x[0]] x [0, f(r)] (x[0] = v / f(r), x[1] = r: the rectangle under the curve
+// plus the tail beyond r); strip i >= 1 is [0, x[i]] x [f(x[i]), f(x[i+1])], x[N] = 0. A point
+// uniform in a uniformly chosen strip is uniform under the curve once the strips' parts above
+// it are rejected: |x| < x[i+1] is always under it (about 99 % of draws), strip 0 beyond r
+// samples the tail (Marsaglia's exponential rejection), the wedges test y < f(x).
+const NormalRng::Ziggurat& NormalRng::ziggurat() noexcept {
+  static const Ziggurat table = [] {
+    Ziggurat t{};
+    const int n = kZigguratLayers;
+    const double r = kZigguratR;
+    const double fr = std::exp(-0.5 * r * r);
+    t.area = r * fr + std::sqrt(0.5 * kPi) * std::erfc(r / std::sqrt(2.0));
+    t.x[0] = t.area / fr;
+    t.x[1] = r;
+    t.f[0] = 0.0;  // strip 0 is never tested as a wedge
+    t.f[1] = fr;
+    for (int i = 1; i + 1 < n; ++i) {
+      t.f[i + 1] = t.f[i] + t.area / t.x[i];
+      t.x[i + 1] = std::sqrt(-2.0 * std::log(t.f[i + 1]));
+    }
+    t.x[n] = 0.0;
+    t.f[n] = 1.0;
+    return t;
+  }();
+  return table;
 }
 
-std::uint64_t NormalRng::next_u64() noexcept {
-  std::uint64_t z = (state_ += 0x9E3779B97F4A7C15ull);
-  z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
-  z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
-  return z ^ (z >> 31);
-}
-
-double NormalRng::uniform() noexcept {
-  return (static_cast<double>(next_u64() >> 11) + 0.5) * 0x1.0p-53;
-}
-
-double NormalRng::normal() noexcept {
-  if (has_spare_) {
-    has_spare_ = false;
-    return spare_;
+double NormalRng::normal_edge(int strip, double u, double x) noexcept {
+  if (strip == 0) {  // the tail beyond r: r + a, a ~ exp(r) conditioned by exp(-a^2 / 2)
+    double a, b;
+    do {
+      a = -std::log(uniform()) / kZigguratR;
+      b = -std::log(uniform());
+    } while (b + b < a * a);
+    return u < 0.0 ? -(kZigguratR + a) : kZigguratR + a;
   }
-  const double r = std::sqrt(-2.0 * std::log(uniform()));
-  const double a = 2.0 * kPi * uniform();
-  spare_ = r * std::sin(a);
-  has_spare_ = true;
-  return r * std::cos(a);
+  const auto i = static_cast<std::size_t>(strip);
+  const double y = table_->f[i] + uniform() * (table_->f[i + 1] - table_->f[i]);
+  return y < std::exp(-0.5 * x * x) ? x : normal();
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -200,6 +213,7 @@ DisturbanceSet::DisturbanceSet(const std::vector<Disturbance>& list, const Vehic
     } else if (const auto* w = std::get_if<Wind>(&list[i])) {
       WindRuntime r;
       r.config = *w;
+      r.path.fill(Vec3::Zero());  // Eigen leaves them uninitialized; reset() draws them
       const double correlation_time = w->length_scale / std::max(w->mean.norm(), 1.0);
       // Sub-steps of at most 1 ms (1 us of slack for a rounded dt); h = dt at 1 kHz and above.
       r.substeps =

@@ -121,10 +121,22 @@ double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept 
   if (nodes_.empty()) return (q - vertices_[0]).norm();
   const double moved = (q - cursor.last).norm();
   cursor.last = q;
-  if (cursor.radius2 >= 0.0 && (q - cursor.center).squaredNorm() <= cursor.radius2) {
+  const double offset2 = (q - cursor.center).squaredNorm();
+  if (cursor.radius2 >= 0.0 && offset2 <= cursor.radius2) {
+    // Skipped: center_distance - offset > best (1 + 1e-9) + 1e-12, a margin far above the
+    // rounding of either side, so each skipped segment's squared distance exceeds best2.
+    const double offset = std::sqrt(offset2);
     double best2 = std::numeric_limits<double>::infinity();
-    for (int k = 0; k < cursor.count; ++k)
-      best2 = std::min(best2, segment_distance2(q, cursor.segments[static_cast<std::size_t>(k)]));
+    double bound = best2;
+    for (int k = 0; k < cursor.count; ++k) {
+      const auto j = static_cast<std::size_t>(k);
+      if (cursor.center_distance[j] - offset > bound) break;
+      const double d2 = segment_distance2(q, cursor.segments[j]);
+      if (d2 < best2) {
+        best2 = d2;
+        bound = std::sqrt(d2) * (1.0 + 1e-9) + 1e-12;
+      }
+    }
     return std::sqrt(best2);
   }
   // u >= d(q), so the segments within u + 2 rho hold the nearest one and the new candidates.
@@ -139,6 +151,19 @@ double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept 
   double best2 = std::numeric_limits<double>::infinity();
   if (collect(q, reach * reach, cursor, best2)) {
     cursor.radius2 = rho * rho * (1.0 - 1e-9);
+    // Insertion sort by distance from the centre (at most kMaxCandidates, mostly in order).
+    for (int k = 1; k < cursor.count; ++k) {
+      const double d = cursor.center_distance[static_cast<std::size_t>(k)];
+      const int segment = cursor.segments[static_cast<std::size_t>(k)];
+      int i = k;
+      for (; i > 0 && cursor.center_distance[static_cast<std::size_t>(i - 1)] > d; --i) {
+        cursor.center_distance[static_cast<std::size_t>(i)] =
+            cursor.center_distance[static_cast<std::size_t>(i - 1)];
+        cursor.segments[static_cast<std::size_t>(i)] = cursor.segments[static_cast<std::size_t>(i - 1)];
+      }
+      cursor.center_distance[static_cast<std::size_t>(i)] = d;
+      cursor.segments[static_cast<std::size_t>(i)] = segment;
+    }
     return std::sqrt(best2);
   }
   cursor.radius2 = -1.0;
@@ -159,6 +184,7 @@ bool PathDistance::collect(const Vec3& q, double reach2, PathCursor& cursor,
         const double d2 = segment_distance2(q, i);
         if (d2 > reach2) continue;
         if (cursor.count == PathCursor::kMaxCandidates) return false;
+        cursor.center_distance[static_cast<std::size_t>(cursor.count)] = std::sqrt(d2);
         cursor.segments[static_cast<std::size_t>(cursor.count++)] = i;
         if (d2 < best2) best2 = d2, cursor.hint = i;
       }

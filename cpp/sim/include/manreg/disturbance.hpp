@@ -5,6 +5,8 @@
 #pragma once
 
 #include <array>
+#include <cmath>
+#include <cstddef>
 #include <cstdint>
 #include <optional>
 #include <variant>
@@ -94,20 +96,49 @@ struct ModelMismatch {
 
 using Disturbance = std::variant<Hold, Payload, Wind, ModelMismatch>;
 
-// Counter-based splitmix64 stream with Box-Muller normals: portable (bit-identical across
-// standard libraries, unlike std::normal_distribution), tiny, allocation-free.
+// Counter-based splitmix64 stream with ziggurat normals (256 layers: one 64-bit draw, a
+// multiply and a compare for about 99 % of the normals; no log, sine or cosine): portable
+// (bit-identical across standard libraries, unlike std::normal_distribution, given the same
+// exp, log and erfc for the table), tiny, allocation-free.
 class NormalRng {
  public:
-  explicit NormalRng(std::uint64_t seed = 0) noexcept { reseed(seed); }
-  void reseed(std::uint64_t seed) noexcept;
-  std::uint64_t next_u64() noexcept;
-  double uniform() noexcept;  // in (0, 1)
-  double normal() noexcept;   // standard normal
+  static constexpr int kZigguratLayers = 256;
+  static constexpr double kZigguratR = 3.6541528853610088;  // x[1]: where the tail starts
+  struct Ziggurat {
+    double area = 0.0;                          // v: of each strip, under f = exp(-x^2 / 2)
+    std::array<double, kZigguratLayers + 1> x;  // strip i spans [0, x[i]]; x[N] = 0
+    std::array<double, kZigguratLayers + 1> f;  // f(x[i]); f[N] = 1
+  };
+  static const Ziggurat& ziggurat() noexcept;  // built once, on first use
+
+  explicit NormalRng(std::uint64_t seed = 0) noexcept : table_(&ziggurat()) { reseed(seed); }
+  void reseed(std::uint64_t seed) noexcept { state_ = seed; }
+  std::uint64_t next_u64() noexcept {
+    std::uint64_t z = (state_ += 0x9E3779B97F4A7C15ull);
+    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ull;
+    z = (z ^ (z >> 27)) * 0x94D049BB133111EBull;
+    return z ^ (z >> 31);
+  }
+  double uniform() noexcept {  // in (0, 1)
+    return (static_cast<double>(next_u64() >> 11) + 0.5) * 0x1.0p-53;
+  }
+  double normal() noexcept {  // standard normal; inline: the strips' interiors
+    const std::uint64_t bits = next_u64();
+    const auto i = static_cast<std::size_t>(bits & (kZigguratLayers - 1));
+    // The top 53 bits as a signed integer: u in (-1, 1), symmetric, independent of i.
+    const double u =
+        (static_cast<double>(static_cast<std::int64_t>(bits) >> 11) + 0.5) * 0x1.0p-52;
+    const double x = u * table_->x[i];
+    if (std::abs(x) < table_->x[i + 1]) return x;
+    return normal_edge(static_cast<int>(i), u, x);
+  }
 
  private:
+  // The tail (strip 0) or a wedge: returns a normal (drawing again after a rejection).
+  double normal_edge(int strip, double u, double x) noexcept;
+
+  const Ziggurat* table_;
   std::uint64_t state_ = 0;
-  double spare_ = 0.0;
-  bool has_spare_ = false;
 };
 
 // The point-mass box of a Payload: part of the simulator's RK4 state.

@@ -26,7 +26,8 @@ struct PathCursor {
   int count = 0;
   int hint = 0;              // nearest segment at the last refresh
   Vec3 last = Vec3::Zero();  // the last query
-  std::array<int, kMaxCandidates> segments{};
+  std::array<int, kMaxCandidates> segments{};  // in increasing distance from center
+  std::array<double, kMaxCandidates> center_distance{};  // of segments[k] from center
 };
 
 // Exact Euclidean distance from a point to a polyline, by branch and bound over a tree of
@@ -44,6 +45,9 @@ class PathDistance {
   // every segment as near to q as d(q) is within b + 2 rho of c: the candidates are all the
   // segments within u + 2 rho of c for some u >= b (plus a rounding margin). Otherwise one
   // tree walk gathers them and their minimum; more than kMaxCandidates: a full search, no set.
+  // The candidates are scanned nearest to c first and the scan stops at the first whose
+  // distance from c, less |q - c|, exceeds the best so far (a lower bound of its distance from
+  // q, the distance to a segment being 1-Lipschitz): the same minimum, bit for bit.
   double distance(const Vec3& q, PathCursor& cursor) const noexcept;
   int size() const noexcept { return static_cast<int>(vertices_.size()); }
 
