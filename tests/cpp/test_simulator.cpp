@@ -762,7 +762,7 @@ TEST_CASE("normal generator: the ziggurat's strips close and its draws are N(0, 
     const double x = lo + width * static_cast<double>(b + 1);
     gap = std::max(gap, std::abs(static_cast<double>(cumulative) / n - phi(x)));
   }
-  CHECK(gap < 1.63 * sd);  // the KS bound at the 1 % level
+  CHECK(gap < 1.63 * sd);     // the KS bound at the 1 % level
   CHECK(below + above < 20);  // P(|x| > 6) = 2e-9
   // The tail (2.6e-4 of the draws, sampled apart from the strips): its mass within 5 sigma.
   const double tail = 2.0 * phi(-NormalRng::kZigguratR) * n;

@@ -159,7 +159,8 @@ double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept 
       for (; i > 0 && cursor.center_distance[static_cast<std::size_t>(i - 1)] > d; --i) {
         cursor.center_distance[static_cast<std::size_t>(i)] =
             cursor.center_distance[static_cast<std::size_t>(i - 1)];
-        cursor.segments[static_cast<std::size_t>(i)] = cursor.segments[static_cast<std::size_t>(i - 1)];
+        cursor.segments[static_cast<std::size_t>(i)] =
+            cursor.segments[static_cast<std::size_t>(i - 1)];
       }
       cursor.center_distance[static_cast<std::size_t>(i)] = d;
       cursor.segments[static_cast<std::size_t>(i)] = segment;

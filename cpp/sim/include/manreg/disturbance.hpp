@@ -126,8 +126,7 @@ class NormalRng {
     const std::uint64_t bits = next_u64();
     const auto i = static_cast<std::size_t>(bits & (kZigguratLayers - 1));
     // The top 53 bits as a signed integer: u in (-1, 1), symmetric, independent of i.
-    const double u =
-        (static_cast<double>(static_cast<std::int64_t>(bits) >> 11) + 0.5) * 0x1.0p-52;
+    const double u = (static_cast<double>(static_cast<std::int64_t>(bits) >> 11) + 0.5) * 0x1.0p-52;
     const double x = u * table_->x[i];
     if (std::abs(x) < table_->x[i + 1]) return x;
     return normal_edge(static_cast<int>(i), u, x);

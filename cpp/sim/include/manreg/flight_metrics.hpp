@@ -24,9 +24,9 @@ struct PathCursor {
   Vec3 center = Vec3::Zero();
   double radius2 = -1.0;  // squared; < 0: no candidate set (the next query searches)
   int count = 0;
-  int hint = 0;              // nearest segment at the last refresh
-  Vec3 last = Vec3::Zero();  // the last query
-  std::array<int, kMaxCandidates> segments{};  // in increasing distance from center
+  int hint = 0;                                          // nearest segment at the last refresh
+  Vec3 last = Vec3::Zero();                              // the last query
+  std::array<int, kMaxCandidates> segments{};            // in increasing distance from center
   std::array<double, kMaxCandidates> center_distance{};  // of segments[k] from center
 };
 
