@@ -329,6 +329,8 @@ def _base(name: str, hold: float, data_dir: Optional[str]) -> _Base:
     _BASE_CACHE[key] = base
     return base
 
+_PROJECTING_LAWS = ("projection", "leash")  # the laws that read their projector's table
+
 
 def flight_spec(cell: Mapping[str, Any], data_dir: Optional[str] = None):
     """The _core.FlightSpec of a cell."""
@@ -348,6 +350,10 @@ def flight_spec(cell: Mapping[str, Any], data_dir: Optional[str] = None):
     config.stretch_xy_error_max = cell["stretch_xy_error_max"]
     config.disturbance_rejection = (_core.DisturbanceRejection.observer if cell["observer"]
                                     else _core.DisturbanceRejection.paper)
+    if cell["law"] not in _PROJECTING_LAWS:
+        # Its projector is only asked the cost at the law's tau (the trajectory, not the table):
+        # the smallest table, as the simulator's hover model, builds in a tenth of the time.
+        config.projector.table_size = 8
     seed = int(cell["seed"])
     rate = cell["physics_rate"]
     latency = round(cell["latency"] * rate) / rate

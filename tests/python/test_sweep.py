@@ -117,6 +117,21 @@ def test_a_shared_controller_prototype_flies_bit_identically():
     assert json.dumps(a) == json.dumps(b)
 
 
+@pytest.mark.parametrize("law", ["clock", "time_stretch", "update_law"])
+def test_the_laws_without_projection_fly_the_same_on_the_smallest_table(law, monkeypatch):
+    c = cell(law=law, hold_time=2.0, wind_speed=1.0, gust=0.3, position_noise=0.002)
+    sweep._PROTOTYPES.clear()
+    small = sweep.flight_spec(c)
+    assert small.controller.projector.table_size == 8
+    monkeypatch.setattr(sweep, "_PROJECTING_LAWS", tuple(sweep.TIME_LAWS))
+    sweep._PROTOTYPES.clear()
+    full = sweep.flight_spec(c)
+    sweep._PROTOTYPES.clear()
+    assert full.controller.projector.table_size == 0
+    a, b = (m.as_dict() for m in _core.fly_batch([small, full]))
+    assert json.dumps(a) == json.dumps(b)
+
+
 def spec_trajectory(c):
     return sweep._base(c["trajectory"], c["hold_time"], None).trajectory
 
