@@ -404,10 +404,14 @@ void DisturbanceSet::end_step(Boxes& boxes) noexcept {
 
 void DisturbanceSet::advance_gust(WindRuntime& w, const Vec3& from, int first) noexcept {
   Vec3 g = first == 0 ? from : w.path[static_cast<std::size_t>(first - 1)];
+  // Locals: the stores into path cannot alias them, so the draws stay in registers.
+  NormalRng rng = w.rng;
+  const double decay = w.decay, innovation = w.innovation;
   for (int j = first; j < w.substeps; ++j) {
-    for (int a = 0; a < 3; ++a) g[a] = w.decay * g[a] + w.innovation * w.rng.normal();
+    for (int a = 0; a < 3; ++a) g[a] = decay * g[a] + innovation * rng.normal();
     w.path[static_cast<std::size_t>(j)] = g;
   }
+  w.rng = rng;
   if (w.substeps == 1) {
     w.gust = w.path[0];
     return;
