@@ -259,8 +259,8 @@ bool BranchAndBound::certify(const Projector& s, const Vec7& z, const Table::Que
 
 bool BranchAndBound::certify_blocks(const Projector& s, const Vec7& z, const Table::Query& q,
                                     Solve& best, int& evaluations,
-                                    const std::array<int, 2 * kCompetitorRuns>& runs, int cap,
-                                    double a, double b) noexcept {
+                                    const std::array<std::uint16_t, 2 * kCompetitorRuns>& runs,
+                                    int cap, double a, double b) noexcept {
   Search search{s, z, best, evaluations};
   search.cap = cap;
   search.window_a = a;
@@ -272,7 +272,7 @@ bool BranchAndBound::certify_blocks(const Projector& s, const Vec7& z, const Tab
   if (!(search.threshold > 0.0)) return true;  // nothing is better by more than the tolerance
   const int blocks = static_cast<int>(s.bound_block_radius_.size());
   for (int r = 0; r < 2 * kCompetitorRuns && !search.capped; r += 2)
-    for (int b = std::max(runs[r], 0); b < std::min(runs[r + 1], blocks) && !search.capped; ++b)
+    for (int b = runs[r]; b < std::min<int>(runs[r + 1], blocks) && !search.capped; ++b)
       search.block(q, b, -kInf);
   return !search.capped;
 }

@@ -112,8 +112,9 @@ struct BranchAndBound {
   // at most cap evaluations: afterwards no point there costs less than best - (rel best +
   // abs) unless the cap was hit (returns false).
   static bool certify_blocks(const Projector& s, const Vec7& z, const Table::Query& q, Solve& best,
-                             int& evaluations, const std::array<int, 2 * kCompetitorRuns>& runs,
-                             int cap, double a, double b) noexcept;
+                             int& evaluations,
+                             const std::array<std::uint16_t, 2 * kCompetitorRuns>& runs, int cap,
+                             double a, double b) noexcept;
 
   // The status of a point the branch-and-bound found: at an end of a finite maneuver its
   // clamp (floor: project_after's edge, which is not an end), inside it converged.

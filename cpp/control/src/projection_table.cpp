@@ -410,6 +410,7 @@ void Projector::bound_blocks() {
     bound_block_yaw_rate_[b] = std::max(bound_block_yaw_rate_[b], interval_yaw_rate_[kk]);
     bound_block_jerk_[b] = std::max(bound_block_jerk_[b], interval_jerk_[kk]);
   }
+  std::vector<double>().swap(interval_jerk_);  // only the block maxima are used
   bound_group_radius_.resize(static_cast<std::size_t>(groups));
   for (int b = 0; b < blocks; ++b)
     bound_block_radius_[static_cast<std::size_t>(b)] = radius(b * kPruneBlock, kPruneBlock);

@@ -210,7 +210,7 @@ CompetitorTube competitor_radii(const TubeGrid& grid, const std::vector<double>&
   };
   auto block_of = [&](int k) { return (periodic ? ((k % N) + N) % N : k) / kPruneBlock; };
   // Cells of more than a block's intervals are never inside a few blocks: nothing to drop.
-  if (2 * reach > kCompetitorBlocks * kPruneBlock || blocks < 4) return out;
+  if (2 * reach > kCompetitorBlocks * kPruneBlock || blocks < 4 || blocks > 65535) return out;
   std::vector<double> per_j(static_cast<std::size_t>(M));
   std::vector<char> dropped(static_cast<std::size_t>(M));
   std::vector<char> in_set(static_cast<std::size_t>(blocks));
@@ -515,9 +515,9 @@ void Projector::build_tube(const projection::SampleJets& jets) {
     const projection::CompetitorRuns& runs = competitors.runs[static_cast<std::size_t>(m)];
     for (int r = 0; r < projection::kCompetitorRuns; ++r) {
       competitor_blocks_[static_cast<std::size_t>(m)][static_cast<std::size_t>(2 * r)] =
-          runs.begin[r];
+          static_cast<std::uint16_t>(runs.begin[r]);
       competitor_blocks_[static_cast<std::size_t>(m)][static_cast<std::size_t>(2 * r + 1)] =
-          runs.end[r];
+          static_cast<std::uint16_t>(runs.end[r]);
     }
   }
   tube_.rho_local = rho;

@@ -161,7 +161,7 @@ class Projector {
   // ... and a lower bound on ||z_d'||_P and an upper bound on s |psi_d'| (the whitened yaw
   // rate alone) across it: the branch-and-bound's convexity and yaw-kink tests.
   std::vector<double> interval_min_speed_, interval_yaw_rate_;
-  // ... and a bound on ||z_d'''||_P: the warm certificate's convexity window.
+  // ... and a bound on ||z_d'''||_P (construction only: kept per block below).
   std::vector<double> interval_jerk_;
   double max_yaw_rate_ = 0.0;  // rad/s, bound on |psi_d'|
   // Branch-and-bound blocks (kPruneBlock intervals) and groups (kPruneGroup blocks): every
@@ -181,7 +181,9 @@ class Projector {
   // competitor_blocks_[k] (runs [begin, end) of block indices, in pairs) checked against the
   // query, a warm answer with cost below competitor_cost_[k] is the unique minimizer.
   std::vector<double> competitor_cost_;
-  std::vector<std::array<int, 2 * projection::kCompetitorRuns>> competitor_blocks_;
+  // (uint16: runs exist only where a tube cell fits in a few blocks, i.e. tables of fewer
+  // than 65,536 blocks.)
+  std::vector<std::array<std::uint16_t, 2 * projection::kCompetitorRuns>> competitor_blocks_;
   double far_spacing_ = 0.0;
   double inverse_far_spacing_ = 0.0, inverse_duration_ = 0.0;  // multiplications in far_cost_at
   // Piece boundaries where the state jumps (periodic: with 0 and T). Real data jumps there by
