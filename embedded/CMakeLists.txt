@@ -24,11 +24,13 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter)
 set(repo ${CMAKE_CURRENT_SOURCE_DIR}/..)
 include(${repo}/cpp/control/sources.cmake)
 # Control only: no simulator, mixer, attitude loop or disturbances.
-add_library(manreg_control_m4f STATIC ${MANREG_CONTROL_SOURCES})
+add_library(manreg_control_m4f STATIC ${MANREG_CONTROL_EMBEDDED_SOURCES})
 target_include_directories(manreg_control_m4f PUBLIC ${MANREG_CONTROL_DIR}/include)
 target_include_directories(manreg_control_m4f SYSTEM PUBLIC ${EIGEN3_INCLUDE_DIR})
 # Eigen on bare metal: no assertions; 8-byte alignment is all the M4 needs (no SIMD for double).
 target_compile_definitions(manreg_control_m4f PUBLIC EIGEN_NO_DEBUG EIGEN_DONT_VECTORIZE)
+# Error messages' numbers without libstdc++'s floating std::to_chars (130 KB of flash).
+target_compile_definitions(manreg_control_m4f PRIVATE MANREG_COMPACT_NUMBERS)
 
 set(figure8_csv
   ${repo}/tests/data/crazyswarm/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv)

@@ -15,9 +15,12 @@ set(CMAKE_FIND_ROOT_PATH_MODE_INCLUDE ONLY)
 
 set(MANREG_M4F_CPU_FLAGS "-mcpu=cortex-m4 -mthumb -mfpu=fpv4-sp-d16 -mfloat-abi=hard")
 set(CMAKE_C_FLAGS_INIT "${MANREG_M4F_CPU_FLAGS} -ffunction-sections -fdata-sections")
-# -fno-rtti always. Exceptions stay on: the control sources throw std::invalid_argument at
-# construction (embedded/README.md lists where); MANREG_M4F_NO_EXCEPTIONS=ON drops them once
-# they stop throwing.
+# -fno-rtti always, -fno-exceptions by default: the control sources validate through the
+# non-throwing factories (ConfigError). MANREG_M4F_NO_EXCEPTIONS=OFF builds with exceptions
+# and the full newlib (the throwing constructors then throw instead of calling abort).
+if(NOT DEFINED MANREG_M4F_NO_EXCEPTIONS)
+  set(MANREG_M4F_NO_EXCEPTIONS ON)
+endif()
 set(CMAKE_CXX_FLAGS_INIT "${MANREG_M4F_CPU_FLAGS} -ffunction-sections -fdata-sections -fno-rtti -Wno-psabi")
 if(MANREG_M4F_NO_EXCEPTIONS)
   string(APPEND CMAKE_CXX_FLAGS_INIT " -fno-exceptions")
@@ -29,8 +32,8 @@ set(CMAKE_CXX_FLAGS_RELEASE "-O2 -DNDEBUG" CACHE STRING "")
 set(CMAKE_C_FLAGS_MINSIZEREL "-Os -DNDEBUG" CACHE STRING "")
 set(CMAKE_CXX_FLAGS_MINSIZEREL "-Os -DNDEBUG" CACHE STRING "")
 # No OS: the startup code provides the vectors, _sbrk and the semihosting calls. Debian's
-# newlib-nano libstdc++ is built without exceptions (a throw calls abort), so the full newlib
-# is used while the sources throw; nano only together with -fno-exceptions.
+# newlib-nano libstdc++ is built without exceptions (a throw calls abort): nano together with
+# -fno-exceptions, the full newlib with exceptions.
 set(MANREG_M4F_SPECS "--specs=nosys.specs")
 if(MANREG_M4F_NO_EXCEPTIONS)
   set(MANREG_M4F_SPECS "--specs=nano.specs --specs=nosys.specs")

@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstring>
 #include <limits>
+#include <optional>
 
 #include "figure8_table.h"  // generated: figure8, figure8_rows (Crazyswarm layout)
 #include "manreg/controller.hpp"
@@ -97,7 +98,15 @@ int run_cases(const Hooks& hooks) {
     manreg::ControllerConfig config;
     config.time_source = manreg::TimeSource::projection;
     config.projector.table_size = kTableSize;
-    manreg::Controller controller(circle, config);
+    manreg::ConfigError error;  // the non-throwing factory, as a flight stack would use it
+    std::optional<manreg::Controller> made = manreg::Controller::create(circle, config, error);
+    if (!made) {
+      hooks.emit("error circle: ");
+      hooks.emit(error.what());
+      hooks.emit("\n");
+      return 1;
+    }
+    manreg::Controller& controller = *made;
     manreg::ControlOutput out;
     if (hooks.after_setup) hooks.after_setup("circle");
     run_script(hooks, "circle", kCircleStates, kCircleSteps,

@@ -14,13 +14,16 @@
 #include "manreg/controller.hpp"
 #include "semihosting.h"
 
-// Global operator new: 16-byte aligned blocks (the projector checks its table for the x86
-// SSE2 alignment on every target; newlib's malloc gives 8) and an allocation count.
+// Global operator new: newlib's malloc (8-byte blocks; the projector's table aligns itself)
+// and an allocation count. Out of memory stops the image.
 static unsigned long allocation_count = 0;
 
 void* operator new(std::size_t size) {
-  void* p = memalign(16, size ? size : 1);
-  if (!p) throw std::bad_alloc();
+  void* p = std::malloc(size ? size : 1);
+  if (!p) {
+    semihost_write0("out of memory\n");
+    semihost_exit(3);
+  }
   ++allocation_count;
   return p;
 }
@@ -73,6 +76,7 @@ void report_step_allocations(const char* case_name) {
 
 }  // namespace
 
+#if defined(__cpp_exceptions)
 // An exception that escapes (a bad configuration) is printed before the image stops.
 [[noreturn]] void on_terminate() {
   semihost_write0("terminate: ");
@@ -87,9 +91,12 @@ void report_step_allocations(const char* case_name) {
   semihost_write0("\n");
   semihost_exit(2);
 }
+#endif
 
 int main() {
+#if defined(__cpp_exceptions)
   std::set_terminate(on_terminate);
+#endif
   systick_start();
   for (std::uint32_t n : {1000u, 100000u}) {
     const std::uint32_t start = counter_start();

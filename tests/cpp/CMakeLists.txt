@@ -3,6 +3,7 @@ add_executable(manreg_tests
   main.cpp
   test_allocation_counter.cpp
   test_c_api.cpp
+  test_config_error.cpp
   test_controller.cpp
   test_disturbance_rejection.cpp
   test_feedback_linearization.cpp

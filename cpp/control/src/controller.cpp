@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <utility>
 
 #include "require.hpp"
@@ -39,7 +40,11 @@ void clamp_each(Vec3& x, const Vec3& limit, Status& status) noexcept {
 
 const std::shared_ptr<const ManeuverModel>& not_null(
     const std::shared_ptr<const ManeuverModel>& m) {
-  if (!m) detail::fail("Controller: the ManeuverModel is null");
+  if (!m) {
+    ConfigError e;
+    Controller::create(m, e);  // the error value, so that both paths say the same
+    detail::raise(e);
+  }
   return m;
 }
 
@@ -50,6 +55,26 @@ Controller::Controller(Trajectory trajectory, const ControllerConfig& config)
 
 Controller::Controller(std::shared_ptr<const ManeuverModel> model)
     : model_(std::move(not_null(model))), time_(model_, model_->config().reference_time_rules()) {}
+
+std::optional<Controller> Controller::create(Trajectory trajectory, const ControllerConfig& config,
+                                             ConfigError& error) {
+  std::shared_ptr<const ManeuverModel> model =
+      ManeuverModel::create(std::move(trajectory), config, error);
+  if (!model) return std::nullopt;
+  return create(std::move(model), error);
+}
+
+std::optional<Controller> Controller::create(std::shared_ptr<const ManeuverModel> model,
+                                             ConfigError& error) {
+  if (!model) {
+    detail::Message m;
+    error = detail::error_text("model", 0.0, m << "Controller: the ManeuverModel is null",
+                               ErrorCode::null_argument);
+    return std::nullopt;
+  }
+  error = {};
+  return std::optional<Controller>(Controller(std::move(model)));
+}
 
 ControllerConfig Controller::config() const {
   ControllerConfig c = model_->config();

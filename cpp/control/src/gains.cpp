@@ -3,42 +3,40 @@
 
 #include <Eigen/Cholesky>
 #include <cmath>
-#include <string>
 
 namespace manreg {
 
 namespace {
 
-[[noreturn]] void reject(const std::string& field, double value, const char* why) {
-  detail::reject("Gains." + field, value, why);
-}
-
-std::string axis_name(const char* gain, int axis) {
-  return std::string(gain) + "[" + std::to_string(axis) + "]";
+[[noreturn]] void reject(const char* field, double value, const char* why) {
+  detail::Message name;
+  name << "Gains." << field;
+  detail::reject(name.view(), value, why);
 }
 
 }  // namespace
 
-void Gains::validate() const {
+void Gains::validate() const { detail::raise_if(check()); }
+
+ConfigError Gains::check() const noexcept {
+  detail::Checker c("Gains.");
   const bool integral = has_integral();
   for (int i = 0; i < 3; ++i) {
-    if (!std::isfinite(kp[i]) || kp[i] <= 0.0)
-      reject(axis_name("kp", i), kp[i], "must be positive (Hurwitz)");
-    if (!std::isfinite(kd[i]) || kd[i] <= 0.0)
-      reject(axis_name("kd", i), kd[i], "must be positive (Hurwitz)");
-    if (!std::isfinite(ki[i])) reject(axis_name("ki", i), ki[i], "must be finite");
-    if (integral && ki[i] <= 0.0)
-      reject(axis_name("ki", i), ki[i],
-             "with integral action every axis needs ki > 0 (all zero disables it)");
-    if (integral && kp[i] * kd[i] <= ki[i])
-      reject(axis_name("ki", i), ki[i], "PID is Hurwitz only when kp * kd > ki");
+    c.require(std::isfinite(kp[i]) && kp[i] > 0.0, "kp", i, kp[i], "must be positive (Hurwitz)");
+    c.require(std::isfinite(kd[i]) && kd[i] > 0.0, "kd", i, kd[i], "must be positive (Hurwitz)");
+    c.require(std::isfinite(ki[i]), "ki", i, ki[i], "must be finite");
+    c.require(!(integral && ki[i] <= 0.0), "ki", i, ki[i],
+              "with integral action every axis needs ki > 0 (all zero disables it)");
+    c.require(!(integral && kp[i] * kd[i] <= ki[i]), "ki", i, ki[i],
+              "PID is Hurwitz only when kp * kd > ki");
   }
-  if (!std::isfinite(kpsi) || kpsi <= 0.0) reject("kpsi", kpsi, "must be positive (Hurwitz)");
+  c.require(std::isfinite(kpsi) && kpsi > 0.0, "kpsi", kpsi, "must be positive (Hurwitz)");
+  return c.result();
 }
 
-Eigen::Matrix2d pd_axis_metric(double kp, double kd) {
-  if (!(kp > 0.0) || !(kd > 0.0) || !std::isfinite(kp) || !std::isfinite(kd))
-    reject(kp > 0.0 ? "kd" : "kp", kp > 0.0 ? kd : kp, "must be positive (Hurwitz)");
+namespace {
+
+Eigen::Matrix2d pd_axis_closed_form(double kp, double kd) noexcept {
   Eigen::Matrix2d P;
   P(0, 0) = (kd * kd + kp * kp + kp) / (2.0 * kp * kd);
   P(0, 1) = P(1, 0) = 1.0 / (2.0 * kp);
@@ -46,11 +44,7 @@ Eigen::Matrix2d pd_axis_metric(double kp, double kd) {
   return P;
 }
 
-Eigen::Matrix3d pid_axis_metric(double kp, double kd, double ki) {
-  if (!(kp > 0.0) || !std::isfinite(kp)) reject("kp", kp, "must be positive (Hurwitz)");
-  if (!(kd > 0.0) || !std::isfinite(kd)) reject("kd", kd, "must be positive (Hurwitz)");
-  if (!(ki > 0.0) || !std::isfinite(ki)) reject("ki", ki, "must be positive (Hurwitz)");
-  if (!(kp * kd > ki)) reject("ki", ki, "PID is Hurwitz only when kp * kd > ki");
+Eigen::Matrix3d pid_axis_closed_form(double kp, double kd, double ki) noexcept {
   const double D = 2.0 * ki * (kp * kd - ki);
   Eigen::Matrix3d P;
   P(0, 0) = (kd * kd * ki + kd * ki * ki + kd * kp * kp + ki * ki * ki - ki * kp) / D;
@@ -65,6 +59,63 @@ Eigen::Matrix3d pid_axis_metric(double kp, double kd, double ki) {
   return P;
 }
 
+}  // namespace
+
+Eigen::Matrix2d pd_axis_metric(double kp, double kd) {
+  if (!(kp > 0.0) || !(kd > 0.0) || !std::isfinite(kp) || !std::isfinite(kd))
+    reject(kp > 0.0 ? "kd" : "kp", kp > 0.0 ? kd : kp, "must be positive (Hurwitz)");
+  return pd_axis_closed_form(kp, kd);
+}
+
+Eigen::Matrix3d pid_axis_metric(double kp, double kd, double ki) {
+  if (!(kp > 0.0) || !std::isfinite(kp)) reject("kp", kp, "must be positive (Hurwitz)");
+  if (!(kd > 0.0) || !std::isfinite(kd)) reject("kd", kd, "must be positive (Hurwitz)");
+  if (!(ki > 0.0) || !std::isfinite(ki)) reject("ki", ki, "must be positive (Hurwitz)");
+  if (!(kp * kd > ki)) reject("ki", ki, "PID is Hurwitz only when kp * kd > ki");
+  return pid_axis_closed_form(kp, kd, ki);
+}
+
+ConfigError metric_error(const Gains& gains) noexcept {
+  const ConfigError bad = gains.check();
+  if (!bad.ok()) return bad;
+  // Gains that pass check() can still be so extreme (1e300) that P overflows: every entry of
+  // P_full is an entry of a per-axis block or P_psipsi, so checking those checks P_full.
+  const bool integral = gains.has_integral();
+  bool finite = std::isfinite(1.0 / (2.0 * gains.kpsi));
+  Mat7 P_z = Mat7::Zero();
+  for (int i = 0; i < 3; ++i) {
+    const int pi = zi::p + i, vi = zi::v + i;
+    Eigen::Matrix2d Pee;
+    if (integral) {
+      const Eigen::Matrix3d A = pid_axis_closed_form(gains.kp[i], gains.kd[i], gains.ki[i]);
+      finite = finite && A.allFinite();
+      Pee = A.bottomRightCorner<2, 2>();
+      finite = finite && Pee.ldlt().solve(Eigen::Vector2d(A.block<2, 1>(1, 0))).allFinite();
+    } else {
+      Pee = pd_axis_closed_form(gains.kp[i], gains.kd[i]);
+      finite = finite && Pee.allFinite();
+    }
+    P_z(pi, pi) = Pee(0, 0);
+    P_z(pi, vi) = P_z(vi, pi) = Pee(0, 1);
+    P_z(vi, vi) = Pee(1, 1);
+  }
+  P_z(zi::psi, zi::psi) = 1.0 / (2.0 * gains.kpsi);
+  const Eigen::LLT<Mat7> llt(P_z);
+  if (finite && P_z.allFinite() && llt.info() == Eigen::Success && Mat7(llt.matrixU()).allFinite())
+    return {};
+  detail::Message m;
+  m << "ControllerConfig.gains: the Lyapunov metric P of kp = [";
+  auto vec = [&m](const Vec3& v) { m << v[0] << ' ' << v[1] << ' ' << v[2]; };
+  vec(gains.kp);
+  m << "], kd = [";
+  vec(gains.kd);
+  m << "], ki = [";
+  vec(gains.ki);
+  m << "], kpsi = " << gains.kpsi
+    << " is not finite or not positive definite in floating point (gains too extreme)";
+  return detail::error_text("ControllerConfig.gains", std::nan(""), m);
+}
+
 LyapunovMetric lyapunov_metric(const Gains& gains) {
   gains.validate();
   LyapunovMetric m;
@@ -75,7 +126,7 @@ LyapunovMetric lyapunov_metric(const Gains& gains) {
   for (int i = 0; i < 3; ++i) {
     const int pi = zi::p + i, vi = zi::v + i;
     if (integral) {
-      const Eigen::Matrix3d A = pid_axis_metric(gains.kp[i], gains.kd[i], gains.ki[i]);
+      const Eigen::Matrix3d A = pid_axis_closed_form(gains.kp[i], gains.kd[i], gains.ki[i]);
       const int idx[3] = {i, offset + pi, offset + vi};
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) m.P_full(idx[r], idx[c]) = A(r, c);
@@ -87,7 +138,7 @@ LyapunovMetric lyapunov_metric(const Gains& gains) {
       m.integral_shift(pi, i) = shift[0];
       m.integral_shift(vi, i) = shift[1];
     } else {
-      const Eigen::Matrix2d A = pd_axis_metric(gains.kp[i], gains.kd[i]);
+      const Eigen::Matrix2d A = pd_axis_closed_form(gains.kp[i], gains.kd[i]);
       m.P_z(pi, pi) = A(0, 0);
       m.P_z(pi, vi) = m.P_z(vi, pi) = A(0, 1);
       m.P_z(vi, vi) = A(1, 1);

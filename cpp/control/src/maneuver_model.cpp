@@ -55,6 +55,23 @@ ManeuverModel::ManeuverModel(Trajectory trajectory, const ControllerConfig& conf
                  with_branch_hysteresis(config.projector, config.branch_hysteresis, metric_)),
       arc_length_(projector_.trajectory()) {}
 
+ConfigError ManeuverModel::check(const Trajectory& trajectory, const ControllerConfig& config) {
+  const ConfigError bad = config.check();
+  if (!bad.ok()) return bad;
+  const LyapunovMetric metric = lyapunov_metric(config.gains);  // cannot throw: checked
+  return Projector::check(
+      trajectory, metric.P_z,
+      with_branch_hysteresis(config.projector, config.branch_hysteresis, metric));
+}
+
+std::shared_ptr<const ManeuverModel> ManeuverModel::create(Trajectory trajectory,
+                                                           const ControllerConfig& config,
+                                                           ConfigError& error) {
+  error = check(trajectory, config);
+  if (!error.ok()) return nullptr;
+  return std::make_shared<const ManeuverModel>(std::move(trajectory), config);
+}
+
 std::shared_ptr<const ManeuverModel> ManeuverModel::make(Trajectory trajectory,
                                                          const ControllerConfig& config) {
   return std::make_shared<const ManeuverModel>(std::move(trajectory), config);

@@ -113,8 +113,13 @@ const char* to_string(ProjectionStatus status) noexcept {
   return "unknown";
 }
 
-void ProjectorOptions::validate() const {
-  using detail::require;
+void ProjectorOptions::validate() const { detail::raise_if(check()); }
+
+ConfigError ProjectorOptions::check() const noexcept {
+  detail::Checker c;
+  auto require = [&c](bool ok, const char* field, double value, const char* what) {
+    c.require(ok, field, value, what);
+  };
   require(table_size == 0 || (table_size >= 8 && table_size <= kMaxTableSize),
           "ProjectorOptions.table_size", table_size, "must be 0 (auto) or in [8, 10000000]");
   require(max_iterations >= 1 && max_iterations <= 1000, "ProjectorOptions.max_iterations",
@@ -131,13 +136,14 @@ void ProjectorOptions::validate() const {
           "ProjectorOptions.hysteresis_cost", hysteresis_cost, "must be >= 0 and finite");
   require(degenerate_speed >= 0.0 && std::isfinite(degenerate_speed),
           "ProjectorOptions.degenerate_speed", degenerate_speed, "must be >= 0 and finite");
+  return c.result();
 }
 
 // ------------------------------------------------------------------------------ construction
 
 Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOptions& options)
     : trajectory_(std::move(trajectory)), P_(P), options_(options) {
-  options_.validate();
+  detail::raise_if(check(trajectory_, P, options_));
   build_metric(P);  // projection_table.cpp
   find_knots();
   size_table();

@@ -3,10 +3,10 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
+#include <charconv>
 #include <cmath>
 #include <cstdint>
-#include <stdexcept>
-#include <string>
+#include <string_view>
 
 #include "require.hpp"
 
@@ -176,20 +176,44 @@ Vec7 Projector::whiten(const Vec7& d) const {
   return out;
 }
 
-void Projector::build_metric(const Mat7& P) {
-  detail::require(P.allFinite(), "Projector: P (sum of entries)", P.sum(), "P must be finite");
+ConfigError Projector::check(const Trajectory& trajectory, const Mat7& P,
+                             const ProjectorOptions& options) noexcept {
+  const ConfigError bad = options.check();
+  if (!bad.ok()) return bad;
+  if (!P.allFinite())
+    return detail::error("Projector: P (sum of entries)", P.sum(), "P must be finite");
   const double scale = P.cwiseAbs().maxCoeff();
   const double asymmetry = (P - P.transpose()).cwiseAbs().maxCoeff();
-  detail::require(!(asymmetry > 1e-9 * scale),
-                  "Projector: max |P - P^T| (max |P| = " + std::to_string(scale) + ")", asymmetry,
-                  "P must be symmetric");
+  if (asymmetry > 1e-9 * scale) {
+    char b[32];
+    const auto r = std::to_chars(b, b + sizeof b, scale, std::chars_format::fixed, 6);
+    detail::Message field;  // std::to_string's %f
+    field << "Projector: max |P - P^T| (max |P| = " << std::string_view(b, r.ptr - b) << ")";
+    return detail::error(field.view(), asymmetry, "P must be symmetric");
+  }
+  const Mat7 S = 0.5 * (P + P.transpose());
+  const Eigen::LLT<Mat7> llt(S);
+  if (llt.info() != Eigen::Success || !(Mat7(llt.matrixU()).diagonal().minCoeff() > 0.0))
+    return detail::error("Projector: min eigenvalue of P",
+                         S.selfadjointView<Eigen::Lower>().eigenvalues().minCoeff(),
+                         "P must be positive definite (Cholesky failed)");
+  const double p_yaw = S(zi::psi, zi::psi);
+  const Eigen::Matrix<double, 6, 1> cross = S.block<6, 1>(0, zi::psi);
+  const Eigen::Matrix<double, 6, 6> schur =
+      S.topLeftCorner<6, 6>() - cross * cross.transpose() / p_yaw;
+  if (Eigen::LLT<Eigen::Matrix<double, 6, 6>>(schur).info() != Eigen::Success)
+    return detail::error("Projector: P_psipsi", p_yaw,
+                         "P must be positive definite (Schur complement)");
+  const double T = trajectory.duration();
+  if (!(T > 0.0 && std::isfinite(T)))
+    return detail::error("Projector: trajectory duration", T, "must be positive and finite");
+  return {};
+}
+
+void Projector::build_metric(const Mat7& P) {
   P_ = 0.5 * (P + P.transpose());
   const Eigen::LLT<Mat7> llt(P_);
-  if (llt.info() == Eigen::Success) W_ = llt.matrixU();
-  if (llt.info() != Eigen::Success || !(W_.diagonal().minCoeff() > 0.0))
-    detail::reject("Projector: min eigenvalue of P",
-                   P_.selfadjointView<Eigen::Lower>().eigenvalues().minCoeff(),
-                   "P must be positive definite (Cholesky failed)");
+  W_ = llt.matrixU();
 
   // Split off yaw so that its wrapped error enters one channel.
   const double p_yaw = P_(zi::psi, zi::psi);
@@ -197,8 +221,6 @@ void Projector::build_metric(const Mat7& P) {
   const Eigen::Matrix<double, 6, 6> schur =
       P_.topLeftCorner<6, 6>() - cross * cross.transpose() / p_yaw;
   const Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt6(schur);
-  if (llt6.info() != Eigen::Success)
-    detail::reject("Projector: P_psipsi", p_yaw, "P must be positive definite (Schur complement)");
   scan_U_ = llt6.matrixU();
   yaw_scale_ = std::sqrt(p_yaw);
   yaw_coupling_ = cross / yaw_scale_;  // s b with b = cross / p_yaw
@@ -233,8 +255,6 @@ void Projector::find_knots() {
     }
     if (trajectory_.periodic() && !knots_.empty() && knots_.front() == 0.0) knots_.push_back(T);
   }
-  detail::require(T > 0.0 && std::isfinite(T), "Projector: trajectory duration", T,
-                  "must be positive and finite");
 }
 
 void Projector::size_table() {
@@ -244,10 +264,8 @@ void Projector::size_table() {
   table_size_ = N;
   spacing_ = periodic ? T / N : T / (N - 1);
   table_stride_ = (N + 7) / 8 * 8;
+  // The scan's SSE2 aligned loads need 16-byte rows: AlignedAllocator gives them on any heap.
   table_.assign(static_cast<std::size_t>(8) * table_stride_, 0.0);
-  // The scan's aligned loads need 16-byte rows (operator new's alignment on x86-64).
-  if (reinterpret_cast<std::uintptr_t>(table_.data()) % 16 != 0)
-    throw std::logic_error("Projector: table storage is not 16-byte aligned");
   // Auto: at least a few 100 Hz control periods, which is how far the answer moves.
   warm_window_ =
       options_.warm_window > 0.0 ? options_.warm_window : std::max(4.0 * spacing_, kAutoWarmWindow);

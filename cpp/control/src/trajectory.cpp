@@ -137,33 +137,56 @@ const char* kOrderNames[5] = {"value", "first derivative", "second derivative", 
 
 }  // namespace
 
-void trajectory_internal::check_piece(const std::string& where, const std::string& what,
-                                      const double* piece, double T) {
-  if (!(T <= Trajectory::kMaxDuration))
-    fail(where, what + ": duration " + num(T) + " s is beyond the bound " +
-                    num(Trajectory::kMaxDuration) + " s");
+ConfigError trajectory_internal::piece_error(std::string_view where, std::string_view what,
+                                             const double* piece, double T) noexcept {
+  using detail::Shortest;
+  if (!(T <= Trajectory::kMaxDuration)) {
+    detail::Message m;
+    m << what << ": duration " << Shortest{T} << " s is beyond the bound "
+      << Shortest{Trajectory::kMaxDuration} << " s";
+    return error(where, "duration", T, m);
+  }
   for (int ch = 0; ch < kCh; ++ch) {
     int order = 0;
     const double bound = channel_bound(piece + ch * kC, T, order);
     if (!(bound <= Trajectory::kMaxMagnitude)) {
       double largest = 0.0;
       for (int i = 0; i < kC; ++i) largest = std::max(largest, std::abs(piece[ch * kC + i]));
-      fail(where, what + ", channel " + kChannelNames[ch] + ": its " + kOrderNames[order] +
-                      " can reach " + num(bound) + " over the piece's " + num(T) +
-                      " s (largest |coefficient| " + num(largest) + "), beyond the bound " +
-                      num(Trajectory::kMaxMagnitude) + " that keeps evaluation finite");
+      detail::Message m;
+      m << what << ", channel " << kChannelNames[ch] << ": its " << kOrderNames[order]
+        << " can reach " << Shortest{bound} << " over the piece's " << Shortest{T}
+        << " s (largest |coefficient| " << Shortest{largest} << "), beyond the bound "
+        << Shortest{Trajectory::kMaxMagnitude} << " that keeps evaluation finite";
+      return error(where, kChannelNames[ch], bound, m);
     }
   }
+  return {};
+}
+
+void trajectory_internal::check_piece(const std::string& where, const std::string& what,
+                                      const double* piece, double T) {
+  detail::raise_if(piece_error(where, what, piece, T));
 }
 
 void Trajectory::check_evaluable(const std::string& where) const {
-  if (!(duration_ >= kMinDuration && duration_ <= kMaxDuration))
-    fail(where, "duration " + num(duration_) + " s must be in [" + num(kMinDuration) + ", " +
-                    num(kMaxDuration) + "] s");
+  detail::raise_if(evaluable_error(where));
+}
+
+ConfigError Trajectory::evaluable_error(std::string_view where) const noexcept {
+  using detail::Shortest;
+  if (!(duration_ >= kMinDuration && duration_ <= kMaxDuration)) {
+    detail::Message m;
+    m << "duration " << Shortest{duration_} << " s must be in [" << Shortest{kMinDuration} << ", "
+      << Shortest{kMaxDuration} << "] s";
+    return error(where, "duration", duration_, m);
+  }
+  ConfigError e;
   auto bounded = [&](const char* name, double value) {
-    if (!(value <= kMaxMagnitude))
-      fail(where, std::string(name) + " can reach " + num(value) + ", beyond the bound " +
-                      num(kMaxMagnitude) + " that keeps evaluation finite");
+    if (!e.ok() || value <= kMaxMagnitude) return;
+    detail::Message m;
+    m << name << " can reach " << Shortest{value} << ", beyond the bound "
+      << Shortest{kMaxMagnitude} << " that keeps evaluation finite";
+    e = error(where, name, value, m);
   };
   bounded("|yaw|", std::abs(yaw_));
   const double w = std::abs(rate_);
@@ -183,11 +206,14 @@ void Trajectory::check_evaluable(const std::string& where) const {
       break;
     case Kind::piecewise_polynomial:
     default:
-      for (std::size_t i = 0; i < durations_.size(); ++i)
-        check_piece(where, "piece " + std::to_string(i), coefficients_.data() + i * kCh * kC,
-                    durations_[i]);
+      for (std::size_t i = 0; i < durations_.size() && e.ok(); ++i) {
+        detail::Message what;
+        what << "piece " << i;
+        e = piece_error(where, what.view(), coefficients_.data() + i * kCh * kC, durations_[i]);
+      }
       break;
   }
+  return e;
 }
 
 // ---------------------------------------------------------------- evaluation

@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -188,22 +189,43 @@ Trajectory Trajectory::lemniscate(const Vec3& center, double half_length_x, doub
 Trajectory Trajectory::piecewise_polynomial(const std::vector<double>& durations,
                                             const std::vector<double>& coefficients,
                                             bool periodic) {
-  const std::string w = "piecewise_polynomial";
-  if (durations.empty()) fail(w, "durations must not be empty");
+  ConfigError e;
+  std::optional<Trajectory> t = try_piecewise_polynomial(durations, coefficients, periodic, e);
+  detail::raise_if(e);
+  return std::move(*t);
+}
+
+std::optional<Trajectory> Trajectory::try_piecewise_polynomial(
+    const std::vector<double>& durations, const std::vector<double>& coefficients, bool periodic,
+    ConfigError& e) {
+  using detail::Shortest;
+  const std::string_view w = "piecewise_polynomial";
+  detail::Message m;
+  e = {};
+  if (durations.empty()) {
+    e = error(w, "durations", 0.0, m << "durations must not be empty");
+    return std::nullopt;
+  }
   for (std::size_t i = 0; i < durations.size(); ++i)
-    if (!(std::isfinite(durations[i]) && durations[i] > 0.0))
-      fail(w, "durations[" + std::to_string(i) + "] must be positive and finite, got " +
-                  num(durations[i]));
+    if (!(std::isfinite(durations[i]) && durations[i] > 0.0)) {
+      m << "durations[" << i << "] must be positive and finite, got " << Shortest{durations[i]};
+      e = error(w, "durations", durations[i], m);
+      return std::nullopt;
+    }
   const std::size_t expected = durations.size() * kCh * kC;
-  if (coefficients.size() != expected)
-    fail(w, "coefficients must have " + std::to_string(expected) + " entries (" +
-                std::to_string(durations.size()) + " pieces x 4 channels x 10 powers), got " +
-                std::to_string(coefficients.size()));
+  if (coefficients.size() != expected) {
+    m << "coefficients must have " << expected << " entries (" << durations.size()
+      << " pieces x 4 channels x 10 powers), got " << coefficients.size();
+    e = error(w, "coefficients", static_cast<double>(coefficients.size()), m);
+    return std::nullopt;
+  }
   for (std::size_t i = 0; i < coefficients.size(); ++i)
-    if (!std::isfinite(coefficients[i]))
-      fail(w, "coefficients[" + std::to_string(i) + "] (piece " + std::to_string(i / (kCh * kC)) +
-                  ", channel " + std::to_string(i / kC % kCh) + ", power " +
-                  std::to_string(i % kC) + ") must be finite, got " + num(coefficients[i]));
+    if (!std::isfinite(coefficients[i])) {
+      m << "coefficients[" << i << "] (piece " << i / (kCh * kC) << ", channel " << i / kC % kCh
+        << ", power " << i % kC << ") must be finite, got " << Shortest{coefficients[i]};
+      e = error(w, "coefficients", coefficients[i], m);
+      return std::nullopt;
+    }
   Trajectory t;
   t.kind_ = Kind::piecewise_polynomial;
   t.periodic_ = periodic;
@@ -213,8 +235,12 @@ Trajectory Trajectory::piecewise_polynomial(const std::vector<double>& durations
   t.breaks_[0] = 0.0;
   for (std::size_t i = 0; i < durations.size(); ++i) t.breaks_[i + 1] = t.breaks_[i] + durations[i];
   t.duration_ = t.breaks_.back();
-  if (!std::isfinite(t.duration_)) fail(w, "the total duration must be finite");
-  t.check_evaluable(w);
+  if (!std::isfinite(t.duration_)) {
+    e = error(w, "duration", t.duration_, m << "the total duration must be finite");
+    return std::nullopt;
+  }
+  e = t.evaluable_error(w);
+  if (!e.ok()) return std::nullopt;
 
   if (periodic) {
     // The state must close: p, v, a at the end equal those at the start; yaw modulo 2 pi.
@@ -227,17 +253,23 @@ Trajectory Trajectory::piecewise_polynomial(const std::vector<double>& durations
     for (int k = 0; k < 3; ++k) {
       const double scale = 1.0 + std::max(ends[k][0].norm(), ends[k][1].norm());
       const double gap = (ends[k][0] - ends[k][1]).norm();
-      if (!(gap <= 1e-4 * scale))
-        fail(w, std::string("periodic curve does not close: ") + names[k] + " jumps by " +
-                    num(gap) + " across the wrap");
+      if (!(gap <= 1e-4 * scale)) {
+        m << "periodic curve does not close: " << names[k] << " jumps by " << Shortest{gap}
+          << " across the wrap";
+        e = error(w, names[k], gap, m);
+        return std::nullopt;
+      }
     }
     const double yaw_gap = std::abs(wrap_angle(last.yaw - first.yaw));
     const double rate_gap = std::abs(last.yaw_rate - first.yaw_rate);
-    if (!(yaw_gap <= 1e-4) || !(rate_gap <= 1e-4 * (1.0 + std::abs(first.yaw_rate))))
-      fail(w, "periodic curve does not close: yaw jumps by " + num(yaw_gap) + " rad, yaw rate by " +
-                  num(rate_gap) + " rad/s across the wrap");
+    if (!(yaw_gap <= 1e-4) || !(rate_gap <= 1e-4 * (1.0 + std::abs(first.yaw_rate)))) {
+      m << "periodic curve does not close: yaw jumps by " << Shortest{yaw_gap}
+        << " rad, yaw rate by " << Shortest{rate_gap} << " rad/s across the wrap";
+      e = error(w, "yaw", yaw_gap, m);
+      return std::nullopt;
+    }
   }
-  return t;
+  return std::optional<Trajectory>(std::move(t));
 }
 
 // ---------------------------------------------------------------- turn

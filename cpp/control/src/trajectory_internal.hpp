@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "manreg/trajectory.hpp"
@@ -71,8 +72,18 @@ struct PieceList {
   }
 };
 
+// The ConfigError "Trajectory::<where>: <text>" naming `field` and its value.
+inline ConfigError error(std::string_view where, std::string_view field, double value,
+                         const detail::Message& text) noexcept {
+  detail::Message m;
+  m << "Trajectory::" << where << ": " << text.view();
+  return detail::error_text(field, value, m);
+}
+
 // One polynomial piece: its duration within the bounds and each channel's jet within
 // kMaxMagnitude. `what` names the piece in the message ("piece 3", "file.csv:7").
+ConfigError piece_error(std::string_view where, std::string_view what, const double* piece,
+                        double T) noexcept;
 void check_piece(const std::string& where, const std::string& what, const double* piece, double T);
 
 }  // namespace manreg::trajectory_internal

@@ -2,18 +2,20 @@
 #include "require.hpp"
 
 #include <cmath>
-#include <string>
 
 namespace manreg {
 
 namespace {
-void require(bool ok, const char* field, double value, const char* what) {
-  detail::require(ok, std::string("VehicleParams.") + field, value, what);
-}
 bool positive(double x) { return std::isfinite(x) && x > 0.0; }
 }  // namespace
 
-void VehicleParams::validate() const {
+void VehicleParams::validate() const { detail::raise_if(check()); }
+
+ConfigError VehicleParams::check() const noexcept {
+  detail::Checker c("VehicleParams.");
+  auto require = [&c](bool ok, const char* field, double value, const char* what) {
+    c.require(ok, field, value, what);
+  };
   require(positive(mass), "mass", mass, "must be positive and finite");
   for (int i = 0; i < 3; ++i) {
     const char* names[] = {"inertia[0]", "inertia[1]", "inertia[2]"};
@@ -44,6 +46,7 @@ void VehicleParams::validate() const {
   }
   require(positive(thrust_coefficient), "thrust_coefficient", thrust_coefficient,
           "must be positive and finite");
+  return c.result();
 }
 
 }  // namespace manreg

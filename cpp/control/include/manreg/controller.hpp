@@ -6,6 +6,7 @@
 #pragma once
 
 #include <memory>
+#include <optional>
 
 #include "manreg/controller_config.hpp"
 #include "manreg/feedback_linearization.hpp"
@@ -43,6 +44,12 @@ class Controller {
   // One more flight of a shared maneuver: builds nothing. Throws std::invalid_argument for a
   // null model.
   explicit Controller(std::shared_ptr<const ManeuverModel> model);
+  // The same without throwing for a bad value (the embedded path, -fno-exceptions): nullopt
+  // and `error` naming the value ("Gains.kp[1] = -2: ...").
+  static std::optional<Controller> create(Trajectory trajectory, const ControllerConfig& config,
+                                          ConfigError& error);
+  static std::optional<Controller> create(std::shared_ptr<const ManeuverModel> model,
+                                          ConfigError& error);
 
   // Restarts the maneuver at time t_start: tracking's clock starts there, maneuver
   // regulation projects globally on its next step, the integrator is cleared.

@@ -79,9 +79,9 @@ struct ControllerConfig {
   // integrate only while ||p - p_d(tau)|| is within it and the command is not saturated
   // (conditional integration). inf = no band.
   double integration_band = 0.1;
-
   ReferenceTimeRules reference_time_rules() const noexcept;
-  void validate() const;  // throws std::invalid_argument naming the bad value
+  void validate() const;               // throws std::invalid_argument naming the bad value
+  ConfigError check() const noexcept;  // the same check as a value (the first bad one)
 };
 
 }  // namespace manreg

@@ -3,6 +3,7 @@
 
 #include <Eigen/Core>
 
+#include "manreg/config_error.hpp"
 #include "manreg/types.hpp"
 
 namespace manreg {
@@ -30,6 +31,7 @@ struct Gains {
   // Throws std::invalid_argument naming the gain when the loop is not Hurwitz:
   // PD needs kp, kd > 0; PID needs kp, kd, ki > 0 and kp kd > ki; yaw needs kpsi > 0.
   void validate() const;
+  ConfigError check() const noexcept;  // the same check as a value
 };
 
 // Per-axis closed forms of P solving A_c^T P + P A_c = -I (design notes).
@@ -55,5 +57,8 @@ struct LyapunovMetric {
 
 // Closed forms; throws std::invalid_argument for non-Hurwitz gains.
 LyapunovMetric lyapunov_metric(const Gains& gains);
+// ok() when lyapunov_metric(gains) is finite and P_z positive definite in floating point
+// (gains.check() first, then the metric of gains that are Hurwitz but too extreme).
+ConfigError metric_error(const Gains& gains) noexcept;
 
 }  // namespace manreg

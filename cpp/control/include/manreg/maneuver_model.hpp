@@ -48,6 +48,12 @@ class ManeuverModel {
   ManeuverModel(Trajectory trajectory, const ControllerConfig& config);
   static std::shared_ptr<const ManeuverModel> make(Trajectory trajectory,
                                                    const ControllerConfig& config);
+  // The factory that does not throw for a bad value (the embedded path): null and `error`
+  // naming the value, or the model. check: what the constructor would refuse.
+  static std::shared_ptr<const ManeuverModel> create(Trajectory trajectory,
+                                                     const ControllerConfig& config,
+                                                     ConfigError& error);
+  static ConfigError check(const Trajectory& trajectory, const ControllerConfig& config);
   // Shared, never copied: a copy would build nothing new but double the tables.
   ManeuverModel(const ManeuverModel&) = delete;
   ManeuverModel& operator=(const ManeuverModel&) = delete;

@@ -6,6 +6,8 @@
 #include <limits>
 #include <vector>
 
+#include "manreg/aligned_allocator.hpp"
+#include "manreg/config_error.hpp"
 #include "manreg/trajectory.hpp"
 #include "manreg/types.hpp"
 
@@ -68,7 +70,8 @@ struct ProjectorOptions {
   double hysteresis_cost = 0.0;
   double degenerate_speed = 1e-9;  // ||z_d'||_P below this is degenerate
 
-  void validate() const;  // throws std::invalid_argument
+  void validate() const;               // throws std::invalid_argument
+  ConfigError check() const noexcept;  // the same check as a value
 };
 
 struct UniquenessTube {
@@ -83,6 +86,9 @@ class Projector {
  public:
   // P must be symmetric positive definite; throws std::invalid_argument otherwise.
   Projector(Trajectory trajectory, const Mat7& P, const ProjectorOptions& options = {});
+  // What the constructor would refuse, as a value (ok(): it builds).
+  static ConfigError check(const Trajectory& trajectory, const Mat7& P,
+                           const ProjectorOptions& options) noexcept;
 
   // Global search: the table scan and Newton polish of its best minima give an upper bound,
   // then a branch-and-bound over the table intervals certifies it (tolerance above).
@@ -123,8 +129,8 @@ class Projector {
   friend struct projection::Tube;            // the warm answer's certificate
 
   // The constructor's build steps, in order (projection_table.cpp, projection_tube.cpp).
-  void build_metric(const Mat7& P);       // checks P, splits off yaw
-  void find_knots();                      // where the state jumps; checks the duration
+  void build_metric(const Mat7& P);       // splits off yaw (P checked by check())
+  void find_knots();                      // where the state jumps
   void size_table();                      // size, spacing, storage, the warm window
   projection::SampleJets fill_samples();  // the whitened samples
   void bound_intervals();                 // speed, acceleration, yaw rate per interval
@@ -143,7 +149,7 @@ class Projector {
   // rows 0-5 U [p; v](tau_i), row 6 s b.[p; v](tau_i), row 7 s wrap(psi_d(tau_i)), with the
   // split cost = ||U e_pv||^2 + (s (wrap(e_psi) + b.e_pv))^2 (U^T U = Schur complement of
   // P_psipsi, b = P_pv,psi / P_psipsi, s = sqrt(P_psipsi)) so that yaw is wrapped alone.
-  std::vector<double> table_;
+  std::vector<double, AlignedAllocator<double, 16>> table_;
   int table_stride_ = 0;
   Eigen::Matrix<double, 6, 6> scan_U_ = Eigen::Matrix<double, 6, 6>::Identity();
   Eigen::Matrix<double, 6, 1> yaw_coupling_ = Eigen::Matrix<double, 6, 1>::Zero();  // s b

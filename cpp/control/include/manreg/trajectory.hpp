@@ -4,9 +4,12 @@
 
 #include <cstdint>
 #include <limits>
+#include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
+#include "manreg/config_error.hpp"
 #include "manreg/feedback_linearization.hpp"
 #include "manreg/model.hpp"
 #include "manreg/types.hpp"
@@ -77,6 +80,21 @@ class Trajectory {
   static Trajectory piecewise_polynomial(const std::vector<double>& durations,
                                          const std::vector<double>& coefficients,
                                          bool periodic = false);
+  // The same without throwing for a bad value: nullopt and `error` naming it.
+  static std::optional<Trajectory> try_piecewise_polynomial(const std::vector<double>& durations,
+                                                            const std::vector<double>& coefficients,
+                                                            bool periodic, ConfigError& error);
+  // A buffer of row_count Crazyswarm rows (MANREG_CRAZYSWARM_ROW = 33 doubles: duration, then
+  // 8 ascending-power coefficients each of x, y, z, yaw, z-up), converted as
+  // from_crazyswarm_csv converts a file. Errors name the row: "rows[1][5] = nan: ...".
+  static constexpr int kCrazyswarmRow = 33;
+  static Trajectory from_crazyswarm_rows(const double* rows, std::size_t row_count,
+                                         const Vec3& offset_ned = Vec3::Zero(),
+                                         double max_gap = 1e-3);
+  static std::optional<Trajectory> try_from_crazyswarm_rows(const double* rows,
+                                                            std::size_t row_count,
+                                                            const Vec3& offset_ned, double max_gap,
+                                                            ConfigError& error);
   // Crazyswarm / Crazyswarm2 uav_trajectory CSV (z-up: x forward, y left). Converted to
   // NED (x, -y, -z, -yaw) and then shifted by `offset_ned`. A piece that starts more than
   // `max_gap` (m) from where the previous one ended is an error naming both (inf: none).
@@ -127,6 +145,7 @@ class Trajectory {
   Trajectory() = default;
   // Throws std::invalid_argument (prefixed with `where`) unless the bounds above hold.
   void check_evaluable(const std::string& where) const;
+  ConfigError evaluable_error(std::string_view where) const noexcept;  // the same, as a value
   // Position and yaw jets at tau already mapped into [0, T].
   void evaluate_inside(double tau, FlatOutput& out) const noexcept;
   template <int Order>

@@ -1,6 +1,7 @@
 // Physical parameters of a vectored-thrust vehicle, Crazyflie 2.x by default.
 #pragma once
 
+#include "manreg/config_error.hpp"
 #include "manreg/types.hpp"
 
 namespace manreg {
@@ -32,6 +33,8 @@ struct VehicleParams {
 
   // Throws std::invalid_argument naming the offending field and value.
   void validate() const;
+  // The same check as a value: ok(), or the first bad field and its value.
+  ConfigError check() const noexcept;
 
   static VehicleParams crazyflie() { return VehicleParams{}; }
 };

@@ -1,0 +1,164 @@
+// The formatting and raising of construction-time errors (require.hpp): fixed buffers, no
+// streams, no heap.
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+#if defined(__cpp_exceptions)
+#include <stdexcept>
+#endif
+#if !defined(MANREG_COMPACT_NUMBERS)
+#include <charconv>
+#endif
+
+#include "require.hpp"
+
+namespace manreg::detail {
+
+std::size_t compact_number(char* b, double x, int p) noexcept {
+  char* o = b;
+  if (std::signbit(x)) *o++ = '-';
+  x = std::abs(x);
+  if (std::isnan(x) || std::isinf(x) || x == 0.0) {
+    const char* t = std::isnan(x) ? "nan" : std::isinf(x) ? "inf" : "0";
+    const std::size_t n = std::strlen(t);
+    std::memcpy(o, t, n);
+    return static_cast<std::size_t>(o - b) + n;
+  }
+  if (p <= 0) p = 15;  // "shortest"
+  p = std::min(p, 17);
+  int e = 0;
+  double m = x;
+  while (m >= 1e100) m *= 1e-100, e += 100;
+  while (m < 1e-100) m *= 1e100, e -= 100;
+  while (m >= 10.0) m /= 10.0, ++e;
+  while (m < 1.0) m *= 10.0, --e;
+  double scale = 1.0;
+  for (int i = 1; i < p; ++i) scale *= 10.0;
+  unsigned long long digits = static_cast<unsigned long long>(std::llround(m * scale));
+  if (digits >= static_cast<unsigned long long>(scale * 10.0)) {
+    digits = (digits + 5) / 10;
+    ++e;
+  }
+  char s[20];
+  for (int i = p - 1; i >= 0; --i) {
+    s[i] = static_cast<char>('0' + digits % 10);
+    digits /= 10;
+  }
+  int n = p;
+  while (n > 1 && s[n - 1] == '0') --n;  // %g drops trailing zeros
+  if (e < -4 || e >= p) {
+    *o++ = s[0];
+    if (n > 1) {
+      *o++ = '.';
+      for (int i = 1; i < n; ++i) *o++ = s[i];
+    }
+    *o++ = 'e';
+    *o++ = e < 0 ? '-' : '+';
+    const int a = std::abs(e);
+    if (a >= 100) *o++ = static_cast<char>('0' + a / 100);
+    *o++ = static_cast<char>('0' + a / 10 % 10);
+    *o++ = static_cast<char>('0' + a % 10);
+  } else if (e >= 0) {
+    for (int i = 0; i <= e; ++i) *o++ = i < n ? s[i] : '0';
+    if (n > e + 1) {
+      *o++ = '.';
+      for (int i = e + 1; i < n; ++i) *o++ = s[i];
+    }
+  } else {
+    *o++ = '0';
+    *o++ = '.';
+    for (int i = 0; i < -e - 1; ++i) *o++ = '0';
+    for (int i = 0; i < n; ++i) *o++ = s[i];
+  }
+  return static_cast<std::size_t>(o - b);
+}
+
+std::size_t format_number(char* b, double x, int digits) noexcept {
+#if defined(MANREG_COMPACT_NUMBERS)
+  return compact_number(b, x, digits);
+#else
+  const auto r = digits > 0 ? std::to_chars(b, b + 32, x, std::chars_format::general, digits)
+                            : std::to_chars(b, b + 32, x);
+  return static_cast<std::size_t>(r.ptr - b);
+#endif
+}
+
+Message& Message::operator<<(std::string_view s) noexcept {
+  const std::size_t n = std::min(s.size(), kSize - 1 - n_);
+  std::memcpy(buf_ + n_, s.data(), n);
+  n_ += n;
+  buf_[n_] = '\0';
+  return *this;
+}
+
+Message& Message::operator<<(Digits d) noexcept {
+  char b[32];
+  return *this << std::string_view(b, format_number(b, d.x, d.n));
+}
+
+Message& Message::append_unsigned(unsigned long long x) noexcept {
+  char b[24];
+  int i = sizeof b;
+  do {
+    b[--i] = static_cast<char>('0' + x % 10);
+    x /= 10;
+  } while (x != 0);
+  return *this << std::string_view(b + i, sizeof b - static_cast<std::size_t>(i));
+}
+
+Message& Message::append_signed(long long x) noexcept {
+  if (x < 0) {
+    *this << '-';
+    return append_unsigned(0ull - static_cast<unsigned long long>(x));
+  }
+  return append_unsigned(static_cast<unsigned long long>(x));
+}
+
+void copy_text(char* dst, std::size_t size, std::string_view s) noexcept {
+  const std::size_t n = std::min(s.size(), size - 1);
+  std::memcpy(dst, s.data(), n);
+  dst[n] = '\0';
+}
+
+ConfigError error_text(std::string_view field, double value, const Message& text,
+                       ErrorCode code) noexcept {
+  ConfigError e;
+  e.code = code;
+  e.value = value;
+  copy_text(e.field, sizeof e.field, field);
+  copy_text(e.message, sizeof e.message, text.view());
+  return e;
+}
+
+ConfigError error(std::string_view field, double value, const char* what) noexcept {
+  Message m;
+  m << field << " = " << value << ": " << what;
+  return error_text(field, value, m);
+}
+
+void Checker::fail(std::string_view field, int index, double value, const char* what) noexcept {
+  Message name;
+  name << prefix_ << field;
+  if (index >= 0) name << '[' << index << ']';
+  error_ = error(name.view(), value, what);
+}
+
+void Checker::require_text(bool ok, std::string_view field, double value,
+                           const Message& text) noexcept {
+  if (ok || failed()) return;
+  Message name;
+  name << prefix_ << field;
+  error_ = error_text(name.view(), value, text);
+}
+
+[[noreturn]] void raise(const ConfigError& e) {
+#if defined(__cpp_exceptions)
+  throw std::invalid_argument(e.message);
+#else
+  (void)e;
+  std::abort();  // the non-throwing factories check first and never get here
+#endif
+}
+
+}  // namespace manreg::detail
