@@ -4,6 +4,7 @@ add_executable(manreg_tests
   test_allocation_counter.cpp
   test_c_api.cpp
   test_config_error.cpp
+  test_memory_budget.cpp
   test_controller.cpp
   test_disturbance_rejection.cpp
   test_feedback_linearization.cpp

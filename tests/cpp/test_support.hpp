@@ -41,7 +41,10 @@ inline manreg::Vec7 rk4(const manreg::VehicleParams& v, const manreg::Vec7& x,
   return x + dt / 6.0 * (k1 + 2 * k2 + 2 * k3 + k4);
 }
 
-// Number of global operator new calls so far (defined in test_allocation.cpp).
+// Number of global operator new calls so far (defined in test_allocation_counter.cpp).
 long allocation_count() noexcept;
+// Bytes asked from the global operator new and not yet deleted.
+long live_bytes() noexcept;
+long live_blocks() noexcept;  // and the blocks they are in
 
 }  // namespace manreg_test

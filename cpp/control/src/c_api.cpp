@@ -70,6 +70,17 @@ manreg_error_code create(const double* rows, std::size_t row_count, const manreg
   }
   cc.gains.kpsi = c.gains.kpsi;
   cc.projector.table_size = c.table_size;
+  if (c.memory_budget > 0) {
+    const manreg::MemoryPlan plan =
+        manreg::ManeuverModel::plan_memory(*trajectory, cc, c.memory_budget);
+    if (!plan.fits) {
+      manreg::detail::Message m;
+      m << "config.memory_budget = " << c.memory_budget << ": below the smallest tables ("
+        << plan.use.total() << " B)";
+      return report(error, MANREG_ERROR_BAD_CONFIG, m.c_str());
+    }
+    cc = plan.applied(cc);
+  }
   std::optional<manreg::Controller> controller =
       manreg::Controller::create(std::move(*trajectory), cc, e);
   if (!controller) return report(error, MANREG_ERROR_BAD_CONFIG, e.what());
@@ -95,6 +106,7 @@ void manreg_config_init(manreg_config* config) {
   config->gains.kpsi = gains.kpsi;
   config->table_size = 0;
   config->max_gap = 1e-3;
+  config->memory_budget = 0;
 }
 
 manreg_error_code manreg_controller_create(const double* rows, std::size_t row_count,

@@ -68,6 +68,8 @@ ConfigError ControllerConfig::check() const noexcept {
             "must be finite and >= 0");
   c.require(std::isfinite(update_rate_max) && update_rate_max > 0.0, "update_rate_max",
             update_rate_max, "must be finite and > 0");
+  c.require(arc_length_samples >= 2 && arc_length_samples <= 10'000'000, "arc_length_samples",
+            arc_length_samples, "must be in [2, 10000000]");
   c.require(static_cast<unsigned>(time_source) <= static_cast<unsigned>(TimeSource::update_law),
             "time_source", static_cast<unsigned>(time_source), "not a TimeSource");
   return c.result();

@@ -8,6 +8,7 @@
 #include <cstdint>
 #include <string_view>
 
+#include "projection_tube.hpp"
 #include "require.hpp"
 
 namespace manreg {
@@ -270,6 +271,43 @@ void Projector::size_table() {
   warm_window_ =
       options_.warm_window > 0.0 ? options_.warm_window : std::max(4.0 * spacing_, kAutoWarmWindow);
   if (periodic) warm_window_ = std::min(warm_window_, 0.5 * T);
+}
+
+MemoryUse Projector::memory(const Trajectory& trajectory, int table_size) noexcept {
+  constexpr std::size_t d = sizeof(double);
+  const bool periodic = trajectory.periodic();
+  const int N = table_size > 0 ? table_size : kAutoTableSize;
+  MemoryUse use;
+  // The trajectory's own copy (piecewise polynomials only).
+  const std::size_t pieces = trajectory.piece_durations().size();
+  use += memory_block(pieces, d);
+  use += memory_block(pieces == 0 ? 0 : pieces + 1, d);
+  use += memory_block(trajectory.piece_coefficients().size(), d);
+  // size_table: 8 rows of the stride, and AlignedAllocator's room to align them.
+  const std::size_t stride = static_cast<std::size_t>(N + 7) / 8 * 8;
+  use += MemoryUse{8 * stride * d + 15 + sizeof(void*), 1};
+  // bound_intervals: speed, acceleration, minimum speed, yaw rate per interval.
+  for (int k = 0; k < 4; ++k) use += memory_block(static_cast<std::size_t>(N), d);
+  // bound_blocks: radius, speed, acceleration, yaw rate per block; radius per group.
+  const std::size_t blocks = static_cast<std::size_t>((N + kPruneBlock - 1) / kPruneBlock);
+  const std::size_t groups =
+      static_cast<std::size_t>((N + kPruneBlock * kPruneGroup - 1) / (kPruneBlock * kPruneGroup));
+  for (int k = 0; k < 4; ++k) use += memory_block(blocks, d);
+  use += memory_block(groups, d);
+  // build_tube: far_cost_ on the tube grid.
+  const int far_stride = (N + projection::kMaxFarSamples - 1) / projection::kMaxFarSamples;
+  const int M = periodic ? N / far_stride : (N - 1) / far_stride + 1;
+  use += memory_block(static_cast<std::size_t>(M), d);
+  // find_knots (push_back: a power-of-two capacity) and knot_jump_, at most a knot per
+  // piece boundary (periodic: with 0 and T).
+  if (trajectory.kind() == Trajectory::Kind::piecewise_polynomial) {
+    const std::size_t knots = pieces - 1 + (periodic ? 2 : 0);
+    std::size_t capacity = knots == 0 ? 0 : 1;
+    while (capacity < knots) capacity *= 2;
+    use += memory_block(capacity, d);
+    use += memory_block(knots, d);
+  }
+  return use;
 }
 
 projection::SampleJets Projector::fill_samples() {

@@ -79,6 +79,11 @@ struct ControllerConfig {
   // integrate only while ||p - p_d(tau)|| is within it and the command is not saturated
   // (conditional integration). inf = no band.
   double integration_band = 0.1;
+  // Samples of the arc-length table of a finite maneuver (the arrival rule and
+  // remaining_length interpolate it): in [2, 10000000]. ManeuverModel::plan_memory sizes it
+  // with the projection table from a memory budget.
+  int arc_length_samples = 1024;
+
   ReferenceTimeRules reference_time_rules() const noexcept;
   void validate() const;               // throws std::invalid_argument naming the bad value
   ConfigError check() const noexcept;  // the same check as a value (the first bad one)

@@ -14,6 +14,7 @@
 #include "manreg/controller_config.hpp"
 #include "manreg/feedback_linearization.hpp"
 #include "manreg/gains.hpp"
+#include "manreg/memory.hpp"
 #include "manreg/projection.hpp"
 #include "manreg/trajectory.hpp"
 #include "manreg/types.hpp"
@@ -21,13 +22,15 @@
 
 namespace manreg {
 
-// Path length along a finite maneuver, tabulated at kSamples even steps of tau (the arrival
+// Path length along a finite maneuver, tabulated at `samples` even steps of tau (the arrival
 // rule and remaining_length read it). Empty for a periodic maneuver.
 class ArcLengthTable {
  public:
-  static constexpr int kSamples = 1024;
+  static constexpr int kDefaultSamples = 1024;  // ControllerConfig::arc_length_samples
 
-  explicit ArcLengthTable(const Trajectory& trajectory);
+  explicit ArcLengthTable(const Trajectory& trajectory, int samples = kDefaultSamples);
+  // The heap it holds: samples + 1 doubles for a finite maneuver, nothing for a periodic one.
+  static MemoryUse memory(const Trajectory& trajectory, int samples) noexcept;
 
   // Path length from tau to the end of a finite maneuver (0 for a periodic one), m.
   double remaining_length(double tau) const noexcept;
@@ -36,10 +39,28 @@ class ArcLengthTable {
   bool periodic() const noexcept { return periodic_; }
 
  private:
-  std::vector<double> arc_length_;  // from tau = 0, kSamples + 1 entries (finite only)
+  std::vector<double> arc_length_;  // from tau = 0, samples_ + 1 entries (finite only)
+  int samples_ = 0;
   Vec3 end_position_ = Vec3::Zero();
   double duration_ = 0.0;
   bool periodic_ = false;
+};
+
+// Table sizes for a memory budget (ManeuverModel::plan_memory) and what they cost and give.
+struct MemoryPlan {
+  bool fits = false;   // false: even the smallest tables exceed the budget (sizes: smallest)
+  int table_size = 0;  // ProjectorOptions::table_size
+  int arc_length_samples = 0;       // ControllerConfig::arc_length_samples
+  double table_spacing = 0.0;       // s between projection samples: the warm window's unit and the
+                                    // branch-and-bound's cells (answers stay certified at any size)
+  double arc_length_spacing = 0.0;  // s between arc-length samples (0: periodic, no table)
+  MemoryUse use;                    // the model's heap at these sizes (ManeuverModel::memory)
+  // config with these sizes.
+  ControllerConfig applied(ControllerConfig config) const noexcept {
+    config.projector.table_size = table_size;
+    config.arc_length_samples = arc_length_samples;
+    return config;
+  }
 };
 
 class ManeuverModel {
@@ -54,6 +75,17 @@ class ManeuverModel {
                                                      const ControllerConfig& config,
                                                      ConfigError& error);
   static ConfigError check(const Trajectory& trajectory, const ControllerConfig& config);
+
+  // The heap ManeuverModel::make(trajectory, config) holds once built (the make_shared block
+  // included), predicted from the sizes: an upper bound, exact but for the projector's knot
+  // lists. Construction needs more while it runs (the sample jets, the tube's grid).
+  static MemoryUse memory(const Trajectory& trajectory, const ControllerConfig& config) noexcept;
+  // The largest projection table (up to config.projector.table_size, or the automatic 2000
+  // when 0) whose model fits in `bytes` of heap, MemoryUse::total(overhead) counted; the
+  // arc-length table at the same spacing, at most config.arc_length_samples. Bisection on
+  // memory(): no allocation.
+  static MemoryPlan plan_memory(const Trajectory& trajectory, const ControllerConfig& config,
+                                std::size_t bytes, std::size_t overhead = 16) noexcept;
   // Shared, never copied: a copy would build nothing new but double the tables.
   ManeuverModel(const ManeuverModel&) = delete;
   ManeuverModel& operator=(const ManeuverModel&) = delete;

@@ -54,6 +54,10 @@ typedef struct manreg_config {
   int table_size;       /* projection table samples over the duration; 0 = auto (~2000) */
   double offset_ned[3]; /* m, added to the trajectory after the z-up to NED conversion */
   double max_gap;       /* m, largest jump allowed between consecutive pieces */
+  /* Bytes of heap for the controller's model (its tables); 0: table_size as given. Else the
+   * largest table (up to table_size, or the automatic ~2000 when 0) whose model fits, with
+   * 16 bytes per allocation for the allocator (ManeuverModel::plan_memory). */
+  size_t memory_budget;
 } manreg_config;
 
 /* Status flags of a step (several at once), the values of manreg::Status. */
@@ -87,7 +91,7 @@ typedef struct manreg_output {
 typedef struct manreg_controller manreg_controller; /* opaque */
 
 /* Fills config with the defaults: maneuver regulation, Crazyflie gains, automatic table,
- * no offset, max_gap 1e-3 m (the CSV loader's). */
+ * no offset, max_gap 1e-3 m (the CSV loader's), no memory budget. */
 void manreg_config_init(manreg_config* config);
 
 /* Makes a controller for rows[0 .. row_count * MANREG_CRAZYSWARM_ROW) with config (NULL: the

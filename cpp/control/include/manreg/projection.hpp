@@ -8,6 +8,7 @@
 
 #include "manreg/aligned_allocator.hpp"
 #include "manreg/config_error.hpp"
+#include "manreg/memory.hpp"
 #include "manreg/trajectory.hpp"
 #include "manreg/types.hpp"
 
@@ -86,6 +87,9 @@ class Projector {
  public:
   // P must be symmetric positive definite; throws std::invalid_argument otherwise.
   Projector(Trajectory trajectory, const Mat7& P, const ProjectorOptions& options = {});
+  // The heap a Projector of `trajectory` with `table_size` samples (0: auto) holds, an upper
+  // bound exact but for the knot lists (sized for a jump at every piece boundary).
+  static MemoryUse memory(const Trajectory& trajectory, int table_size) noexcept;
   // What the constructor would refuse, as a value (ok(): it builds).
   static ConfigError check(const Trajectory& trajectory, const Mat7& P,
                            const ProjectorOptions& options) noexcept;
