@@ -97,6 +97,29 @@ Message& Message::operator<<(Digits d) noexcept {
   return *this << std::string_view(b, format_number(b, d.x, d.n));
 }
 
+Message& Message::operator<<(Fixed f) noexcept {
+#if defined(MANREG_COMPACT_NUMBERS)
+  const int n = std::min(std::max(f.n, 0), 17);
+  double scale = 1.0;
+  for (int i = 0; i < n; ++i) scale *= 10.0;
+  const double a = std::abs(f.x) * scale;
+  if (!(a < 9e18)) return *this << Digits{f.x, 17};  // huge or not finite: %g
+  const unsigned long long v = static_cast<unsigned long long>(std::llround(a));
+  const unsigned long long unit = static_cast<unsigned long long>(scale);
+  if (std::signbit(f.x)) *this << '-';
+  append_unsigned(v / unit);
+  if (n == 0) return *this;
+  char d[20];
+  unsigned long long r = v % unit;
+  for (int i = n - 1; i >= 0; --i, r /= 10) d[i] = static_cast<char>('0' + r % 10);
+  return *this << '.' << std::string_view(d, static_cast<std::size_t>(n));
+#else
+  char b[400];  // %f of 1.8e308 has 309 digits before the point
+  const auto r = std::to_chars(b, b + sizeof b, f.x, std::chars_format::fixed, f.n);
+  return *this << std::string_view(b, static_cast<std::size_t>(r.ptr - b));
+#endif
+}
+
 Message& Message::append_unsigned(unsigned long long x) noexcept {
   char b[24];
   int i = sizeof b;

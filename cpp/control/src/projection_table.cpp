@@ -3,7 +3,6 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
-#include <charconv>
 #include <cmath>
 #include <cstdint>
 #include <string_view>
@@ -186,10 +185,8 @@ ConfigError Projector::check(const Trajectory& trajectory, const Mat7& P,
   const double scale = P.cwiseAbs().maxCoeff();
   const double asymmetry = (P - P.transpose()).cwiseAbs().maxCoeff();
   if (asymmetry > 1e-9 * scale) {
-    char b[32];
-    const auto r = std::to_chars(b, b + sizeof b, scale, std::chars_format::fixed, 6);
-    detail::Message field;  // std::to_string's %f
-    field << "Projector: max |P - P^T| (max |P| = " << std::string_view(b, r.ptr - b) << ")";
+    detail::Message field;
+    field << "Projector: max |P - P^T| (max |P| = " << detail::Fixed{scale, 6} << ")";
     return detail::error(field.view(), asymmetry, "P must be symmetric");
   }
   const Mat7 S = 0.5 * (P + P.transpose());

@@ -32,6 +32,10 @@ struct Digits {  // printf's %.<n>g
   double x;
   int n;
 };
+struct Fixed {  // printf's %.<n>f (std::to_string's %f: n = 6)
+  double x;
+  int n;
+};
 
 // x as printf's %.<digits>g (digits 0: the shortest text that reads back as x), into b
 // (at least 32 bytes); returns the length. Exact through std::to_chars; built with
@@ -56,6 +60,7 @@ class Message {
   Message& operator<<(float x) noexcept { return *this << Digits{x, 6}; }
   Message& operator<<(Shortest s) noexcept { return *this << Digits{s.x, 0}; }
   Message& operator<<(Digits d) noexcept;
+  Message& operator<<(Fixed f) noexcept;
   template <class Int, std::enable_if_t<std::is_integral_v<Int> && !std::is_same_v<Int, bool> &&
                                             !std::is_same_v<Int, char>,
                                         int> = 0>
