@@ -5,9 +5,9 @@
 #include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdint>
-#include <stdexcept>
-#include <string>
+#include <string_view>
 
+#include "projection_tube.hpp"
 #include "require.hpp"
 
 namespace manreg {
@@ -176,20 +176,42 @@ Vec7 Projector::whiten(const Vec7& d) const {
   return out;
 }
 
-void Projector::build_metric(const Mat7& P) {
-  detail::require(P.allFinite(), "Projector: P (sum of entries)", P.sum(), "P must be finite");
+ConfigError Projector::check(const Trajectory& trajectory, const Mat7& P,
+                             const ProjectorOptions& options) noexcept {
+  const ConfigError bad = options.check();
+  if (!bad.ok()) return bad;
+  if (!P.allFinite())
+    return detail::error("Projector: P (sum of entries)", P.sum(), "P must be finite");
   const double scale = P.cwiseAbs().maxCoeff();
   const double asymmetry = (P - P.transpose()).cwiseAbs().maxCoeff();
-  detail::require(!(asymmetry > 1e-9 * scale),
-                  "Projector: max |P - P^T| (max |P| = " + std::to_string(scale) + ")", asymmetry,
-                  "P must be symmetric");
+  if (asymmetry > 1e-9 * scale) {
+    detail::Message field;
+    field << "Projector: max |P - P^T| (max |P| = " << detail::Fixed{scale, 6} << ")";
+    return detail::error(field.view(), asymmetry, "P must be symmetric");
+  }
+  const Mat7 S = 0.5 * (P + P.transpose());
+  const Eigen::LLT<Mat7> llt(S);
+  if (llt.info() != Eigen::Success || !(Mat7(llt.matrixU()).diagonal().minCoeff() > 0.0))
+    return detail::error("Projector: min eigenvalue of P",
+                         S.selfadjointView<Eigen::Lower>().eigenvalues().minCoeff(),
+                         "P must be positive definite (Cholesky failed)");
+  const double p_yaw = S(zi::psi, zi::psi);
+  const Eigen::Matrix<double, 6, 1> cross = S.block<6, 1>(0, zi::psi);
+  const Eigen::Matrix<double, 6, 6> schur =
+      S.topLeftCorner<6, 6>() - cross * cross.transpose() / p_yaw;
+  if (Eigen::LLT<Eigen::Matrix<double, 6, 6>>(schur).info() != Eigen::Success)
+    return detail::error("Projector: P_psipsi", p_yaw,
+                         "P must be positive definite (Schur complement)");
+  const double T = trajectory.duration();
+  if (!(T > 0.0 && std::isfinite(T)))
+    return detail::error("Projector: trajectory duration", T, "must be positive and finite");
+  return {};
+}
+
+void Projector::build_metric(const Mat7& P) {
   P_ = 0.5 * (P + P.transpose());
   const Eigen::LLT<Mat7> llt(P_);
-  if (llt.info() == Eigen::Success) W_ = llt.matrixU();
-  if (llt.info() != Eigen::Success || !(W_.diagonal().minCoeff() > 0.0))
-    detail::reject("Projector: min eigenvalue of P",
-                   P_.selfadjointView<Eigen::Lower>().eigenvalues().minCoeff(),
-                   "P must be positive definite (Cholesky failed)");
+  W_ = llt.matrixU();
 
   // Split off yaw so that its wrapped error enters one channel.
   const double p_yaw = P_(zi::psi, zi::psi);
@@ -197,8 +219,6 @@ void Projector::build_metric(const Mat7& P) {
   const Eigen::Matrix<double, 6, 6> schur =
       P_.topLeftCorner<6, 6>() - cross * cross.transpose() / p_yaw;
   const Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt6(schur);
-  if (llt6.info() != Eigen::Success)
-    detail::reject("Projector: P_psipsi", p_yaw, "P must be positive definite (Schur complement)");
   scan_U_ = llt6.matrixU();
   yaw_scale_ = std::sqrt(p_yaw);
   yaw_coupling_ = cross / yaw_scale_;  // s b with b = cross / p_yaw
@@ -233,8 +253,6 @@ void Projector::find_knots() {
     }
     if (trajectory_.periodic() && !knots_.empty() && knots_.front() == 0.0) knots_.push_back(T);
   }
-  detail::require(T > 0.0 && std::isfinite(T), "Projector: trajectory duration", T,
-                  "must be positive and finite");
 }
 
 void Projector::size_table() {
@@ -244,14 +262,53 @@ void Projector::size_table() {
   table_size_ = N;
   spacing_ = periodic ? T / N : T / (N - 1);
   table_stride_ = (N + 7) / 8 * 8;
+  // The scan's SSE2 aligned loads need 16-byte rows: AlignedAllocator gives them on any heap.
   table_.assign(static_cast<std::size_t>(8) * table_stride_, 0.0);
-  // The scan's aligned loads need 16-byte rows (operator new's alignment on x86-64).
-  if (reinterpret_cast<std::uintptr_t>(table_.data()) % 16 != 0)
-    throw std::logic_error("Projector: table storage is not 16-byte aligned");
   // Auto: at least a few 100 Hz control periods, which is how far the answer moves.
   warm_window_ =
       options_.warm_window > 0.0 ? options_.warm_window : std::max(4.0 * spacing_, kAutoWarmWindow);
   if (periodic) warm_window_ = std::min(warm_window_, 0.5 * T);
+}
+
+MemoryUse Projector::memory(const Trajectory& trajectory, int table_size) noexcept {
+  constexpr std::size_t d = sizeof(double);
+  const bool periodic = trajectory.periodic();
+  const int N = table_size > 0 ? table_size : kAutoTableSize;
+  MemoryUse use;
+  // The trajectory's own copy (piecewise polynomials only).
+  const std::size_t pieces = trajectory.piece_durations().size();
+  use += memory_block(pieces, d);
+  use += memory_block(pieces == 0 ? 0 : pieces + 1, d);
+  use += memory_block(trajectory.piece_coefficients().size(), d);
+  // size_table: 8 rows of the stride, and AlignedAllocator's room to align them.
+  const std::size_t stride = static_cast<std::size_t>(N + 7) / 8 * 8;
+  use += MemoryUse{8 * stride * d + 15 + sizeof(void*), 1};
+  // bound_intervals: speed, acceleration, minimum speed, yaw rate per interval.
+  for (int k = 0; k < 4; ++k) use += memory_block(static_cast<std::size_t>(N), d);
+  // bound_blocks: radius, speed, acceleration, yaw rate, third derivative per block; radius
+  // per group.
+  const std::size_t blocks = static_cast<std::size_t>((N + kPruneBlock - 1) / kPruneBlock);
+  const std::size_t groups =
+      static_cast<std::size_t>((N + kPruneBlock * kPruneGroup - 1) / (kPruneBlock * kPruneGroup));
+  for (int k = 0; k < 5; ++k) use += memory_block(blocks, d);
+  use += memory_block(groups, d);
+  // build_tube: far_cost_, competitor_cost_ and competitor_blocks_ on the tube grid.
+  const int far_stride = (N + projection::kMaxFarSamples - 1) / projection::kMaxFarSamples;
+  const int M = periodic ? N / far_stride : (N - 1) / far_stride + 1;
+  use += memory_block(static_cast<std::size_t>(M), d);
+  use += memory_block(static_cast<std::size_t>(M), d);
+  use += memory_block(static_cast<std::size_t>(M),
+                      sizeof(std::array<std::uint16_t, 2 * projection::kCompetitorRuns>));
+  // find_knots (push_back: a power-of-two capacity) and knot_jump_, at most a knot per
+  // piece boundary (periodic: with 0 and T).
+  if (trajectory.kind() == Trajectory::Kind::piecewise_polynomial) {
+    const std::size_t knots = pieces - 1 + (periodic ? 2 : 0);
+    std::size_t capacity = knots == 0 ? 0 : 1;
+    while (capacity < knots) capacity *= 2;
+    use += memory_block(capacity, d);
+    use += memory_block(knots, d);
+  }
+  return use;
 }
 
 projection::SampleJets Projector::fill_samples() {
