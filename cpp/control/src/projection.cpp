@@ -378,13 +378,21 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
   }
   Solve s = Refine::newton(*this, z, tau0, lo, hi, lo_end, hi_end, options_.max_iterations, true);
   bool accept = s.status != ProjectionStatus::not_converged;
-  // A knot in the bracket: a one-sided limit there is not a critical point, which the tube
-  // does not cover. Both sides are checked; one that beats the answer sends it to global, and
-  // so does one off the answer's piece whose cost falls into its piece (a lower minimum there).
+  // A knot in the bracket, or within two table spacings of the answer beyond it: a one-sided
+  // limit there is not a critical point, which the tubes do not cover (a jump beside the
+  // answer can put a lower point just past the bracket's edge). Both sides are checked; one
+  // that beats the answer sends it to global, and so does one off the answer's piece whose
+  // cost falls into its piece (a lower minimum there).
   if (accept && !knots_.empty()) {
     const double found = s.p.cost;
     bool descends = false;
-    Refine::check_knots(*this, z, lo, hi, s, s.p.tau, &descends);
+    double knots_lo = std::min(lo, s.p.tau - 2.0 * spacing_);
+    double knots_hi = std::max(hi, s.p.tau + 2.0 * spacing_);
+    if (!periodic) {
+      knots_lo = std::max(knots_lo, 0.0);
+      knots_hi = std::min(knots_hi, T);
+    }
+    Refine::check_knots(*this, z, knots_lo, knots_hi, s, s.p.tau, &descends);
     if (s.p.cost < found || descends) accept = false;
   }
   const Point& p = s.p;
