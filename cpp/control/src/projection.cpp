@@ -409,7 +409,9 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
   // table samples beside the answer adds nothing to it: tests/python/test_projection.py,
   // adversarial warm starts).
   // Outside it, the few far parts that limit the tube there are checked against z directly.
-  if (accept && !Tube::certify(*this, z, s, kWarmCompetitorCap, s.evaluations)) accept = false;
+  if (accept && !(p.cost <= Tube::far_cost_at(*this, p.tau)) &&
+      !Tube::certify(*this, z, s, kWarmCompetitorCap, s.evaluations))
+    accept = false;
 
   // A P that couples yaw with p, v makes the wrapped cost jump where the yaw error crosses
   // +-pi, which the local certificates above do not cover: confirm globally.
