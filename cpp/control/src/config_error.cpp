@@ -86,7 +86,7 @@ std::size_t format_number(char* b, double x, int digits) noexcept {
 
 Message& Message::operator<<(std::string_view s) noexcept {
   const std::size_t n = std::min(s.size(), kSize - 1 - n_);
-  std::memcpy(buf_ + n_, s.data(), n);
+  if (n > 0) std::memcpy(buf_ + n_, s.data(), n);  // an empty view may hold a null pointer
   n_ += n;
   buf_[n_] = '\0';
   return *this;
@@ -140,7 +140,7 @@ Message& Message::append_signed(long long x) noexcept {
 
 void copy_text(char* dst, std::size_t size, std::string_view s) noexcept {
   const std::size_t n = std::min(s.size(), size - 1);
-  std::memcpy(dst, s.data(), n);
+  if (n > 0) std::memcpy(dst, s.data(), n);  // an empty view may hold a null pointer
   dst[n] = '\0';
 }
 
