@@ -46,7 +46,10 @@ std::vector<std::pair<std::string, Trajectory>> trajectories() {
 }  // namespace
 
 TEST_CASE("ManeuverModel::memory: the heap a built model holds, from the sizes alone") {
-  for (const auto& [name, trajectory] : trajectories()) {
+  for (const auto& entry : trajectories()) {
+    // Named copies: Clang 14 cannot capture structured bindings (CAPTURE is a lambda).
+    const std::string& name = entry.first;
+    const Trajectory& trajectory = entry.second;
     for (const int table_size : {8, 9, 100, 128, 511, 512, 513, 1000, 0}) {
       for (const bool pid : {true, false}) {
         CAPTURE(name);
@@ -75,7 +78,10 @@ TEST_CASE("ManeuverModel::memory: the heap a built model holds, from the sizes a
 }
 
 TEST_CASE("plan_memory: the largest tables within the budget, and their spacing") {
-  for (const auto& [name, trajectory] : trajectories()) {
+  for (const auto& entry : trajectories()) {
+    // Named copies: Clang 14 cannot capture structured bindings (CAPTURE is a lambda).
+    const std::string& name = entry.first;
+    const Trajectory& trajectory = entry.second;
     for (const std::size_t budget : {4'000u, 12'000u, 24'000u, 65'536u, 1'000'000u}) {
       CAPTURE(name);
       CAPTURE(budget);
