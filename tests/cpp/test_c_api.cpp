@@ -22,28 +22,6 @@ namespace {
 const std::string kFigure8 =
     "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv";
 
-// The CSV's numeric rows, read here with strtod (independent of the library's parser).
-std::vector<double> read_rows(const std::string& path) {
-  std::ifstream in(path);
-  REQUIRE(in);
-  std::vector<double> rows;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty() || !(std::isdigit(static_cast<unsigned char>(line[0])) || line[0] == '-'))
-      continue;  // the header
-    std::stringstream fields(line);
-    std::string f;
-    int n = 0;
-    while (std::getline(fields, f, ',')) {
-      if (f.empty()) continue;
-      rows.push_back(std::strtod(f.c_str(), nullptr));
-      ++n;
-    }
-    REQUIRE(n == MANREG_CRAZYSWARM_ROW);
-  }
-  return rows;
-}
-
 struct CController {
   manreg_controller* handle = nullptr;
   ~CController() { manreg_controller_destroy(handle); }
@@ -59,7 +37,7 @@ manreg_error_code create(const std::vector<double>& rows, const manreg_config& c
 
 TEST_CASE("C API: the same commands, tau and flags as the C++ controller on the figure8") {
   const std::string path = manreg_test::data_dir() + kFigure8;
-  const std::vector<double> rows = read_rows(path);
+  const std::vector<double> rows = manreg_test::read_crazyswarm_rows(path);
   const Vec3 offset(0.1, -0.2, -1.0);
   const Trajectory figure8 = Trajectory::from_crazyswarm_csv(path, offset);
   for (const bool pd : {false, true})
@@ -119,7 +97,8 @@ TEST_CASE("C API: the same commands, tau and flags as the C++ controller on the 
 }
 
 TEST_CASE("C API: the buffer is z-up Crazyswarm rows, flown in NED with the offset") {
-  const std::vector<double> rows = read_rows(manreg_test::data_dir() + kFigure8);
+  const std::vector<double> rows =
+      manreg_test::read_crazyswarm_rows(manreg_test::data_dir() + kFigure8);
   manreg_config config;
   manreg_config_init(&config);
   config.offset_ned[2] = -1.0;
@@ -154,7 +133,8 @@ TEST_CASE("C API: the buffer is z-up Crazyswarm rows, flown in NED with the offs
 }
 
 TEST_CASE("C API: bad buffers and configurations give an error code naming the value") {
-  const std::vector<double> good = read_rows(manreg_test::data_dir() + kFigure8);
+  const std::vector<double> good =
+      manreg_test::read_crazyswarm_rows(manreg_test::data_dir() + kFigure8);
   manreg_config config;
   manreg_config_init(&config);
   auto fails = [&](const std::vector<double>& rows, const manreg_config& cfg,
@@ -210,7 +190,8 @@ TEST_CASE("C API: bad buffers and configurations give an error code naming the v
 }
 
 TEST_CASE("C API: a non-finite state gives a finite hover command and the invalid flag") {
-  const std::vector<double> rows = read_rows(manreg_test::data_dir() + kFigure8);
+  const std::vector<double> rows =
+      manreg_test::read_crazyswarm_rows(manreg_test::data_dir() + kFigure8);
   CController c;
   REQUIRE(manreg_controller_create(rows.data(), rows.size() / MANREG_CRAZYSWARM_ROW, nullptr,
                                    &c.handle, nullptr) == MANREG_OK);

@@ -51,22 +51,6 @@ void agrees(const Config& c, const char* field_contains) {
   }
 }
 
-std::vector<double> read_rows(const std::string& path) {  // strtod, not the library's parser
-  std::ifstream in(path);
-  REQUIRE(in);
-  std::vector<double> rows;
-  std::string line;
-  while (std::getline(in, line)) {
-    if (line.empty() || !(std::isdigit(static_cast<unsigned char>(line[0])) || line[0] == '-'))
-      continue;
-    std::stringstream fields(line);
-    std::string f;
-    while (std::getline(fields, f, ','))
-      if (!f.empty()) rows.push_back(std::strtod(f.c_str(), nullptr));
-  }
-  return rows;
-}
-
 }  // namespace
 
 TEST_CASE("Message formats numbers as an ostream does (%g), shortest and %.<n>g on request") {
@@ -206,7 +190,7 @@ TEST_CASE("try_from_crazyswarm_rows reads a row buffer as from_crazyswarm_csv re
   const std::string path =
       manreg_test::data_dir() +
       "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv";
-  std::vector<double> rows = read_rows(path);
+  std::vector<double> rows = manreg_test::read_crazyswarm_rows(path);
   const std::size_t n = rows.size() / Trajectory::kCrazyswarmRow;
   REQUIRE(n * Trajectory::kCrazyswarmRow == rows.size());
   const Vec3 offset(0.5, -0.25, -1.0);

@@ -88,6 +88,26 @@ std::vector<Minimum> dense_minima(const Trajectory& t, const Mat7& P, const Vec7
   return out;
 }
 
+// A state at a chosen P-distance from z_d(tau0): a random whitened direction times
+// sqrt(bound) (0.3 where the bound is 0 or infinite) times a factor in [lo, hi]; W is P's
+// upper Cholesky factor.
+Vec7 state_near(const Trajectory& t, const Mat7& W, double tau0, double bound, double lo,
+                double hi) {
+  const double radius = std::isfinite(bound) && bound > 0.0 ? std::sqrt(bound) : 0.3;
+  Vec7 u;
+  for (int i = 0; i < 7; ++i) u(i) = manreg_test::uniform(-1.0, 1.0);
+  u.normalize();
+  return t.state(tau0) +
+         W.triangularView<Eigen::Upper>().solve(u * radius * manreg_test::uniform(lo, hi));
+}
+
+// The lowest cost among the dense search's minima.
+double lowest(const std::vector<Minimum>& minima) {
+  double best = minima.front().cost;
+  for (const Minimum& m : minima) best = std::min(best, m.cost);
+  return best;
+}
+
 Trajectory helix(int laps, double rise_per_lap) {
   std::vector<double> times;
   std::vector<Vec3> points;
@@ -128,20 +148,12 @@ TEST_CASE(
     const Projector p(k.t, P, o);
     int certified = 0;
     for (int draw = 0; draw < 150; ++draw) {
-      // A state at a chosen P-distance from z_d(tau0): a random whitened direction times a
-      // multiple of the tube's radius there (half inside, half outside).
+      // Within 0.2 to 2 times the tube's radius at tau0 (half inside, half outside).
       const double tau0 = manreg_test::uniform(0.0, k.t.duration());
-      const double bound = Tube::far_cost_at(p, tau0);
-      const double radius = std::isfinite(bound) && bound > 0.0 ? std::sqrt(bound) : 0.3;
-      Vec7 u;
-      for (int i = 0; i < 7; ++i) u(i) = manreg_test::uniform(-1.0, 1.0);
-      u.normalize();
-      const Vec7 z = k.t.state(tau0) + W.triangularView<Eigen::Upper>().solve(
-                                           u * radius * manreg_test::uniform(0.2, 2.0));
+      const Vec7 z = state_near(k.t, W, tau0, Tube::far_cost_at(p, tau0), 0.2, 2.0);
       const std::vector<Minimum> minima = dense_minima(k.t, P, z, 40000);
       REQUIRE(!minima.empty());
-      double best = minima.front().cost;
-      for (const Minimum& m : minima) best = std::min(best, m.cost);
+      const double best = lowest(minima);
       for (const Minimum& m : minima) {
         if (!(m.cost < Tube::far_cost_at(p, m.tau))) continue;
         ++certified;
@@ -210,17 +222,10 @@ TEST_CASE(
       if (draw % 4 == 0)
         tau0 =
             draw % 8 == 0 ? manreg_test::uniform(0.0, 0.05 * T) : manreg_test::uniform(0.95 * T, T);
-      const double bound = Tube::competitor_cost_at(p, tau0);
-      const double radius = std::isfinite(bound) && bound > 0.0 ? std::sqrt(bound) : 0.3;
-      Vec7 u;
-      for (int i = 0; i < 7; ++i) u(i) = manreg_test::uniform(-1.0, 1.0);
-      u.normalize();
-      const Vec7 z = k.t.state(tau0) + W.triangularView<Eigen::Upper>().solve(
-                                           u * radius * manreg_test::uniform(0.05, 2.0));
+      const Vec7 z = state_near(k.t, W, tau0, Tube::competitor_cost_at(p, tau0), 0.05, 2.0);
       const std::vector<Minimum> minima = dense_minima(k.t, P, z, 40000);
       REQUIRE(!minima.empty());
-      double best = minima.front().cost;
-      for (const Minimum& m : minima) best = std::min(best, m.cost);
+      const double best = lowest(minima);
       for (const Minimum& m : minima) {
         // The warm path from the minimum itself: what it accepts without a global search
         // (the tube, the knots beside it, or the second certificate) must be the global one.

@@ -1,10 +1,18 @@
 // Shared helpers for the C++ tests: data location, random numbers, an allocation counter,
-// the reduced model integrated by RK4.
+// the reduced model integrated by RK4, a Crazyswarm CSV's rows read independently.
 #pragma once
 
+#include <doctest/doctest.h>
+
+#include <cctype>
 #include <cstdlib>
+#include <fstream>
 #include <random>
+#include <sstream>
 #include <string>
+#include <vector>
+
+#include "manreg/manreg.h"
 
 #include "manreg/model.hpp"
 #include "manreg/types.hpp"
@@ -15,6 +23,29 @@ namespace manreg_test {
 inline std::string data_dir() {
   if (const char* env = std::getenv("MANREG_DATA_DIR")) return env;
   return MANREG_DEFAULT_DATA_DIR;
+}
+
+// A Crazyswarm CSV's numeric rows (MANREG_CRAZYSWARM_ROW values each), read with strtod:
+// independent of the library's parser.
+inline std::vector<double> read_crazyswarm_rows(const std::string& path) {
+  std::ifstream in(path);
+  REQUIRE(in);
+  std::vector<double> rows;
+  std::string line;
+  while (std::getline(in, line)) {
+    if (line.empty() || !(std::isdigit(static_cast<unsigned char>(line[0])) || line[0] == '-'))
+      continue;  // the header
+    std::stringstream fields(line);
+    std::string f;
+    int n = 0;
+    while (std::getline(fields, f, ',')) {
+      if (f.empty()) continue;
+      rows.push_back(std::strtod(f.c_str(), nullptr));
+      ++n;
+    }
+    REQUIRE(n == MANREG_CRAZYSWARM_ROW);
+  }
+  return rows;
 }
 
 inline std::mt19937_64& rng() {
