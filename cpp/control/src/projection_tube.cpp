@@ -68,132 +68,158 @@ std::vector<double> far_bottleneck2(const TubeGrid& grid) {
 
 namespace {
 
-// The local radius at grid sample m (before its own cell slack): the smallest, over the
-// competitor samples j, of the distance a state can have from c(tau_m) with j's cell
-// competing. dropped (or null): samples left out, their cells checked against the query
-// instead (the competitor blocks); where the sign of f changes between a kept sample and a
-// dropped one, the kept one competes from |D| / 2 (the critical point between them may lie
-// in its cell). per_j (or
-// null): each sample's own bound, for choosing what to drop.
-double radius_at(const TubeGrid& grid, int m, const std::vector<char>* dropped,
-                 std::vector<double>* per_j) {
-  const int M = grid.M;
-  const bool periodic = grid.periodic;
-  const double yaw_scale = grid.yaw_scale;
-  const double period_yaw = grid.period_yaw;
-  const std::vector<double>& coarse = grid.coarse;
-  const std::vector<double>& cum_yaw = grid.cum_yaw;
-  const std::vector<Vec7>& unit = grid.unit;
-  const std::vector<char>& free_point = grid.free_point;
-  const std::vector<double>& cell_slack = grid.cell_slack;
-  const double lap = 2.0 * kPi * yaw_scale;
-  // Every other sample j (in order along the curve, so that the sign of f = D.u_j can be
-  // followed: where it changes between two samples the hyperplanes meet arbitrarily close
-  // to c_m, and only |D| / 2 is left), for the two nearest turns of the yaw circle.
-  const double base_yaw = cum_yaw[static_cast<std::size_t>(m)];
-  const Vec7& um = unit[static_cast<std::size_t>(m)];
-  const bool m_free = free_point[static_cast<std::size_t>(m)] != 0;
-  const double* c[8];
-  double a[8];
-  for (int r = 0; r < 8; ++r) {
-    c[r] = coarse.data() + static_cast<std::size_t>(r) * M;
-    a[r] = c[r][m];
-  }
-  double best = kInf;  // a distance: min over competitors j of sqrt(bound) - slack
-  long prev_k[2] = {0, 0};
-  double prev_f[2] = {0.0, 0.0}, prev_q[2] = {0.0, 0.0};
-  bool have_prev = false, prev_dropped = false;
-  int prev_j = m;
-  for (int step = 1; step < M; ++step) {
-    int j = m + step;
-    double dyaw;
-    if (periodic) {
-      const bool wrapped = j >= M;
-      if (wrapped) j -= M;
-      dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw + (wrapped ? period_yaw : 0.0);
-    } else {
-      if (j >= M) j -= M;  // then 0 .. m - 1: not contiguous with the part after m
-      if (j == 0) have_prev = false;
-      dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw;
+// Sample j as a competitor of grid sample m: for the two nearest turns of the yaw circle,
+// f = D.u_j (its sign followed along the curve: where it changes between two samples the
+// hyperplanes meet arbitrarily close to c_m, and only |D| / 2 is left) and q = |D|^2 / 4.
+struct Competitor {
+  long ks[2];
+  double f[2], q[2];
+  double denom;  // 1 - cos^2 of the tangents' angle (1 where m is free)
+  bool free;
+};
+
+// The tube's terms at grid sample m.
+class TubeRow {
+ public:
+  TubeRow(const TubeGrid& grid, int m) : g_(grid), m_(m) {
+    for (int r = 0; r < 8; ++r) {
+      c_[r] = g_.coarse.data() + static_cast<std::size_t>(r) * g_.M;
+      a_[r] = c_[r][m];
     }
-    const bool j_dropped = dropped != nullptr && (*dropped)[static_cast<std::size_t>(j)] != 0;
-    const Vec7& uj = unit[static_cast<std::size_t>(j)];
-    const bool j_free = free_point[static_cast<std::size_t>(j)] != 0;
+  }
+
+  Competitor at(int j) const {
+    const double lap = 2.0 * kPi * g_.yaw_scale;
+    // A periodic curve reaches the samples before m past its end.
+    const bool wrapped = g_.periodic && j < m_;
+    const double dyaw = g_.cum_yaw[static_cast<std::size_t>(j)] -
+                        g_.cum_yaw[static_cast<std::size_t>(m_)] + (wrapped ? g_.period_yaw : 0.0);
+    const Vec7& uj = g_.unit[static_cast<std::size_t>(j)];
+    Competitor out;
+    out.free = g_.free_point[static_cast<std::size_t>(j)] != 0;
     double d2 = 0.0, cj = 0.0;
     for (int r = 0; r < 6; ++r) {
-      const double d = c[r][j] - a[r];
+      const double d = c_[r][j] - a_[r];
       d2 += d * d;
       cj += d * uj(r);
     }
-    const double y = yaw_scale * dyaw + (c[6][j] - a[6]);
+    const double y = g_.yaw_scale * dyaw + (c_[6][j] - a_[6]);
     const double x = y / lap;
     const long k0 = static_cast<long>(x + (x >= 0.0 ? 0.5 : -0.5));
-    const long ks[2] = {k0, k0 + (y - static_cast<double>(k0) * lap > 0.0 ? 1 : -1)};
-    const double cos_mj = um.dot(uj);
-    const double denom = m_free ? 1.0 : std::max(1.0 - cos_mj * cos_mj, 1e-300);
-    double f[2], q[2], own = kInf;
+    out.ks[0] = k0;
+    out.ks[1] = k0 + (y - static_cast<double>(k0) * lap > 0.0 ? 1 : -1);
+    const double cos_mj = g_.unit[static_cast<std::size_t>(m_)].dot(uj);
+    out.denom = g_.free_point[static_cast<std::size_t>(m_)] != 0
+                    ? 1.0
+                    : std::max(1.0 - cos_mj * cos_mj, 1e-300);
     for (int n = 0; n < 2; ++n) {
-      const double yk = y - static_cast<double>(ks[n]) * lap;
-      q[n] = 0.25 * (d2 + yk * yk);
-      f[n] = cj + yk * uj(6);
-      // A sign change between a kept and a dropped sample: the critical point between them
-      // lies in one of their cells; the dropped one's is checked against the query, the
-      // kept one's competes from its own |D| / 2.
-      if (j_dropped) {
-        if (have_prev && !prev_dropped && !j_free)
-          for (int o = 0; o < 2; ++o)
-            if (prev_k[o] == ks[n] && prev_f[o] * f[n] <= 0.0)
-              best = std::min(best,
-                              std::sqrt(prev_q[o]) - cell_slack[static_cast<std::size_t>(prev_j)]);
-        continue;
-      }
-      double bound = j_free ? q[n] : std::max(q[n], f[n] * f[n] / denom);
-      double slack_j = cell_slack[static_cast<std::size_t>(j)];
-      if (have_prev && !j_free)
+      const double yk = y - static_cast<double>(out.ks[n]) * lap;
+      out.q[n] = 0.25 * (d2 + yk * yk);
+      out.f[n] = cj + yk * uj(6);
+    }
+    return out;
+  }
+
+  // The sample before j in the order the row visits them (m + 1, ..., and round to m - 1),
+  // or -1 where j has none (the first, and a finite curve's sample 0).
+  int predecessor(int j) const {
+    const int M = g_.M;
+    if (j == (m_ + 1) % M) return -1;
+    if (j == 0) return g_.periodic ? M - 1 : -1;
+    return j - 1;
+  }
+  // The sample after j in that order, or -1.
+  int successor(int j) const {
+    const int M = g_.M;
+    const int next = j + 1 == M ? (g_.periodic ? 0 : -1) : j + 1;
+    return next == m_ ? -1 : next;
+  }
+
+  // j's own bound (a distance, its slack taken off), with prev (at prev_j, or null: none)
+  // the sample before it; after a dropped prev, a sign change leaves j its own |D| / 2 (the
+  // critical point between them lies in one of their cells; the dropped one's is checked
+  // against the query).
+  double own(int j, const Competitor& cj, const Competitor* prev, int prev_j,
+             bool prev_dropped) const {
+    const bool pair = prev != nullptr && !prev->free && !cj.free;
+    double out = kInf;
+    for (int n = 0; n < 2; ++n) {
+      double bound = cj.free ? cj.q[n] : std::max(cj.q[n], cj.f[n] * cj.f[n] / cj.denom);
+      double slack_j = g_.cell_slack[static_cast<std::size_t>(j)];
+      if (pair)
         for (int o = 0; o < 2; ++o)
-          if (prev_k[o] == ks[n] && prev_f[o] * f[n] <= 0.0) {
+          if (prev->ks[o] == cj.ks[n] && prev->f[o] * cj.f[n] <= 0.0) {
             if (prev_dropped) {
-              bound = std::min(bound, q[n]);
+              bound = std::min(bound, cj.q[n]);
             } else {
-              bound = std::min(q[n], prev_q[o]);
-              slack_j = std::max(slack_j, cell_slack[static_cast<std::size_t>(prev_j)]);
+              bound = std::min(cj.q[n], prev->q[o]);
+              slack_j = std::max(slack_j, g_.cell_slack[static_cast<std::size_t>(prev_j)]);
             }
           }
-      own = std::min(own, std::sqrt(bound) - slack_j);
+      out = std::min(out, std::sqrt(bound) - slack_j);
     }
-    if (!j_dropped) {
+    return out;
+  }
+
+  // A kept prev before a dropped j: where the sign changes between them, prev competes from
+  // its own |D| / 2 (inf: no change).
+  double before_drop(const Competitor& cj, const Competitor& prev, int prev_j) const {
+    double out = kInf;
+    if (prev.free || cj.free) return out;
+    for (int n = 0; n < 2; ++n)
+      for (int o = 0; o < 2; ++o)
+        if (prev.ks[o] == cj.ks[n] && prev.f[o] * cj.f[n] <= 0.0)
+          out =
+              std::min(out, std::sqrt(prev.q[o]) - g_.cell_slack[static_cast<std::size_t>(prev_j)]);
+    return out;
+  }
+
+ private:
+  const TubeGrid& g_;
+  int m_;
+  const double* c_[8];
+  double a_[8];
+};
+
+// The local radius at grid sample m (before its own cell slack): the smallest, over the
+// competitor samples j, of the distance a state can have from c(tau_m) with j's cell
+// competing. dropped (or null): samples left out, their cells checked against the query
+// instead (the competitor blocks). per_j (or null): each kept sample's own bound, for
+// choosing what to drop.
+double radius_at(const TubeGrid& grid, int m, const std::vector<char>* dropped,
+                 std::vector<double>* per_j) {
+  const TubeRow row(grid, m);
+  double best = kInf;
+  Competitor prev{};
+  bool prev_dropped = false;
+  for (int step = 1; step < grid.M; ++step) {
+    const int j = (m + step) % grid.M;
+    const Competitor cj = row.at(j);
+    const int pj = row.predecessor(j);
+    const bool j_dropped = dropped != nullptr && (*dropped)[static_cast<std::size_t>(j)] != 0;
+    if (j_dropped) {
+      if (pj >= 0 && !prev_dropped) best = std::min(best, row.before_drop(cj, prev, pj));
+    } else {
+      const double own = row.own(j, cj, pj >= 0 ? &prev : nullptr, pj, prev_dropped);
       best = std::min(best, own);
       if (per_j != nullptr) (*per_j)[static_cast<std::size_t>(j)] = own;
     }
-    for (int n = 0; n < 2; ++n) {
-      prev_k[n] = ks[n];
-      prev_f[n] = j_free ? 0.0 : f[n];  // a free point restarts the sign
-      prev_q[n] = q[n];
-    }
-    have_prev = !j_free;
+    prev = cj;
     prev_dropped = j_dropped;
-    prev_j = j;
   }
   return best;
 }
 
 }  // namespace
 
-std::vector<double> local_radii(const TubeGrid& grid) {
-  std::vector<double> local(static_cast<std::size_t>(grid.M), kInf);
-  for (int m = 0; m < grid.M; ++m)
-    local[static_cast<std::size_t>(m)] =
-        radius_at(grid, m, nullptr, nullptr) - grid.cell_slack[static_cast<std::size_t>(m)];
-  return local;
-}
-
-CompetitorTube competitor_radii(const TubeGrid& grid, const std::vector<double>& local) {
+TubeRadii tube_radii(const TubeGrid& grid) {
   const int M = grid.M, N = grid.table_size, stride = grid.stride;
   const bool periodic = grid.periodic;
   const int intervals = periodic ? N : N - 1;
   const int blocks = (N + kPruneBlock - 1) / kPruneBlock;
-  CompetitorTube out;
-  out.radius = local;
+  TubeRadii out;
+  out.local.assign(static_cast<std::size_t>(M), kInf);
+  out.competitor.assign(static_cast<std::size_t>(M), kInf);
   out.runs.assign(static_cast<std::size_t>(M), CompetitorRuns{});
   // A grid cell's table intervals: [first, first + count), cyclic for a periodic curve.
   const int reach = (stride + 1) / 2;
@@ -210,22 +236,26 @@ CompetitorTube competitor_radii(const TubeGrid& grid, const std::vector<double>&
   };
   auto block_of = [&](int k) { return (periodic ? ((k % N) + N) % N : k) / kPruneBlock; };
   // Cells of more than a block's intervals are never inside a few blocks: nothing to drop.
-  if (2 * reach > kCompetitorBlocks * kPruneBlock || blocks < 4 || blocks > 65535) return out;
+  if (2 * reach > kCompetitorBlocks * kPruneBlock || blocks < 4 || blocks > 65535) {
+    for (int m = 0; m < M; ++m)
+      out.local[static_cast<std::size_t>(m)] =
+          radius_at(grid, m, nullptr, nullptr) - grid.cell_slack[static_cast<std::size_t>(m)];
+    out.competitor = out.local;
+    return out;
+  }
   std::vector<double> per_j(static_cast<std::size_t>(M));
   std::vector<char> dropped(static_cast<std::size_t>(M));
+  std::vector<int> newly;  // the cells one greedy step drops
   std::vector<char> in_set(static_cast<std::size_t>(blocks));
   for (int m = 0; m < M; ++m) {
     std::fill(per_j.begin(), per_j.end(), kInf);
-    radius_at(grid, m, nullptr, &per_j);
+    const double local =
+        radius_at(grid, m, nullptr, &per_j) - grid.cell_slack[static_cast<std::size_t>(m)];
+    out.local[static_cast<std::size_t>(m)] = local;
+    out.competitor[static_cast<std::size_t>(m)] = local;
+    const TubeRow row(grid, m);
     std::fill(dropped.begin(), dropped.end(), 0);
     std::fill(in_set.begin(), in_set.end(), 0);
-    // The blocks beside the answer's own are its near part: the tube must cover them.
-    const int own = block_of(m * stride);
-    auto near_own = [&](int b) {
-      int d = std::abs(b - own);
-      if (periodic) d = std::min(d, blocks - d);
-      return d <= 1;
-    };
     CompetitorRuns runs;
     int chosen = 0, chosen_blocks[kCompetitorBlocks];
     // Greedy: drop the cell that limits the radius, with the blocks holding it, while the
@@ -257,7 +287,6 @@ CompetitorTube competitor_radii(const TubeGrid& grid, const std::vector<double>&
         if (b + 2 < blocks && in_set[static_cast<std::size_t>(b + 2)]) wish(b + 1);
       }
       bool ok = chosen + n_want <= kCompetitorBlocks;
-      for (int t = 0; t < n_want && ok; ++t) ok = !kKeepOwn || !near_own(want[t]);
       if (!ok) break;
       // The set's runs of consecutive blocks, at most kCompetitorRuns of them.
       int members[kCompetitorBlocks + 6], n_members = 0;
@@ -284,30 +313,42 @@ CompetitorTube competitor_radii(const TubeGrid& grid, const std::vector<double>&
         chosen_blocks[chosen++] = want[t];
       }
       // Every cell now inside the set is dropped (at least the one that limited).
+      newly.clear();
       for (int r = 0; r < kCompetitorRuns; ++r)
         for (int b = runs.begin[r]; b < runs.end[r]; ++b) {
           const int j_lo = std::max(0, (b * kPruneBlock) / stride - 1);
           const int j_hi = std::min(M - 1, ((b + 1) * kPruneBlock) / stride + 1);
           for (int j = j_lo; j <= j_hi; ++j) {
+            if (dropped[static_cast<std::size_t>(j)]) continue;
             int f, n;
             cell(j, f, n);
             bool inside = n > 0;
             for (int k = f; k < f + n && inside; k += kPruneBlock)
               inside = in_set[static_cast<std::size_t>(block_of(k))] != 0;
             inside = inside && in_set[static_cast<std::size_t>(block_of(f + n - 1))] != 0;
-            if (inside) dropped[static_cast<std::size_t>(j)] = 1;
+            if (inside) {
+              dropped[static_cast<std::size_t>(j)] = 1;
+              newly.push_back(j);
+            }
           }
         }
       if (!dropped[static_cast<std::size_t>(worst)]) break;  // cannot happen: its blocks are in
-      // The bounds again, with the cells beside the dropped ones.
-      std::fill(per_j.begin(), per_j.end(), kInf);
-      radius_at(grid, m, &dropped, &per_j);
+      // The bounds again, where they changed: a dropped cell has none, and a kept cell's own
+      // bound depends on the cell before it alone (radius_at's per_j, kept up to date).
+      for (int j : newly) {
+        per_j[static_cast<std::size_t>(j)] = kInf;
+        const int next = row.successor(j);
+        if (next >= 0 && row.predecessor(next) == j && !dropped[static_cast<std::size_t>(next)]) {
+          const Competitor before = row.at(j);
+          per_j[static_cast<std::size_t>(next)] = row.own(next, row.at(next), &before, j, true);
+        }
+      }
     }
     if (chosen == 0) continue;
     const double r2 =
         radius_at(grid, m, &dropped, nullptr) - grid.cell_slack[static_cast<std::size_t>(m)];
-    if (!(r2 > local[static_cast<std::size_t>(m)])) continue;
-    out.radius[static_cast<std::size_t>(m)] = r2;
+    if (!(r2 > local)) continue;
+    out.competitor[static_cast<std::size_t>(m)] = r2;
     out.runs[static_cast<std::size_t>(m)] = runs;
   }
   return out;
@@ -493,14 +534,13 @@ projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
 void Projector::build_tube(const projection::SampleJets& jets) {
   const projection::TubeGrid grid = tube_grid(jets);
   const std::vector<double> bottleneck2 = projection::far_bottleneck2(grid);
-  const std::vector<double> local = projection::local_radii(grid);
+  const projection::TubeRadii radii = projection::tube_radii(grid);
   const bool periodic = trajectory_.periodic();
   const int M = grid.M, stride = grid.stride;
   const double rho = jets.rho;
   // Curve points lie within max_speed * grid / 2 of a grid sample (up to a whole grid step
   // before the end of a finite maneuver when the grid is coarser than the table).
   const double slack = (!periodic && stride > 1 ? 1.5 : 1.0) * far_spacing_ * max_speed_;
-  const projection::CompetitorTube competitors = projection::competitor_radii(grid, local);
   far_cost_.assign(static_cast<std::size_t>(M), kInf);
   competitor_cost_.assign(static_cast<std::size_t>(M), kInf);
   competitor_blocks_.assign(static_cast<std::size_t>(M), {});
@@ -508,11 +548,11 @@ void Projector::build_tube(const projection::SampleJets& jets) {
   for (int m = 0; m < M; ++m) {
     const double b = std::sqrt(bottleneck2[static_cast<std::size_t>(m)]);
     if (std::isfinite(b)) min_bottleneck = std::min(min_bottleneck, std::max(b - slack, 0.0));
-    const double r = std::max(local[static_cast<std::size_t>(m)], 0.0);
+    const double r = std::max(radii.local[static_cast<std::size_t>(m)], 0.0);
     far_cost_[static_cast<std::size_t>(m)] = std::isfinite(r) ? r * r : kInf;
-    const double r2 = std::max(competitors.radius[static_cast<std::size_t>(m)], 0.0);
+    const double r2 = std::max(radii.competitor[static_cast<std::size_t>(m)], 0.0);
     competitor_cost_[static_cast<std::size_t>(m)] = std::isfinite(r2) ? r2 * r2 : kInf;
-    const projection::CompetitorRuns& runs = competitors.runs[static_cast<std::size_t>(m)];
+    const projection::CompetitorRuns& runs = radii.runs[static_cast<std::size_t>(m)];
     for (int r = 0; r < projection::kCompetitorRuns; ++r) {
       competitor_blocks_[static_cast<std::size_t>(m)][static_cast<std::size_t>(2 * r)] =
           static_cast<std::uint16_t>(runs.begin[r]);

@@ -36,24 +36,22 @@ struct TubeGrid {
 // Per grid sample: the squared distance to the nearest part of the curve reached only with the
 // tangent turning by more than pi/2, the yaw by more than pi, or another turn of the yaw circle.
 std::vector<double> far_bottleneck2(const TubeGrid& grid);
-// Per grid sample m: a radius r_m such that a state within r_m of c(tau_m) has no second
-// minimizer, its cell slack taken off (negative: none).
-std::vector<double> local_radii(const TubeGrid& grid);
-
 // The second certificate: where the tube is limited by a few far parts of the curve, those
 // parts' table blocks (at most kCompetitorBlocks, in kCompetitorRuns runs of consecutive
 // blocks; begin == end: none) are checked against the query by the branch-and-bound's
 // bounds, and the radius without them is the larger competitor radius.
 inline constexpr int kCompetitorBlocks = 16;
-inline constexpr bool kKeepOwn = false;
 struct CompetitorRuns {
   int begin[kCompetitorRuns] = {}, end[kCompetitorRuns] = {};
 };
-struct CompetitorTube {
-  std::vector<double> radius;  // per grid sample, as local_radii's (negative: none)
+// Per grid sample m, their cell slack taken off (negative: none):
+//  local       a radius r_m such that a state within r_m of c(tau_m) has no second minimizer;
+//  competitor  the same with the cells of runs[m]'s blocks left out (at least local).
+struct TubeRadii {
+  std::vector<double> local, competitor;
   std::vector<CompetitorRuns> runs;
 };
-CompetitorTube competitor_radii(const TubeGrid& grid, const std::vector<double>& local);
+TubeRadii tube_radii(const TubeGrid& grid);
 
 struct Tube {
   // The grid sample of tau.
