@@ -20,6 +20,13 @@ struct BranchAndBound::Search {
   // is convex on both, so it is their minimum (-1: none).
   int done = -1;
 
+  // The stated tolerance around best: afterwards nothing costs below the threshold.
+  void set_tolerance() noexcept {
+    rel = std::max(s.options_.hysteresis, kProjectionRelativeTolerance);
+    abs = kProjectionAbsoluteTolerance * (1.0 + z.dot(s.P_ * z));
+    threshold = best.p.cost - rel * best.p.cost - abs;
+  }
+
   // A point better by rounding alone (a bisection midpoint beside the polished critical
   // point, its tau up to sqrt(eps c / H) away) does not replace the best: kTieFloor <= rel,
   // so the threshold, and with it the certificate, is unchanged.
@@ -246,9 +253,7 @@ bool BranchAndBound::certify(const Projector& s, const Vec7& z, const Table::Que
     }
     if (ok) search.done = polished;
   }
-  search.rel = std::max(s.options_.hysteresis, kProjectionRelativeTolerance);
-  search.abs = kProjectionAbsoluteTolerance * (1.0 + z.dot(s.P_ * z));
-  search.threshold = best.p.cost - search.rel * best.p.cost - search.abs;
+  search.set_tolerance();
   if (!(search.abs < kInf)) return true;
   if (!scan.kept_all && !s.yaw_coupled_ && !(floor > 0.0))
     search.run_kept(q, scan);
@@ -265,9 +270,7 @@ bool BranchAndBound::certify_blocks(const Projector& s, const Vec7& z, const Tab
   search.cap = cap;
   search.window_a = a;
   search.window_b = b;
-  search.rel = std::max(s.options_.hysteresis, kProjectionRelativeTolerance);
-  search.abs = kProjectionAbsoluteTolerance * (1.0 + z.dot(s.P_ * z));
-  search.threshold = best.p.cost - search.rel * best.p.cost - search.abs;
+  search.set_tolerance();
   if (!(search.abs < kInf)) return false;
   if (!(search.threshold > 0.0)) return true;  // nothing is better by more than the tolerance
   const int blocks = static_cast<int>(s.bound_block_radius_.size());
