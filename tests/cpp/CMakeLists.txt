@@ -28,4 +28,9 @@ target_compile_definitions(manreg_tests PRIVATE MANREG_DEFAULT_DATA_DIR="${MANRE
 if(CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
   target_compile_options(manreg_tests PRIVATE -Wall -Wextra)
 endif()
-add_test(NAME manreg_tests COMMAND manreg_tests)
+# One CTest test per doctest case, so that `ctest -j N` spreads the suite over the cores (the
+# sanitizer builds are 30-60x slower than Release). Running manreg_tests alone runs them all.
+# Each must run exactly its one case and pass it: a name the filter misses would run nothing.
+include(doctest)
+doctest_discover_tests(manreg_tests
+  PROPERTIES PASS_REGULAR_EXPRESSION "test cases: +1 \\| +1 passed \\| +0 failed")

@@ -73,7 +73,7 @@ TEST_CASE("maneuver regulation converges from an offset with V non-increasing") 
   CHECK(v_prev < 1e-8 * v0);
 }
 
-TEST_CASE("held still, maneuver regulation keeps its reference; tracking's runs away") {
+TEST_CASE("held still, maneuver regulation keeps its reference, tracking's runs away") {
   const Trajectory traj = paper_circle();
   ControllerConfig clock = config_for(TimeSource::clock, Gains::crazyflie());
   ControllerConfig projection = config_for(TimeSource::projection, Gains::crazyflie());

@@ -111,7 +111,7 @@ TEST_CASE("observer on the reduced model: d_hat_k = d (1 - (1 - L dt)^k) exactly
 }
 
 TEST_CASE(
-    "held still, the along-path feedforward stays within along_path_limit; the reference stays") {
+    "held still, the along-path feedforward stays within along_path_limit, the reference stays") {
   const Trajectory traj = circle();
   for (DisturbanceRejection r :
        {DisturbanceRejection::split_integrator, DisturbanceRejection::observer}) {
@@ -134,7 +134,7 @@ TEST_CASE(
   }
 }
 
-TEST_CASE("conditional integration: no integration far from the path; paper integrates anyway") {
+TEST_CASE("conditional integration: no integration far from the path, paper integrates anyway") {
   const Trajectory traj = circle();
   Vec7 far = traj.state(0.0);
   far.head<3>() += Vec3(0.0, 0.0, 0.2);  // 0.2 m below: outside integration_band

@@ -64,7 +64,7 @@ TEST_CASE(
 }
 
 TEST_CASE(
-    "newton_1d: minima beyond a curve end clamp there (KKT); beyond an open edge, not_converged") {
+    "newton_1d: minima beyond a curve end clamp there (KKT), beyond an open edge, not_converged") {
   const Scalar right{[](double t) { return (t - 2) * (t - 2); },
                      [](double t) { return 2 * (t - 2); }, [](double) { return 2.0; }};
   const Scalar left{[](double t) { return (t + 1) * (t + 1); },
@@ -86,7 +86,7 @@ TEST_CASE(
   CHECK(std::abs(r.p.tau - 2.0) <= 1e-12);
 }
 
-TEST_CASE("newton_1d: a concave cost runs to the lower curve end; a flat cost stops at once") {
+TEST_CASE("newton_1d: a concave cost runs to the lower curve end, a flat cost stops at once") {
   // f = -(t - 0.4)^2 on [0, 1]: the ends are the candidates, t = 1 the lower one.
   const Scalar cap{[](double t) { return -(t - 0.4) * (t - 0.4); },
                    [](double t) { return -2 * (t - 0.4); }, [](double) { return -2.0; }};

@@ -246,7 +246,7 @@ Trajectory unit_line() { return Trajectory::line(Vec3(0, 0, -1), Vec3(1, 0, -1),
 
 }  // namespace
 
-TEST_CASE("rest speed: at a rest start tau keeps up with the clock; without the rule it stays") {
+TEST_CASE("rest speed: at a rest start tau keeps up with the clock, without the rule it stays") {
   const Trajectory traj = Trajectory::turn(Vec3(0, 0, -1), 0.0, 1.2, 0.5, 0.8, 0.8, 0.2, 0.5);
   const Vec7 z = traj.state(0.0);  // held at the start, at rest: pi(z) = 0
   for (double rest_speed : {0.02, 0.0}) {

@@ -290,7 +290,7 @@ TEST_CASE("attitude loop: a step in roll, pitch and yaw rate settles without ste
   CHECK(std::abs(body.state().omega.z() - 0.5) > 0.005);
 }
 
-TEST_CASE("attitude loop: torque = I alpha + omega x I omega; bad input gives zero torque") {
+TEST_CASE("attitude loop: torque = I alpha + omega x I omega, bad input gives zero torque") {
   const VehicleParams vehicle;
   AttitudeController attitude(vehicle, AttitudeGains{}, 500.0);
   AttitudeOutput out;
@@ -587,7 +587,7 @@ TEST_CASE("payload: thread slack then taut, tension >= 0, dragged at kinetic fri
 }
 
 TEST_CASE(
-    "payload: static friction holds the box until the pull exceeds mu N; a lift takes it off") {
+    "payload: static friction holds the box until the pull exceeds mu N, a lift takes it off") {
   // The vehicle moved kinematically (prescribed), the box integrated with explicit Euler from
   // the set's rates: this isolates the contact law.
   Payload payload;
@@ -803,7 +803,7 @@ TEST_CASE("wind gusts: stationary standard deviation and correlation time") {
   CHECK(lag_product / (n - 1) / var == doctest::Approx(std::exp(-0.02)).epsilon(2e-3));
 }
 
-TEST_CASE("model mismatch: attitude bias is compensated by the integral loop; thrust scale too") {
+TEST_CASE("model mismatch: attitude bias is compensated by the integral loop, thrust scale too") {
   ModelMismatch mismatch;
   mismatch.attitude_bias = Vec3(0.03, -0.02, 0.0);
   // Within what the integrator can hold: |eta_z| <= 0.4 m s, ki_z = 1.5625: 0.62 m/s^2 of g.

@@ -934,7 +934,7 @@ TEST_CASE("trajectory: body_rate is the rate of the reference attitude (finite d
   CHECK(largest > 0.5);  // the cases turn: the comparison is not of zeros
 }
 
-TEST_CASE("trajectory: rigid_body_state is on the reference; rates vanish where it rests") {
+TEST_CASE("trajectory: rigid_body_state is on the reference, rates vanish where it rests") {
   const VehicleParams vehicle = VehicleParams::crazyflie();
   const Trajectory t = yawing_polynomial();
   for (double tau : {0.3, 1.0, 1.7}) {
