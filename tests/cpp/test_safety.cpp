@@ -22,6 +22,7 @@
 #include "manreg/feedback_linearization.hpp"
 #include "manreg/simulator.hpp"
 #include "manreg/trajectory.hpp"
+#include "test_support.hpp"
 
 using namespace manreg;
 
@@ -50,7 +51,7 @@ bool is_safe_hover(const ControlOutput& o, double hover_thrust) {
 // Number of random cases: MANREG_SAFETY_CASES overrides (a long run: 1000000).
 int cases(int default_count) {
   if (const char* env = std::getenv("MANREG_SAFETY_CASES")) return std::max(1, std::atoi(env));
-  return default_count;
+  return manreg_test::scaled(default_count);
 }
 
 VehicleParams no_idle_thrust() {
