@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("cflib")
+pytestmark = pytest.mark.realtime  # tools/run-tests runs these alone, after the parallel part
 
 import manreg_core as m  # noqa: E402
 from manreg_core import scenarios  # noqa: E402
