@@ -420,7 +420,7 @@ TEST_SUITE("projection") {
     for (const Trajectory& t : curves) {
       const Projector proj(t, P);
       const double T = t.duration();
-      for (int k = 0; k < manreg_test::scaled(100); ++k) {
+      for (int k = 0; k < 100; ++k) {
         // Away from the rest-to-rest ends, where z_d' = 0 and tau is not determined.
         const double tau0 = t.periodic() ? uniform(0.0, T) : uniform(0.1 * T, 0.9 * T);
         const Vec7 z = t.state(tau0);

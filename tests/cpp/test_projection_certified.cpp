@@ -167,7 +167,7 @@ TEST_SUITE("projection certified") {
     const Trajectory t = Trajectory::piecewise_polynomial({1.0, 0.8, 1.0}, c, false);
     const Projector proj(t, P);
     const CertifiedOracle oracle(t, P, 40000);
-    for (int k = 0; k < manreg_test::scaled(200); ++k) {
+    for (int k = 0; k < 200; ++k) {
       Vec7 z = Vec7::Zero();
       z(0) = 1.0 + uniform(0.0, 1e-5);
       z(1) = uniform(0.0, 0.004);

@@ -147,8 +147,7 @@ TEST_CASE(
     o.table_size = 2000;
     const Projector p(k.t, P, o);
     int certified = 0;
-    const int draws = manreg_test::scaled(150);
-    for (int draw = 0; draw < draws; ++draw) {
+    for (int draw = 0; draw < 150; ++draw) {
       // Within 0.2 to 2 times the tube's radius at tau0 (half inside, half outside).
       const double tau0 = manreg_test::uniform(0.0, k.t.duration());
       const Vec7 z = state_near(k.t, W, tau0, Tube::far_cost_at(p, tau0), 0.2, 2.0);
@@ -166,7 +165,7 @@ TEST_CASE(
     }
     // The certificate is used, not vacuous: most draws near the curve have one.
     CAPTURE(k.name);
-    CHECK(certified >= manreg_test::scaled(50));
+    CHECK(certified >= 50);
   }
 }
 
@@ -215,7 +214,7 @@ TEST_CASE(
     const Projector p(k.t, P, o);
     const double T = k.t.duration();
     int second = 0, checked = 0;
-    const int draws = manreg_test::scaled(k.name.rfind("laps", 0) == 0 ? 400 : 150);
+    const int draws = k.name.rfind("laps", 0) == 0 ? 400 : 150;
     for (int draw = 0; draw < draws; ++draw) {
       // Near the curve at a random tau (a quarter of the draws at an end, where a finite
       // maneuver rests), at up to twice the competitor radius there.
@@ -246,6 +245,6 @@ TEST_CASE(
     CAPTURE(k.name);
     MESSAGE(k.name << ": " << checked << " certified minima, " << second
                    << " by the second certificate");
-    CHECK(checked >= manreg_test::scaled(50));
+    CHECK(checked >= 50);
   }
 }

@@ -22,7 +22,6 @@
 #include "manreg/feedback_linearization.hpp"
 #include "manreg/simulator.hpp"
 #include "manreg/trajectory.hpp"
-#include "test_support.hpp"
 
 using namespace manreg;
 
@@ -51,7 +50,7 @@ bool is_safe_hover(const ControlOutput& o, double hover_thrust) {
 // Number of random cases: MANREG_SAFETY_CASES overrides (a long run: 1000000).
 int cases(int default_count) {
   if (const char* env = std::getenv("MANREG_SAFETY_CASES")) return std::max(1, std::atoi(env));
-  return manreg_test::scaled(default_count);
+  return default_count;
 }
 
 VehicleParams no_idle_thrust() {

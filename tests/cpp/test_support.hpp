@@ -4,7 +4,6 @@
 
 #include <doctest/doctest.h>
 
-#include <algorithm>
 #include <cctype>
 #include <cstdlib>
 #include <fstream>
@@ -47,17 +46,6 @@ inline std::vector<double> read_crazyswarm_rows(const std::string& path) {
     REQUIRE(n == MANREG_CRAZYSWARM_ROW);
   }
   return rows;
-}
-
-// Draw counts of the sampling tests times MANREG_TEST_SCALE (default 1, so the test command
-// runs the full counts); the sanitizer builds (tools/sanitize) run a quarter, for time.
-inline int scaled(int draws) {
-  static const double scale = [] {
-    const char* env = std::getenv("MANREG_TEST_SCALE");
-    const double s = env != nullptr ? std::atof(env) : 1.0;
-    return s > 0.0 && s <= 1.0 ? s : 1.0;
-  }();
-  return std::max(1, static_cast<int>(draws * scale));
 }
 
 inline std::mt19937_64& rng() {
