@@ -50,35 +50,13 @@ void BM_SimulatorRun20s(benchmark::State& state, Shape shape, manreg::TimeSource
                                                  benchmark::Counter::kIsRate);
 }
 
-// bench_sweep.py's flight: the paper's 0.25 m circle at 0.1 m/s for 20 s, 1 s of hover, the
-// paper's inner law without rotor drag, wind 0.5 m/s with 0.2 m/s gusts, 1 mm mocap noise,
-// metrics at 500 Hz against a 400-vertex path; one seed per iteration.
+// bench_sweep.py's flight (manreg_bench::fly20s_spec), one seed per iteration.
 void BM_Fly20s(benchmark::State& state, manreg::TimeSource source, double physics_rate) {
-  using manreg::Vec3;
-  const manreg::Trajectory trajectory =
-      manreg::Trajectory::circle(Vec3(0.0, 0.0, -1.0), 0.25, 0.1, 0.0, 0.0, 1);
-  std::vector<Vec3> vertices;
-  for (int i = 0; i < 400; ++i)
-    vertices.push_back(trajectory.state(trajectory.duration() * i / 399.0).head<3>());
-  manreg::FlightSpec spec{trajectory};
-  spec.controller.time_source = source;
-  spec.controller.disturbance_rejection = manreg::DisturbanceRejection::paper;
-  spec.simulator.physics_rate = physics_rate;
-  spec.simulator.position_noise = 0.001;
-  spec.simulator.rotor_drag = false;
-  spec.simulator.controller_start = 1.0;
-  spec.metrics.t_eval = 1.0;
-  spec.metrics.sample_every = static_cast<int>(physics_rate / 500.0);
-  spec.path = std::make_shared<const manreg::PathDistance>(vertices);
-  spec.prototype = std::make_shared<const manreg::Controller>(trajectory, spec.controller);
+  manreg::FlightSpec spec = manreg_bench::fly20s_spec(source, physics_rate);
   manreg::FlightRecorder recorder;
   std::uint64_t seed = 0;
   for (auto _ : state) {
-    manreg::Wind wind;
-    wind.mean = Vec3(0.5, 0.0, 0.0);
-    wind.gust_intensity = 0.2;
-    wind.seed = spec.simulator.seed = seed++;
-    spec.disturbances = {wind};
+    manreg_bench::with_seed(spec, seed++);
     benchmark::DoNotOptimize(manreg::fly(spec, recorder));
   }
   state.counters["flights/s"] =
@@ -92,6 +70,8 @@ BENCHMARK_CAPTURE(BM_Fly20s, clock_500Hz, manreg::TimeSource::clock, 500.0)
 BENCHMARK_CAPTURE(BM_Fly20s, projection_1kHz, manreg::TimeSource::projection, 1000.0)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_Fly20s, projection_500Hz, manreg::TimeSource::projection, 500.0)
+    ->Unit(benchmark::kMillisecond);
+BENCHMARK_CAPTURE(BM_Fly20s, update_law_500Hz, manreg::TimeSource::update_law, 500.0)
     ->Unit(benchmark::kMillisecond);
 BENCHMARK_CAPTURE(BM_SimulatorStep, regulation_circle, Shape::circle,
                   manreg::TimeSource::projection);

@@ -15,6 +15,10 @@
 #include "manreg/projection.hpp"
 #include "manreg/trajectory.hpp"
 #ifdef MANREG_BENCH_HAVE_SIMULATOR
+#include <cstdint>
+#include <memory>
+
+#include "manreg/flight_metrics.hpp"
 #include "manreg/simulator.hpp"
 #endif
 
@@ -224,5 +228,40 @@ class QueryWalk {
   std::size_t k_ = 0;
   bool forward_ = true;
 };
+
+#ifdef MANREG_BENCH_HAVE_SIMULATOR
+// bench_sweep.py's flight: the paper's 0.25 m circle at 0.1 m/s for 20 s, 1 s of hover, the
+// paper's inner law without rotor drag, 1 mm mocap noise, metrics at 500 Hz against a
+// 400-vertex path, the controller copied from one prototype. with_seed() adds the wind
+// (0.5 m/s, 0.2 m/s gusts) of one seed.
+inline manreg::FlightSpec fly20s_spec(manreg::TimeSource source, double physics_rate) {
+  using manreg::Vec3;
+  const manreg::Trajectory trajectory =
+      manreg::Trajectory::circle(Vec3(0.0, 0.0, -1.0), 0.25, 0.1, 0.0, 0.0, 1);
+  std::vector<Vec3> vertices;
+  for (int i = 0; i < 400; ++i)
+    vertices.push_back(trajectory.state(trajectory.duration() * i / 399.0).head<3>());
+  manreg::FlightSpec spec{trajectory};
+  spec.controller.time_source = source;
+  spec.controller.disturbance_rejection = manreg::DisturbanceRejection::paper;
+  spec.simulator.physics_rate = physics_rate;
+  spec.simulator.position_noise = 0.001;
+  spec.simulator.rotor_drag = false;
+  spec.simulator.controller_start = 1.0;
+  spec.metrics.t_eval = 1.0;
+  spec.metrics.sample_every = static_cast<int>(physics_rate / 500.0);
+  spec.path = std::make_shared<const manreg::PathDistance>(vertices);
+  spec.prototype = std::make_shared<const manreg::Controller>(trajectory, spec.controller);
+  return spec;
+}
+
+inline void with_seed(manreg::FlightSpec& spec, std::uint64_t seed) {
+  manreg::Wind wind;
+  wind.mean = manreg::Vec3(0.5, 0.0, 0.0);
+  wind.gust_intensity = 0.2;
+  wind.seed = spec.simulator.seed = seed;
+  spec.disturbances = {wind};
+}
+#endif
 
 }  // namespace manreg_bench

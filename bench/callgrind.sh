@@ -20,7 +20,7 @@ while [ $# -gt 0 ]; do
   esac
 done
 [ ${#scenarios[@]} -gt 0 ] || scenarios=(warm_circle warm_figure8 warm_turn warm_sim_circle warm_sim_figure8 global_circle_10000 global_figure8_10000
-  controller_tracking_circle controller_regulation_circle simulator_circle)
+  controller_tracking_circle controller_regulation_circle simulator_circle fly_clock fly_projection fly_update_law)
 driver=$build/bench/callgrind_driver
 [ -x "$driver" ] || { echo "no $driver: build with tools/dev-build $build -DMANREG_BUILD_BENCH=ON" >&2; exit 1; }
 command -v valgrind >/dev/null || { echo "valgrind not found (apt-get install valgrind)" >&2; exit 1; }
@@ -35,7 +35,10 @@ total_ir() {  # the "summary:" / "totals:" line of a callgrind output file
 printf '%-32s %10s %14s\n' scenario calls "Ir per call"
 for s in "${scenarios[@]}"; do
   n=$count
-  case "$s" in global_*) n=$((count / 20 > 0 ? count / 20 : 1)) ;; esac  # a scan is ~100k Ir
+  case "$s" in
+    global_*) n=$((count / 20 > 0 ? count / 20 : 1)) ;;  # a scan is ~100k Ir
+    fly_*) n=$((count / 5000 > 0 ? count / 5000 : 1)) ;;  # a 20 s flight is ~40M Ir
+  esac
   valgrind --tool=callgrind --callgrind-out-file="$out/$s.0" "$driver" "$s" 0 >/dev/null 2>&1
   valgrind --tool=callgrind --callgrind-out-file="$out/$s.n" "$driver" "$s" "$n" >/dev/null 2>&1
   ir0=$(total_ir "$out/$s.0")

@@ -2,6 +2,7 @@
 //   callgrind_driver SCENARIO COUNT
 // Everything before the loop (trajectory, table, query set) is the same for every COUNT,
 // so (Ir(COUNT) - Ir(0)) / COUNT is the instructions per call.
+#include <cstdint>
 #include <cstdio>
 #include <cstdlib>
 #include <string>
@@ -87,6 +88,24 @@ __attribute__((noinline)) void timed_simulator(manreg::Simulator& sim, long coun
   for (long i = 0; i < count; ++i) keep(sim.step());
 }
 
+// 20 s flights of bench_sweep.py's spec (seeds 0, 1, ...). One simulator is built before the
+// loop so that the hover model it caches (built once per maneuver) is not counted.
+__attribute__((noinline)) void timed_fly(const manreg::FlightSpec& spec, long count) {
+  manreg::FlightSpec s = spec;
+  manreg::FlightRecorder recorder;
+  for (long i = 0; i < count; ++i) {
+    manreg_bench::with_seed(s, static_cast<std::uint64_t>(i));
+    keep(manreg::fly(s, recorder));
+  }
+}
+
+int fly(manreg::TimeSource source, long count) {
+  const manreg::FlightSpec spec = manreg_bench::fly20s_spec(source, 500.0);
+  const manreg::Simulator warm(manreg::Controller(*spec.prototype), spec.simulator);
+  timed_fly(spec, count);
+  return 0;
+}
+
 int simulator(long count) {
   manreg::ControllerConfig config;
   manreg::Simulator sim(manreg_bench::make_trajectory(Shape::circle), config);
@@ -103,7 +122,8 @@ int main(int argc, char** argv) {
                  "usage: callgrind_driver SCENARIO COUNT\n"
                  "  SCENARIO: warm_circle warm_figure8 warm_turn warm_sim_circle warm_sim_figure8\n"
                  "            global_circle_10000 global_figure8_10000 "
-                 "controller_regulation_circle controller_tracking_circle simulator_circle\n");
+                 "controller_regulation_circle controller_tracking_circle simulator_circle\n"
+                 "            fly_clock fly_projection fly_update_law (20 s flights at 500 Hz)\n");
     return 2;
   }
   const std::string s = argv[1];
@@ -121,6 +141,9 @@ int main(int argc, char** argv) {
     return controller(Shape::circle, manreg::TimeSource::clock, n);
 #ifdef MANREG_BENCH_HAVE_SIMULATOR
   if (s == "simulator_circle") return simulator(n);
+  if (s == "fly_clock") return fly(manreg::TimeSource::clock, n);
+  if (s == "fly_projection") return fly(manreg::TimeSource::projection, n);
+  if (s == "fly_update_law") return fly(manreg::TimeSource::update_law, n);
 #endif
   std::fprintf(stderr, "unknown scenario %s\n", s.c_str());
   return 2;
