@@ -290,6 +290,33 @@ TEST_CASE("attitude loop: a step in roll, pitch and yaw rate settles without ste
   CHECK(std::abs(body.state().omega.z() - 0.5) > 0.005);
 }
 
+TEST_CASE("attitude loop: given the sines and cosines of roll and pitch, the same loop") {
+  const VehicleParams vehicle;
+  AttitudeController with_angles(vehicle, AttitudeGains{}, 500.0);
+  AttitudeController with_trig(vehicle, AttitudeGains{}, 500.0);
+  AttitudeOutput a, b;
+  for (int k = 0; k < 50; ++k) {
+    // Roll over the whole circle, pitch over (-pi/2, pi/2), a yaw rate and a moving command.
+    const Vec3 rpy(-3.1 + 0.124 * k, 1.5 * std::sin(0.3 * k), 0.2 * k);
+    const Vec3 omega(0.3 * std::cos(k), -0.2, 0.1 * k);
+    const AttitudeCommand command{0.3, 0.1 * std::sin(k), -0.05, 0.4};
+    const Vec4 trig(std::sin(rpy[0]), std::cos(rpy[0]), std::sin(rpy[1]), std::cos(rpy[1]));
+    with_angles.step(rpy, omega, command, a);
+    with_trig.step(rpy, trig, omega, command, b);
+    CAPTURE(k);
+    CHECK(b.rate_setpoint == a.rate_setpoint);
+    CHECK(b.torque == a.torque);
+    CHECK(b.valid);
+  }
+  // The sines and cosines are the ones used: a different pitch's give different body rates.
+  const Vec3 rpy(0.2, 0.3, 0.0);
+  const AttitudeCommand command{0.3, 0.0, 0.0, 1.0};
+  with_angles.step(rpy, Vec3::Zero(), command, a);
+  with_trig.step(rpy, Vec4(std::sin(0.2), std::cos(0.2), std::sin(0.5), std::cos(0.5)),
+                 Vec3::Zero(), command, b);
+  CHECK(b.rate_setpoint[0] == doctest::Approx(a.rate_setpoint[0] + std::sin(0.3) - std::sin(0.5)));
+}
+
 TEST_CASE("attitude loop: torque = I alpha + omega x I omega; bad input gives zero torque") {
   const VehicleParams vehicle;
   AttitudeController attitude(vehicle, AttitudeGains{}, 500.0);

@@ -69,6 +69,16 @@ void AttitudeController::reset() noexcept {
 
 void AttitudeController::step(const Vec3& rpy, const Vec3& omega, const AttitudeCommand& command,
                               AttitudeOutput& out) noexcept {
+  step_impl(rpy, nullptr, omega, command, out);
+}
+
+void AttitudeController::step(const Vec3& rpy, const Vec4& trig, const Vec3& omega,
+                              const AttitudeCommand& command, AttitudeOutput& out) noexcept {
+  step_impl(rpy, &trig, omega, command, out);
+}
+
+void AttitudeController::step_impl(const Vec3& rpy, const Vec4* trig, const Vec3& omega,
+                                   const AttitudeCommand& command, AttitudeOutput& out) noexcept {
   const bool command_finite = std::isfinite(command.thrust) && std::isfinite(command.roll) &&
                               std::isfinite(command.pitch) && std::isfinite(command.yaw_rate);
   out.command_fault = !command_finite;
@@ -81,7 +91,7 @@ void AttitudeController::step(const Vec3& rpy, const Vec3& omega, const Attitude
     return;
   }
   if (!command_finite) {
-    step(rpy, omega, AttitudeCommand{vehicle_.hover_thrust(), 0.0, 0.0, 0.0}, out);
+    step_impl(rpy, trig, omega, AttitudeCommand{vehicle_.hover_thrust(), 0.0, 0.0, 0.0}, out);
     out.command_fault = true;
     return;
   }
@@ -94,8 +104,13 @@ void AttitudeController::step(const Vec3& rpy, const Vec3& omega, const Attitude
                            gains_.attitude_ki.cwiseProduct(attitude_integral_);
 
   // Euler rates -> body rates (R = Rz Ry Rx): the yaw rate command is psi', not omega_z.
-  const double sr = std::sin(rpy[0]), cr = std::cos(rpy[0]);
-  const double sp = std::sin(rpy[1]), cp = std::cos(rpy[1]);
+  double sr, cr, sp, cp;
+  if (trig) {
+    sr = (*trig)[0], cr = (*trig)[1], sp = (*trig)[2], cp = (*trig)[3];
+  } else {
+    sr = std::sin(rpy[0]), cr = std::cos(rpy[0]);
+    sp = std::sin(rpy[1]), cp = std::cos(rpy[1]);
+  }
   const double roll_rate = angle_rates[0], pitch_rate = angle_rates[1];
   const double yaw_rate = command.yaw_rate;
   out.rate_setpoint = {roll_rate - sp * yaw_rate, cr * pitch_rate + sr * cp * yaw_rate,

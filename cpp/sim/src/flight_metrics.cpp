@@ -411,10 +411,8 @@ void check_spec(const FlightSpec& spec, std::size_t index) {
   }
 }
 
-// R33 of Simulator::state()'s R (the same normalization and formula), without the rest of R.
-double tilt_cos_of(const Vec4& q) noexcept {
-  return Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix()(2, 2);
-}
+// R33 of the body's unit quaternion (normalized after every step), without the rest of R.
+double tilt_cos_of(const Vec4& q) noexcept { return 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]); }
 
 }  // namespace
 

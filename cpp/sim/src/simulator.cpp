@@ -35,14 +35,28 @@ RigidBodyState full_state(const RigidBody::State& x) noexcept {
   return out;
 }
 
-// rpy_from_rotation(rotation_of(q)), only the angles asked for: atan2/asin are most of its
-// cost, and the attitude loop needs no yaw, the mocap no roll and pitch. Unused: 0.
-Vec3 rpy_of(const Vec4& q, bool roll_pitch, bool yaw) noexcept {
-  const Mat3 R = rotation_of(q);  // inlined: the unused entries are never computed
+// rpy_from_rotation(R(q)), only the angles asked for: atan2/asin are most of its
+// cost, and the attitude loop needs no yaw, the mocap no roll and pitch. Unused: 0. With
+// roll_pitch and trig, also [sin roll, cos roll, sin pitch, cos pitch] from R itself: with
+// h = |(R21, R22)| = cos pitch >= 0, sin roll = R21 / h, cos roll = R22 / h, sin pitch = -R20
+// (each within an ulp or two of sin and cos of the angles; at h = 0, sin and cos themselves).
+Vec3 rpy_of(const Vec4& q, bool roll_pitch, bool yaw, Vec4* trig) noexcept {
+  // q is the body's, unit (normalized after every step): no normalization again. Inlined:
+  // the unused entries are never computed.
+  const Mat3 R = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).toRotationMatrix();
   Vec3 out = Vec3::Zero();
   if (roll_pitch) {
+    const double sp = std::clamp(-R(2, 0), -1.0, 1.0);
     out[0] = std::atan2(R(2, 1), R(2, 2));
-    out[1] = std::asin(std::clamp(-R(2, 0), -1.0, 1.0));
+    out[1] = std::asin(sp);
+    if (trig) {
+      const double h = std::sqrt(R(2, 1) * R(2, 1) + R(2, 2) * R(2, 2));
+      if (h > 0.0) {
+        *trig = Vec4(R(2, 1) / h, R(2, 2) / h, sp, std::min(h, 1.0));
+      } else {
+        *trig = Vec4(std::sin(out[0]), std::cos(out[0]), sp, std::cos(out[1]));
+      }
+    }
   }
   if (yaw) out[2] = std::atan2(R(1, 0), R(0, 0));
   return out;
@@ -79,10 +93,11 @@ void rk_weights(double h, Packed& half, Packed& full, Packed& sixth) noexcept {
   fill(sixth, h / 6.0);
 }
 
+using detail::RateConstants;
+
 // Derivative of the packed state: p' = v, v' = g e3 + (F - f R e3) / m (R e3 of q / |q|: the
 // stages carry slightly non-unit quaternions), 2 q' = q (0, omega), omega' = I^-1 (tau - omega x
-// I omega). kForce = false is the same with F = 0, without its arithmetic: 0 - y is never -0,
-// so g 0 + (0 - y) / m is exactly (0 - y) / m.
+// I omega). kForce = false is the same with F = 0, without its arithmetic.
 #if defined(__GNUC__)
 #define MANREG_HOT_INLINE inline __attribute__((always_inline))
 #else
@@ -90,29 +105,25 @@ void rk_weights(double h, Packed& half, Packed& full, Packed& sixth) noexcept {
 #endif
 
 template <bool kForce>
-MANREG_HOT_INLINE void packed_rate(const VehicleParams& vehicle, const Packed& x, double thrust,
+MANREG_HOT_INLINE void packed_rate(const RateConstants& c, const Packed& x, double thrust,
                                    const Vec3& torque, const Vec3& force, Packed& k) noexcept {
   const Vec4 q = x.segment<4>(pk::q);
   const double qw = q[0], qx = q[1], qy = q[2], qz = q[3];
-  const double n2 = q.squaredNorm();
-  const Vec3 z(2.0 * (qx * qz + qw * qy) / n2, 2.0 * (qy * qz - qw * qx) / n2,
-               (qw * qw - qx * qx - qy * qy + qz * qz) / n2);
-  const double m = vehicle.mass;
+  const double a = thrust / q.squaredNorm();  // f / |q|^2: R e3 of q / |q| times f
+  const Vec3 fz(2.0 * a * (qx * qz + qw * qy), 2.0 * a * (qy * qz - qw * qx),
+                a * (qw * qw - qx * qx - qy * qy + qz * qz));
   k.segment<3>(pk::p) = x.segment<3>(pk::v);
   if constexpr (kForce) {
-    k.segment<3>(pk::v) = vehicle.gravity * Vec3::UnitZ() + (force - thrust * z) / m;
+    k.segment<3>(pk::v) = c.gravity * Vec3::UnitZ() + c.inv_mass * (force - fz);
   } else {
-    k[pk::v] = (0.0 - thrust * z[0]) / m;
-    k[pk::v + 1] = (0.0 - thrust * z[1]) / m;
-    k[pk::v + 2] = vehicle.gravity + (0.0 - thrust * z[2]) / m;
+    k.segment<3>(pk::v) = c.gravity * Vec3::UnitZ() - c.inv_mass * fz;
   }
   const Vec3 w = x.segment<3>(pk::w);
   k[pk::q] = -qx * w[0] - qy * w[1] - qz * w[2];
   k[pk::q + 1] = qw * w[0] + qy * w[2] - qz * w[1];
   k[pk::q + 2] = qw * w[1] + qz * w[0] - qx * w[2];
   k[pk::q + 3] = qw * w[2] + qx * w[1] - qy * w[0];
-  const Vec3& I = vehicle.inertia;
-  k.segment<3>(pk::w) = (torque - w.cross(I.cwiseProduct(w))).cwiseQuotient(I);
+  k.segment<3>(pk::w) = (torque - w.cross(c.inertia.cwiseProduct(w))).cwiseProduct(c.inv_inertia);
   k[pk::pad] = 0.0;
 }
 
@@ -188,8 +199,9 @@ void RigidBody::step(double dt, double thrust, const Vec3& torque,
                      const Vec3& external_force) noexcept {
   Packed x = pack(x_), half, full, sixth;
   rk_weights(dt, half, full, sixth);
+  const RateConstants c(vehicle_);
   rk4_step(x, half, full, sixth, [&](const Packed& y, int, Packed& k) {
-    packed_rate<true>(vehicle_, y, thrust, torque, external_force, k);
+    packed_rate<true>(c, y, thrust, torque, external_force, k);
   });
   unpack(x, x_);
 }
@@ -277,6 +289,8 @@ Simulator::Simulator(Controller controller, const SimulatorConfig& config,
     motor_decay_full_ = std::exp(-dt_ / config_.motor_time_constant);
   }
   cos_max_tilt_ = std::cos(config_.max_tilt_crash);
+  const Vec3& bias = disturbances_.attitude_bias();
+  bias_trig_ = Vec4(std::sin(bias[0]), std::cos(bias[0]), std::sin(bias[1]), std::cos(bias[1]));
   // Strictly inside: sqrt(x) <= sqrt(max2) < max, so the norm is needed only beyond.
   max_distance2_ = config_.max_distance * config_.max_distance * (1.0 - 1e-10);
   max_speed2_ = config_.max_speed * config_.max_speed * (1.0 - 1e-10);
@@ -284,6 +298,7 @@ Simulator::Simulator(Controller controller, const SimulatorConfig& config,
       disturbances_.hold_count() + disturbances_.payload_count() + disturbances_.wind_count() > 0;
   rk_weights(dt_, rk_half_, rk_full_, rk_sixth_);
   true_vehicle_.mass *= disturbances_.mass_scale();
+  rate_ = RateConstants(true_vehicle_);
   delay_line_.assign(static_cast<std::size_t>(config_.latency_steps() + 1), Vec7::Zero());
   reset();
 }
@@ -347,8 +362,10 @@ void Simulator::measure_and_control(bool log_now) noexcept {
   // latency_steps old; without, only the outer loop's steps need it. The yaw is only for z and
   // the log, roll and pitch only for the attitude loop and the log.
   const bool need_z = control_now || n > 1;
+  Vec4 trig;  // of the true roll and pitch (attitude steps)
   if (attitude_now || need_z || log_now) {
-    rpy_ = rpy_of(body_.q, attitude_now || log_now, need_z || log_now);
+    rpy_ =
+        rpy_of(body_.q, attitude_now || log_now, need_z || log_now, attitude_now ? &trig : nullptr);
     if (need_z) delay_line_[delay_slot_] << body_.p, body_.v, wrap_angle(rpy_[2] + bias[2]);
   }
 
@@ -377,7 +394,11 @@ void Simulator::measure_and_control(bool log_now) noexcept {
 
   if (attitude_now) {
     // rpy_[2] may be the unused 0: the loop reads roll and pitch (and checks all finite).
-    attitude_.step(rpy_ + bias, body_.omega, control_.command, attitude_out_);
+    // The measured angles are the true ones plus the bias: sin(a + b) = sa cb + ca sb, etc.
+    const Vec4& b = bias_trig_;
+    const Vec4 measured(trig[0] * b[1] + trig[1] * b[0], trig[1] * b[1] - trig[0] * b[0],
+                        trig[2] * b[3] + trig[3] * b[2], trig[3] * b[3] - trig[2] * b[2]);
+    attitude_.step(rpy_ + bias, measured, body_.omega, control_.command, attitude_out_);
     onboard_mixer_.mix(attitude_out_.thrust, attitude_out_.torque, mixer_out_);
     motor_target_ = mixer_out_.forces.cwiseMax(true_vehicle_.motor_thrust_min)
                         .cwiseMin(true_vehicle_.motor_thrust_max);
@@ -435,14 +456,14 @@ void Simulator::integrate(bool with_disturbances) noexcept {
   if (!with_disturbances && !drag) {
     rk4_step(x, rk_half_, rk_full_, rk_sixth_, [&](const Packed& y, int stage, Packed& k) {
       const Vec4& w = *wrench[stage];
-      packed_rate<false>(true_vehicle_, y, w[0], w.tail<3>(), Vec3::Zero(), k);
+      packed_rate<false>(rate_, y, w[0], w.tail<3>(), Vec3::Zero(), k);
     });
   } else if (!with_disturbances) {
     rk4_step(x, rk_half_, rk_full_, rk_sixth_, [&](const Packed& y, int stage, Packed& k) {
       Vec3 force = Vec3::Zero();
       add_rotor_drag(y, force);
       const Vec4& w = *wrench[stage];
-      packed_rate<true>(true_vehicle_, y, w[0], w.tail<3>(), force, k);
+      packed_rate<true>(rate_, y, w[0], w.tail<3>(), force, k);
     });
   } else if (disturbances_.payload_count() == 0 && !disturbances_.any_hold_active()) {
     // Winds alone: evaluate() without its call and loops (the same force; torque + 0 as there).
@@ -451,7 +472,7 @@ void Simulator::integrate(bool with_disturbances) noexcept {
       disturbances_.add_wind_force(y.segment<3>(pk::v), force);
       if (drag) add_rotor_drag(y, force);
       const Vec4& w = *wrench[stage];
-      packed_rate<true>(true_vehicle_, y, w[0], w.tail<3>() + Vec3::Zero(), force, k);
+      packed_rate<true>(rate_, y, w[0], w.tail<3>() + Vec3::Zero(), force, k);
     });
   } else {
     // The boxes ride along: stage point boxes_ + c k_{stage-1}, rates into box_stages_[stage].
@@ -473,7 +494,7 @@ void Simulator::integrate(bool with_disturbances) noexcept {
       disturbances_.evaluate(p, v, omega, *at, d, box_stages_[stage]);
       if (drag) add_rotor_drag(y, d.force);
       const Vec4& w = *wrench[stage];
-      packed_rate<true>(true_vehicle_, y, w[0], w.tail<3>() + d.torque, d.force, k);
+      packed_rate<true>(rate_, y, w[0], w.tail<3>() + d.torque, d.force, k);
     });
     const double s = h / 6.0;
     const auto& k1 = box_stages_[0];

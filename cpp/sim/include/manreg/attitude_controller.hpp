@@ -68,6 +68,11 @@ class AttitudeController {
   // command_fault = true.
   void step(const Vec3& rpy, const Vec3& omega, const AttitudeCommand& command,
             AttitudeOutput& out) noexcept;
+  // The same loop with the sines and cosines of rpy's roll and pitch given,
+  // trig = [sin roll, cos roll, sin pitch, cos pitch] (a caller holding the rotation matrix
+  // has them without sin and cos: the Simulator). Trusted to match rpy; not checked.
+  void step(const Vec3& rpy, const Vec4& trig, const Vec3& omega, const AttitudeCommand& command,
+            AttitudeOutput& out) noexcept;
 
   const AttitudeGains& gains() const noexcept { return gains_; }
   double period() const noexcept { return dt_; }
@@ -75,6 +80,10 @@ class AttitudeController {
   const Vec3& rate_integral() const noexcept { return rate_integral_; }
 
  private:
+  // trig: as above, or null to compute it from rpy (only once rpy is known to be finite).
+  void step_impl(const Vec3& rpy, const Vec4* trig, const Vec3& omega,
+                 const AttitudeCommand& command, AttitudeOutput& out) noexcept;
+
   VehicleParams vehicle_;
   AttitudeGains gains_;
   double dt_ = 0.0;

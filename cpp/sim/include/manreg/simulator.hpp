@@ -139,6 +139,21 @@ struct SimLog {
   static std::vector<std::string> csv_columns();
 };
 
+namespace detail {
+// The rigid body's constants as the RK4 stages use them: reciprocals, so that a stage
+// multiplies instead of dividing (divisions are most of a stage's latency).
+struct RateConstants {
+  double gravity = 0.0, inv_mass = 0.0;
+  Vec3 inertia = Vec3::Ones(), inv_inertia = Vec3::Ones();
+  RateConstants() = default;
+  explicit RateConstants(const VehicleParams& vehicle) noexcept
+      : gravity(vehicle.gravity),
+        inv_mass(1.0 / vehicle.mass),
+        inertia(vehicle.inertia),
+        inv_inertia(vehicle.inertia.cwiseInverse()) {}
+};
+}  // namespace detail
+
 class Simulator {
  public:
   // The outer controller is built from (trajectory, controller_config); its vehicle is what
@@ -218,7 +233,9 @@ class Simulator {
   int log_every_ = 1;
   double motor_decay_half_ = 0.0;  // exp(-dt / (2 T)), 0 without lag
   double motor_decay_full_ = 0.0;
-  double cos_max_tilt_ = 0.0;                      // cos(config_.max_tilt_crash)
+  double cos_max_tilt_ = 0.0;  // cos(config_.max_tilt_crash)
+  Vec4 bias_trig_ = Vec4(0.0, 1.0, 0.0, 1.0);
+  detail::RateConstants rate_;  // of true_vehicle_  // sin, cos of the roll bias, of the pitch bias
   double max_distance2_ = 0.0, max_speed2_ = 0.0;  // squared limits, just inside
   bool has_disturbance_state_ = false;  // any hold, payload or wind (begin_step / end_step)
   // RK4 weights of dt_: h/2, h, h/6 per packed coordinate (see simulator.cpp).
