@@ -35,6 +35,14 @@ PathDistance::PathDistance(const double* vertices, int count) {
     if (!v.allFinite()) detail::fail("PathDistance: vertex ", i, " is not finite");
     vertices_[static_cast<std::size_t>(i)] = v;
   }
+  segments_.resize(static_cast<std::size_t>(std::max(count - 1, 0)));
+  for (std::size_t i = 0; i + 1 < vertices_.size(); ++i) {
+    Segment& g = segments_[i];
+    g.a = vertices_[i];
+    g.ab = vertices_[i + 1] - g.a;
+    const double ab2 = g.ab.dot(g.ab);
+    g.inv_ab2 = ab2 > 0.0 ? 1.0 / ab2 : 1.0;
+  }
   if (count >= 2) {
     nodes_.reserve(static_cast<std::size_t>(4 * (count / kLeafSegments + 1)));
     build(0, count - 1);
@@ -69,15 +77,16 @@ int PathDistance::build(int first, int last) {
   return index;
 }
 
-double PathDistance::segment_distance2(const Vec3& q, int i) const noexcept {
-  // metrics.py's _segment_distance2: s = clip(aq.ab / ab.ab, 0, 1).
-  const Vec3& a = vertices_[static_cast<std::size_t>(i)];
-  const Vec3 ab = vertices_[static_cast<std::size_t>(i + 1)] - a;
-  const Vec3 aq = q - a;
-  const double ab2 = ab.dot(ab);
-  double s = aq.dot(ab) / (ab2 > 0.0 ? ab2 : 1.0);
-  s = std::min(std::max(s, 0.0), 1.0);
-  const Vec3 diff = aq - s * ab;
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+inline double
+PathDistance::segment_distance2(const Vec3& q, int i) const noexcept {
+  // metrics.py's _segment_distance2, s = clip(aq.ab / ab.ab, 0, 1), with the reciprocal.
+  const Segment& g = segments_[static_cast<std::size_t>(i)];
+  const Vec3 aq = q - g.a;
+  const double s = std::min(std::max(aq.dot(g.ab) * g.inv_ab2, 0.0), 1.0);
+  const Vec3 diff = aq - s * g.ab;
   return diff.dot(diff);
 }
 

@@ -143,8 +143,7 @@ MANREG_HOT_INLINE void rk4_step(Packed& x, const Packed& half, const Packed& ful
   sum += 2.0 * k;
   y = x + full.cwiseProduct(k);
   rate(y, 3, k);
-  sum += k;
-  x += sixth.cwiseProduct(sum);
+  x += sixth.cwiseProduct(sum + k);
 }
 
 inline void unpack(const Packed& s, BodyState& x) noexcept {
@@ -466,13 +465,15 @@ void Simulator::integrate(bool with_disturbances) noexcept {
       packed_rate<true>(rate_, y, w[0], w.tail<3>(), force, k);
     });
   } else if (disturbances_.payload_count() == 0 && !disturbances_.any_hold_active()) {
-    // Winds alone: evaluate() without its call and loops (the same force; torque + 0 as there).
+    // Winds alone: their drag is push - c v with push and c fixed over the step.
+    Vec3 push;
+    double wind_drag;
+    disturbances_.wind_force_terms(push, wind_drag);
     rk4_step(x, rk_half_, rk_full_, rk_sixth_, [&](const Packed& y, int stage, Packed& k) {
-      Vec3 force = Vec3::Zero();
-      disturbances_.add_wind_force(y.segment<3>(pk::v), force);
+      Vec3 force = push - wind_drag * y.segment<3>(pk::v);
       if (drag) add_rotor_drag(y, force);
       const Vec4& w = *wrench[stage];
-      packed_rate<true>(rate_, y, w[0], w.tail<3>() + Vec3::Zero(), force, k);
+      packed_rate<true>(rate_, y, w[0], w.tail<3>(), force, k);
     });
   } else {
     // The boxes ride along: stage point boxes_ + c k_{stage-1}, rates into box_stages_[stage].
@@ -579,8 +580,10 @@ bool Simulator::advance(SimLog* log) noexcept {
 
   if (crash_reason_ == CrashReason::none) {
     const double tilt_cos = 1.0 - 2.0 * (body_.q[1] * body_.q[1] + body_.q[2] * body_.q[2]);  // R33
-    const bool finite = body_.p.allFinite() && body_.v.allFinite() && body_.q.allFinite() &&
-                        body_.omega.allFinite();
+    // A sum of finite numbers is finite unless it overflows: then the full check decides.
+    const double sum = body_.p.sum() + body_.v.sum() + body_.q.sum() + body_.omega.sum();
+    const bool finite = std::isfinite(sum) || (body_.p.allFinite() && body_.v.allFinite() &&
+                                               body_.q.allFinite() && body_.omega.allFinite());
     if (!finite) {
       crash_reason_ = CrashReason::non_finite;
     } else if ((!(body_.p.squaredNorm() <= max_distance2_) &&

@@ -212,6 +212,16 @@ class DisturbanceSet {
   void add_wind_force(const Vec3& v, Vec3& force) const noexcept {
     for (const auto& w : winds_) force += w.config.drag_coefficient * (w.config.mean + w.gust - v);
   }
+  // The same force as push - drag v, linear in v: push = sum c (mean + gust), drag = sum c
+  // (the gusts are constant over a physics step, so a step computes them once for its stages).
+  void wind_force_terms(Vec3& push, double& drag) const noexcept {
+    push.setZero();
+    drag = 0.0;
+    for (const auto& w : winds_) {
+      push += w.config.drag_coefficient * (w.config.mean + w.gust);
+      drag += w.config.drag_coefficient;
+    }
+  }
 
  private:
   struct HoldRuntime {

@@ -65,7 +65,13 @@ class PathDistance {
   bool collect(const Vec3& q, double reach2, PathCursor& cursor, double& best2) const noexcept;
   double segment_distance2(const Vec3& q, int i) const noexcept;
 
+  // Segment i: vertex a = vertices_[i], ab to the next, 1 / |ab|^2 (1 for a point).
+  struct Segment {
+    Vec3 a = Vec3::Zero(), ab = Vec3::Zero();
+    double inv_ab2 = 1.0;
+  };
   std::vector<Vec3> vertices_;
+  std::vector<Segment> segments_;
   std::vector<Node> nodes_;
 };
 
