@@ -50,6 +50,7 @@ AttitudeController::AttitudeController(const VehicleParams& vehicle, const Attit
   require(std::isfinite(rate_hz) && rate_hz > 0.0, "attitude_rate", rate_hz,
           "must be positive and finite");
   dt_ = 1.0 / rate_hz;
+  rate_hz_ = rate_hz;
   for (int i = 0; i < 3; ++i) {
     // Rate loop on the sampled integrator omega_{k+1} = omega_k + T alpha_k with D on the
     // measurement: z^2 - (1 - T kp - kd) z - kd; Jury needs T kp + 2 kd < 2. Keep half.
@@ -119,7 +120,7 @@ void AttitudeController::step_impl(const Vec3& rpy, const Vec4* trig, const Vec3
   // Rate loop.
   const Vec3 rate_error = out.rate_setpoint - omega;
   rate_integral_ = clamp_abs<3>(rate_integral_ + dt_ * rate_error, gains_.rate_integral_limit);
-  const Vec3 omega_rate = has_prev_ ? Vec3((omega - omega_prev_) / dt_) : Vec3::Zero();
+  const Vec3 omega_rate = has_prev_ ? Vec3(rate_hz_ * (omega - omega_prev_)) : Vec3::Zero();
   omega_prev_ = omega;
   has_prev_ = true;
   out.angular_acceleration = gains_.rate_kp.cwiseProduct(rate_error) +

@@ -16,6 +16,8 @@ Mixer::Mixer(const VehicleParams& vehicle) : vehicle_(vehicle) {
   vehicle_.validate();
   d_ = vehicle_.arm_length / std::sqrt(2.0);
   c_ = vehicle_.thrust_to_torque;
+  quarter_over_d_ = 0.25 / d_;
+  quarter_over_c_ = 0.25 / c_;
 }
 
 Vec4 Mixer::wrench_from_forces(const Vec4& f) const noexcept {
@@ -47,8 +49,9 @@ MixerStatus Mixer::mix(double thrust, const Vec3& torque, MixerOutput& out) cons
   }
 
   // 1. roll/pitch.
-  Vec4 roll_pitch = (0.25 * torque.x() / d_) * kRollSign + (0.25 * torque.y() / d_) * kPitchSign;
-  Vec4 yaw = (0.25 * torque.z() / c_) * kYawSign;
+  Vec4 roll_pitch =
+      (quarter_over_d_ * torque.x()) * kRollSign + (quarter_over_d_ * torque.y()) * kPitchSign;
+  Vec4 yaw = (quarter_over_c_ * torque.z()) * kYawSign;
   const double rp_spread = roll_pitch.maxCoeff() - roll_pitch.minCoeff();
   if (rp_spread > range) {
     roll_pitch *= range / rp_spread;

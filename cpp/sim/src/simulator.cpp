@@ -39,7 +39,7 @@ RigidBodyState full_state(const RigidBody::State& x) noexcept {
 // cost, and the attitude loop needs no yaw, the mocap no roll and pitch. Unused: 0. With
 // roll_pitch and trig, also [sin roll, cos roll, sin pitch, cos pitch] from R itself: with
 // h = |(R21, R22)| = cos pitch >= 0, sin roll = R21 / h, cos roll = R22 / h, sin pitch = -R20
-// (each within an ulp or two of sin and cos of the angles; at h = 0, sin and cos themselves).
+// (each within a few ulps of sin and cos of the angles; at h = 0, sin and cos themselves).
 Vec3 rpy_of(const Vec4& q, bool roll_pitch, bool yaw, Vec4* trig) noexcept {
   // q is the body's, unit (normalized after every step): no normalization again. Inlined:
   // the unused entries are never computed.
@@ -52,7 +52,8 @@ Vec3 rpy_of(const Vec4& q, bool roll_pitch, bool yaw, Vec4* trig) noexcept {
     if (trig) {
       const double h = std::sqrt(R(2, 1) * R(2, 1) + R(2, 2) * R(2, 2));
       if (h > 0.0) {
-        *trig = Vec4(R(2, 1) / h, R(2, 2) / h, sp, std::min(h, 1.0));
+        const double inv_h = 1.0 / h;
+        *trig = Vec4(R(2, 1) * inv_h, R(2, 2) * inv_h, sp, std::min(h, 1.0));
       } else {
         *trig = Vec4(std::sin(out[0]), std::cos(out[0]), sp, std::cos(out[1]));
       }
@@ -150,7 +151,8 @@ inline void unpack(const Packed& s, BodyState& x) noexcept {
   x.p = s.segment<3>(pk::p);
   x.v = s.segment<3>(pk::v);
   x.q = s.segment<4>(pk::q);
-  x.q.normalize();
+  const double n2 = x.q.squaredNorm();  // as normalize(): a zero q stays zero
+  if (n2 > 0.0) x.q *= 1.0 / std::sqrt(n2);
   x.omega = s.segment<3>(pk::w);
 }
 

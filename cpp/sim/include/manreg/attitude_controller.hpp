@@ -87,6 +87,7 @@ class AttitudeController {
   VehicleParams vehicle_;
   AttitudeGains gains_;
   double dt_ = 0.0;
+  double rate_hz_ = 0.0;  // 1 / dt_: the derivative multiplies
   Vec2 attitude_integral_ = Vec2::Zero();
   Vec3 rate_integral_ = Vec3::Zero();
   Vec3 omega_prev_ = Vec3::Zero();

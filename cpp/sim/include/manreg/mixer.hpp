@@ -74,8 +74,9 @@ class Mixer {
 
  private:
   VehicleParams vehicle_;
-  double d_ = 0.0;  // arm_length / sqrt(2)
-  double c_ = 0.0;  // thrust_to_torque
+  double d_ = 0.0;                                      // arm_length / sqrt(2)
+  double c_ = 0.0;                                      // thrust_to_torque
+  double quarter_over_d_ = 0.0, quarter_over_c_ = 0.0;  // 0.25 / d_, 0.25 / c_: mix multiplies
 };
 
 }  // namespace manreg
