@@ -297,6 +297,9 @@ Simulator::Simulator(Controller controller, const SimulatorConfig& config,
   max_speed2_ = config_.max_speed * config_.max_speed * (1.0 - 1e-10);
   has_disturbance_state_ =
       disturbances_.hold_count() + disturbances_.payload_count() + disturbances_.wind_count() > 0;
+  has_step_state_ = disturbances_.hold_count() + disturbances_.payload_count() > 0;
+  has_attitude_bias_ =
+      disturbances_.attitude_bias()[0] != 0.0 || disturbances_.attitude_bias()[1] != 0.0;
   rk_weights(dt_, rk_half_, rk_full_, rk_sixth_);
   true_vehicle_.mass *= disturbances_.mass_scale();
   rate_ = RateConstants(true_vehicle_);
@@ -396,9 +399,12 @@ void Simulator::measure_and_control(bool log_now) noexcept {
   if (attitude_now) {
     // rpy_[2] may be the unused 0: the loop reads roll and pitch (and checks all finite).
     // The measured angles are the true ones plus the bias: sin(a + b) = sa cb + ca sb, etc.
-    const Vec4& b = bias_trig_;
-    const Vec4 measured(trig[0] * b[1] + trig[1] * b[0], trig[1] * b[1] - trig[0] * b[0],
-                        trig[2] * b[3] + trig[3] * b[2], trig[3] * b[3] - trig[2] * b[2]);
+    Vec4 measured = trig;
+    if (has_attitude_bias_) {
+      const Vec4& b = bias_trig_;
+      measured = Vec4(trig[0] * b[1] + trig[1] * b[0], trig[1] * b[1] - trig[0] * b[0],
+                      trig[2] * b[3] + trig[3] * b[2], trig[3] * b[3] - trig[2] * b[2]);
+    }
     attitude_.step(rpy_ + bias, measured, body_.omega, control_.command, attitude_out_);
     onboard_mixer_.mix(attitude_out_.thrust, attitude_out_.torque, mixer_out_);
     motor_target_ = mixer_out_.forces.cwiseMax(true_vehicle_.motor_thrust_min)
@@ -569,7 +575,8 @@ bool Simulator::advance(SimLog* log) noexcept {
   if (attitude_phase_ == 0 || controller_phase_ == 0 || log_now || delay_line_.size() > 1)
     measure_and_control(log_now);
   motor_force_ = disturbances_.thrust_scale() * motor_state_;
-  if (has_disturbance_state_) disturbances_.begin_step(time(), body_.p, body_.v, boxes_);
+  // begin_step updates holds and payloads alone: winds alone need no call.
+  if (has_step_state_) disturbances_.begin_step(time(), body_.p, body_.v, boxes_);
   if (log_now) write_sample(*log, rpy_);
 
   integrate(has_disturbance_state_ && disturbed());

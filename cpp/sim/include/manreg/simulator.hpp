@@ -238,6 +238,8 @@ class Simulator {
   detail::RateConstants rate_;  // of true_vehicle_  // sin, cos of the roll bias, of the pitch bias
   double max_distance2_ = 0.0, max_speed2_ = 0.0;  // squared limits, just inside
   bool has_disturbance_state_ = false;  // any hold, payload or wind (begin_step / end_step)
+  bool has_step_state_ = false;         // any hold or payload (begin_step)
+  bool has_attitude_bias_ = false;      // a roll or pitch bias (bias_trig_ not 0, 1, 0, 1)
   // RK4 weights of dt_: h/2, h, h/6 per packed coordinate (see simulator.cpp).
   Eigen::Matrix<double, 14, 1> rk_half_ = Eigen::Matrix<double, 14, 1>::Zero();
   Eigen::Matrix<double, 14, 1> rk_full_ = Eigen::Matrix<double, 14, 1>::Zero();
