@@ -128,7 +128,7 @@ double PathDistance::distance(const Vec3& q, int& hint) const noexcept {
 
 double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept {
   if (nodes_.empty()) return (q - vertices_[0]).norm();
-  const double moved = (q - cursor.last).norm();
+  const Vec3 previous = cursor.last;  // the move's norm only when refreshing
   cursor.last = q;
   const double offset2 = (q - cursor.center).squaredNorm();
   if (cursor.radius2 >= 0.0 && offset2 <= cursor.radius2) {
@@ -153,6 +153,7 @@ double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept 
   const int segments = size() - 1;
   cursor.hint = std::min(std::max(cursor.hint, 0), segments - 1);
   const double u = std::sqrt(segment_distance2(q, cursor.hint));
+  const double moved = (q - previous).norm();
   const double rho = std::max({0.125 * u, 2e-3, 4.0 * moved});
   const double reach = (u + 2.0 * rho) * (1.0 + 1e-9) + 1e-12;  // the margin covers rounding
   cursor.center = q;
