@@ -50,6 +50,7 @@ AttitudeController::AttitudeController(const VehicleParams& vehicle, const Attit
   require(std::isfinite(rate_hz) && rate_hz > 0.0, "attitude_rate", rate_hz,
           "must be positive and finite");
   dt_ = 1.0 / rate_hz;
+  rate_hz_ = rate_hz;
   for (int i = 0; i < 3; ++i) {
     // Rate loop on the sampled integrator omega_{k+1} = omega_k + T alpha_k with D on the
     // measurement: z^2 - (1 - T kp - kd) z - kd; Jury needs T kp + 2 kd < 2. Keep half.
@@ -69,6 +70,16 @@ void AttitudeController::reset() noexcept {
 
 void AttitudeController::step(const Vec3& rpy, const Vec3& omega, const AttitudeCommand& command,
                               AttitudeOutput& out) noexcept {
+  step_impl(rpy, nullptr, omega, command, out);
+}
+
+void AttitudeController::step(const Vec3& rpy, const Vec4& trig, const Vec3& omega,
+                              const AttitudeCommand& command, AttitudeOutput& out) noexcept {
+  step_impl(rpy, &trig, omega, command, out);
+}
+
+void AttitudeController::step_impl(const Vec3& rpy, const Vec4* trig, const Vec3& omega,
+                                   const AttitudeCommand& command, AttitudeOutput& out) noexcept {
   const bool command_finite = std::isfinite(command.thrust) && std::isfinite(command.roll) &&
                               std::isfinite(command.pitch) && std::isfinite(command.yaw_rate);
   out.command_fault = !command_finite;
@@ -81,7 +92,7 @@ void AttitudeController::step(const Vec3& rpy, const Vec3& omega, const Attitude
     return;
   }
   if (!command_finite) {
-    step(rpy, omega, AttitudeCommand{vehicle_.hover_thrust(), 0.0, 0.0, 0.0}, out);
+    step_impl(rpy, trig, omega, AttitudeCommand{vehicle_.hover_thrust(), 0.0, 0.0, 0.0}, out);
     out.command_fault = true;
     return;
   }
@@ -94,8 +105,13 @@ void AttitudeController::step(const Vec3& rpy, const Vec3& omega, const Attitude
                            gains_.attitude_ki.cwiseProduct(attitude_integral_);
 
   // Euler rates -> body rates (R = Rz Ry Rx): the yaw rate command is psi', not omega_z.
-  const double sr = std::sin(rpy[0]), cr = std::cos(rpy[0]);
-  const double sp = std::sin(rpy[1]), cp = std::cos(rpy[1]);
+  double sr, cr, sp, cp;
+  if (trig) {
+    sr = (*trig)[0], cr = (*trig)[1], sp = (*trig)[2], cp = (*trig)[3];
+  } else {
+    sr = std::sin(rpy[0]), cr = std::cos(rpy[0]);
+    sp = std::sin(rpy[1]), cp = std::cos(rpy[1]);
+  }
   const double roll_rate = angle_rates[0], pitch_rate = angle_rates[1];
   const double yaw_rate = command.yaw_rate;
   out.rate_setpoint = {roll_rate - sp * yaw_rate, cr * pitch_rate + sr * cp * yaw_rate,
@@ -104,7 +120,7 @@ void AttitudeController::step(const Vec3& rpy, const Vec3& omega, const Attitude
   // Rate loop.
   const Vec3 rate_error = out.rate_setpoint - omega;
   rate_integral_ = clamp_abs<3>(rate_integral_ + dt_ * rate_error, gains_.rate_integral_limit);
-  const Vec3 omega_rate = has_prev_ ? Vec3((omega - omega_prev_) / dt_) : Vec3::Zero();
+  const Vec3 omega_rate = has_prev_ ? Vec3(rate_hz_ * (omega - omega_prev_)) : Vec3::Zero();
   omega_prev_ = omega;
   has_prev_ = true;
   out.angular_acceleration = gains_.rate_kp.cwiseProduct(rate_error) +

@@ -35,6 +35,14 @@ PathDistance::PathDistance(const double* vertices, int count) {
     if (!v.allFinite()) detail::fail("PathDistance: vertex ", i, " is not finite");
     vertices_[static_cast<std::size_t>(i)] = v;
   }
+  segments_.resize(static_cast<std::size_t>(std::max(count - 1, 0)));
+  for (std::size_t i = 0; i + 1 < vertices_.size(); ++i) {
+    Segment& g = segments_[i];
+    g.a = vertices_[i];
+    g.ab = vertices_[i + 1] - g.a;
+    const double ab2 = g.ab.dot(g.ab);
+    g.inv_ab2 = ab2 > 0.0 ? 1.0 / ab2 : 1.0;
+  }
   if (count >= 2) {
     nodes_.reserve(static_cast<std::size_t>(4 * (count / kLeafSegments + 1)));
     build(0, count - 1);
@@ -69,15 +77,16 @@ int PathDistance::build(int first, int last) {
   return index;
 }
 
-double PathDistance::segment_distance2(const Vec3& q, int i) const noexcept {
-  // metrics.py's _segment_distance2: s = clip(aq.ab / ab.ab, 0, 1).
-  const Vec3& a = vertices_[static_cast<std::size_t>(i)];
-  const Vec3 ab = vertices_[static_cast<std::size_t>(i + 1)] - a;
-  const Vec3 aq = q - a;
-  const double ab2 = ab.dot(ab);
-  double s = aq.dot(ab) / (ab2 > 0.0 ? ab2 : 1.0);
-  s = std::min(std::max(s, 0.0), 1.0);
-  const Vec3 diff = aq - s * ab;
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+inline double
+PathDistance::segment_distance2(const Vec3& q, int i) const noexcept {
+  // metrics.py's _segment_distance2, s = clip(aq.ab / ab.ab, 0, 1), with the reciprocal.
+  const Segment& g = segments_[static_cast<std::size_t>(i)];
+  const Vec3 aq = q - g.a;
+  const double s = std::min(std::max(aq.dot(g.ab) * g.inv_ab2, 0.0), 1.0);
+  const Vec3 diff = aq - s * g.ab;
   return diff.dot(diff);
 }
 
@@ -119,7 +128,7 @@ double PathDistance::distance(const Vec3& q, int& hint) const noexcept {
 
 double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept {
   if (nodes_.empty()) return (q - vertices_[0]).norm();
-  const double moved = (q - cursor.last).norm();
+  const Vec3 previous = cursor.last;  // the move's norm only when refreshing
   cursor.last = q;
   const double offset2 = (q - cursor.center).squaredNorm();
   if (cursor.radius2 >= 0.0 && offset2 <= cursor.radius2) {
@@ -144,6 +153,7 @@ double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept 
   const int segments = size() - 1;
   cursor.hint = std::min(std::max(cursor.hint, 0), segments - 1);
   const double u = std::sqrt(segment_distance2(q, cursor.hint));
+  const double moved = (q - previous).norm();
   const double rho = std::max({0.125 * u, 2e-3, 4.0 * moved});
   const double reach = (u + 2.0 * rho) * (1.0 + 1e-9) + 1e-12;  // the margin covers rounding
   cursor.center = q;
@@ -411,10 +421,8 @@ void check_spec(const FlightSpec& spec, std::size_t index) {
   }
 }
 
-// R33 of Simulator::state()'s R (the same normalization and formula), without the rest of R.
-double tilt_cos_of(const Vec4& q) noexcept {
-  return Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix()(2, 2);
-}
+// R33 of the body's unit quaternion (normalized after every step), without the rest of R.
+double tilt_cos_of(const Vec4& q) noexcept { return 1.0 - 2.0 * (q[1] * q[1] + q[2] * q[2]); }
 
 }  // namespace
 
