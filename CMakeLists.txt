@@ -10,6 +10,21 @@ option(MANREG_BUILD_FUZZ "Build the libFuzzer targets in fuzz/ (clang; see tools
 if(SKBUILD)
   set(MANREG_BUILD_PYTHON ON)
 endif()
+# The control library's scalar (a build option, not a template: a flight stack picks one). float
+# builds manreg::control alone: the simulator, the tests, the benchmarks and the Python module
+# are double (embedded/host tests the float library against the double one).
+set(MANREG_CONTROL_SCALAR double CACHE STRING "Scalar of manreg::control: double or float")
+set_property(CACHE MANREG_CONTROL_SCALAR PROPERTY STRINGS double float)
+if(MANREG_CONTROL_SCALAR STREQUAL "float")
+  foreach(opt IN ITEMS MANREG_BUILD_TESTS MANREG_BUILD_BENCH MANREG_BUILD_PYTHON MANREG_BUILD_FUZZ)
+    if(${opt})
+      message(FATAL_ERROR "MANREG_CONTROL_SCALAR=float builds manreg::control only: ${opt} needs "
+                          "the double build (set it OFF)")
+    endif()
+  endforeach()
+elseif(NOT MANREG_CONTROL_SCALAR STREQUAL "double")
+  message(FATAL_ERROR "MANREG_CONTROL_SCALAR must be double or float, not '${MANREG_CONTROL_SCALAR}'")
+endif()
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)

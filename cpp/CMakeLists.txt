@@ -26,26 +26,33 @@ target_include_directories(manreg_control PUBLIC
   $<BUILD_INTERFACE:${MANREG_CONTROL_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(manreg_control PUBLIC Eigen3::Eigen)
+manreg_control_scalar(manreg_control ${MANREG_CONTROL_SCALAR})
+set(manreg_targets manreg_control)
 
-manreg_library(manreg_sim sim ${MANREG_SIM_SOURCES})
-target_include_directories(manreg_sim PUBLIC
-  $<BUILD_INTERFACE:${MANREG_SIM_DIR}/include>
-  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
-# The one private header the two share: the construction-time checks (require.hpp).
-target_include_directories(manreg_sim PRIVATE ${MANREG_CONTROL_DIR}/src)
-target_link_libraries(manreg_sim PUBLIC manreg_control)
+if(MANREG_CONTROL_SCALAR STREQUAL "double")  # the simulator is double only
+  manreg_library(manreg_sim sim ${MANREG_SIM_SOURCES})
+  target_include_directories(manreg_sim PUBLIC
+    $<BUILD_INTERFACE:${MANREG_SIM_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  # The one private header the two share: the construction-time checks (require.hpp).
+  target_include_directories(manreg_sim PRIVATE ${MANREG_CONTROL_DIR}/src)
+  target_link_libraries(manreg_sim PUBLIC manreg_control)
 
-add_library(manreg_core INTERFACE)
-add_library(manreg::core ALIAS manreg_core)
-set_target_properties(manreg_core PROPERTIES EXPORT_NAME core)
-target_link_libraries(manreg_core INTERFACE manreg_control manreg_sim)
+  add_library(manreg_core INTERFACE)
+  add_library(manreg::core ALIAS manreg_core)
+  set_target_properties(manreg_core PROPERTIES EXPORT_NAME core)
+  target_link_libraries(manreg_core INTERFACE manreg_control manreg_sim)
+  list(APPEND manreg_targets manreg_sim manreg_core)
+endif()
 
 if(NOT SKBUILD)
-  install(TARGETS manreg_control manreg_sim manreg_core EXPORT manregTargets
+  install(TARGETS ${manreg_targets} EXPORT manregTargets
     ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR})
-  install(DIRECTORY control/include/manreg sim/include/manreg
-    DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  install(DIRECTORY control/include/manreg DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  if(TARGET manreg_sim)
+    install(DIRECTORY sim/include/manreg DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+  endif()
   set(MANREG_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/manreg)
   install(EXPORT manregTargets NAMESPACE manreg:: DESTINATION ${MANREG_CMAKE_DIR})
   configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/manregConfig.cmake.in

@@ -1,5 +1,6 @@
-# The Cortex-M4F test image: the control library's sources (cpp/control, double, as on the host), the C
-# API, and the scripted steps of test_image/cases.cpp, for QEMU's netduinoplus2 (STM32F405).
+# The Cortex-M4F test image: the control library's sources (cpp/control, float by default:
+# MANREG_M4F_SCALAR=double for the soft-double build), the C API, and the scripted steps of
+# test_image/cases.cpp, for QEMU's netduinoplus2 (STM32F405).
 #   cmake -S embedded -B build/embedded/m4f -DCMAKE_TOOLCHAIN_FILE=embedded/cortex-m4f.cmake \
 #         -DMANREG_SCRIPTED_STATES=<dir with scripted_states.h from embedded/host>
 # tools/embedded-test runs the whole chain.
@@ -24,10 +25,12 @@ find_package(Python3 REQUIRED COMPONENTS Interpreter)
 set(repo ${CMAKE_CURRENT_SOURCE_DIR}/..)
 include(${repo}/cpp/control/sources.cmake)
 # Control only: no simulator, mixer, attitude loop or disturbances.
+set(MANREG_M4F_SCALAR float CACHE STRING "Scalar of the control library on the M4F: float or double")
 add_library(manreg_control_m4f STATIC ${MANREG_CONTROL_EMBEDDED_SOURCES})
+manreg_control_scalar(manreg_control_m4f ${MANREG_M4F_SCALAR})
 target_include_directories(manreg_control_m4f PUBLIC ${MANREG_CONTROL_DIR}/include)
 target_include_directories(manreg_control_m4f SYSTEM PUBLIC ${EIGEN3_INCLUDE_DIR})
-# Eigen on bare metal: no assertions; 8-byte alignment is all the M4 needs (no SIMD for double).
+# Eigen on bare metal: no assertions; 8-byte alignment is all the M4 needs (no SIMD).
 target_compile_definitions(manreg_control_m4f PUBLIC EIGEN_NO_DEBUG EIGEN_DONT_VECTORIZE)
 # Error messages' numbers without libstdc++'s floating std::to_chars (130 KB of flash).
 target_compile_definitions(manreg_control_m4f PRIVATE MANREG_COMPACT_NUMBERS)

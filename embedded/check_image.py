@@ -1,17 +1,29 @@
 #!/usr/bin/env python3
 """Checks the test image's steps (QEMU) against the host build's and summarises the counts.
 
-usage: check_image.py HOST_OUT TARGET_OUT [--cpi CPI]
+usage: check_image.py HOST_OUT TARGET_OUT [--cpi CPI] [--scalar double|float|float-vs-double]
 Every "step" line must exist on both sides with the same status and tau and commands equal
-to RTOL relative (ATOL absolute near zero). "count" lines are SysTick ticks at the processor
-clock under -icount, converted to instructions with the image's calibration loop."""
+to RTOL relative (ATOL absolute near zero), the tolerances of --scalar: both sides double,
+both float, or a float build against the double one (TARGET_OUT the float side). "count" lines
+are SysTick ticks at the processor clock under -icount, converted to instructions with the
+image's calibration loop."""
 import argparse
 import statistics
 import struct
 import sys
 
-RTOL = 1e-9   # double on both sides; libm (glibc / newlib) and Eigen's SSE2 sums differ in ulps
-ATOL = 1e-12  # rad, N, s: where a command crosses zero
+# (rtol, atol in rad, N, s where a command crosses zero, status bits allowed to differ)
+TOLERANCES = {
+    # libm (glibc / newlib) and Eigen's SSE2 sums differ in ulps
+    "double": (1e-9, 1e-12, 0),
+    # the same float code: libm's float functions (glibc / newlib) differ in ulps
+    "float": (1e-5, 1e-6, 0),
+    # float against double: the projection's float tolerances (tau to 1e-5 s) and float
+    # rounding in the law; near the figure8's rest ends (|z_d'| below float's
+    # degenerate_speed) the projection's diagnostics differ: clamped, degenerate, fallback,
+    # not converged (embedded/README.md)
+    "float-vs-double": (2e-3, 2e-4, 0x10 | 0x20 | 0x40 | 0x80),
+}
 
 
 def bits_to_double(h: str) -> float:
@@ -45,7 +57,9 @@ def main() -> int:
     ap.add_argument("target")
     ap.add_argument("--cpi", type=float, default=1.25,
                     help="cycles per instruction of the cycle model (embedded/README.md)")
+    ap.add_argument("--scalar", choices=sorted(TOLERANCES), default="double")
     args = ap.parse_args()
+    RTOL, ATOL, status_free = TOLERANCES[args.scalar]
     host, _, _ = parse(args.host)
     target, counts, info = parse(args.target)
     if not host or set(host) != set(target):
@@ -54,9 +68,11 @@ def main() -> int:
     names = ["tau", "thrust", "roll", "pitch", "yaw_rate"]
     worst = [0.0] * 5
     bad = 0
+    status_diffs = 0
     for key in sorted(host):
         (hv, hs), (tv, ts) = host[key], target[key]
-        if hs != ts:
+        status_diffs += hs != ts
+        if (hs ^ ts) & ~status_free:
             print(f"FAIL {key}: status host {hs} target {ts}")
             bad += 1
             continue
@@ -68,7 +84,9 @@ def main() -> int:
                 bad += 1
             if scale > 0:
                 worst[i] = max(worst[i], err / max(scale, ATOL / RTOL))
-    print(f"steps compared: {len(host)}, mismatches: {bad} (rtol {RTOL:g}, atol {ATOL:g})")
+    print(f"steps compared ({args.scalar}): {len(host)}, mismatches: {bad} (rtol {RTOL:g}, atol {ATOL:g})")
+    if status_free:
+        print(f"steps whose projection diagnostics (0x{status_free:x}) differ: {status_diffs}")
     print("largest relative difference: " + ", ".join(f"{n} {w:.2e}" for n, w in zip(names, worst)))
     calib = [w for w in info if w[0] == "calibration"]
     if calib and counts:

@@ -15,6 +15,11 @@ include(${repo}/cpp/sim/sources.cmake)
 add_library(manreg_control_host STATIC ${MANREG_CONTROL_SOURCES})
 target_include_directories(manreg_control_host PUBLIC ${MANREG_CONTROL_DIR}/include)
 target_link_libraries(manreg_control_host PUBLIC Eigen3::Eigen)
+# The same sources in float (MANREG_CONTROL_FLOAT, manreg::f32): the Cortex-M4F's scalar.
+add_library(manreg_control_host_float STATIC ${MANREG_CONTROL_SOURCES})
+target_include_directories(manreg_control_host_float PUBLIC ${MANREG_CONTROL_DIR}/include)
+target_link_libraries(manreg_control_host_float PUBLIC Eigen3::Eigen)
+manreg_control_scalar(manreg_control_host_float float)
 
 add_executable(gen_states gen_states.cpp ${MANREG_SIM_SOURCES})
 target_include_directories(gen_states PRIVATE ${MANREG_SIM_DIR}/include ${MANREG_CONTROL_DIR}/src)
@@ -37,6 +42,15 @@ add_executable(host_cases ${repo}/embedded/test_image/host_main.cpp
   ${repo}/embedded/test_image/cases.cpp ${gen}/scripted_states.h ${gen}/figure8_table.h)
 target_include_directories(host_cases PRIVATE ${gen})
 target_link_libraries(host_cases PRIVATE manreg_control_host)
+# The same steps from the float library (check_image.py --against-double compares them).
+add_executable(host_cases_float ${repo}/embedded/test_image/host_main.cpp
+  ${repo}/embedded/test_image/cases.cpp ${gen}/scripted_states.h ${gen}/figure8_table.h)
+target_include_directories(host_cases_float PRIVATE ${gen})
+target_link_libraries(host_cases_float PRIVATE manreg_control_host_float)
+
+# The float controller on the safety inputs: finite outputs, success on sane inputs.
+add_executable(float_safety float_safety.cpp)
+target_link_libraries(float_safety PRIVATE manreg_control_host_float)
 
 # Heap bytes by projection table size (the memory budget's data).
 add_executable(table_bytes table_bytes.cpp)

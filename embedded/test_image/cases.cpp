@@ -13,8 +13,9 @@
 namespace manreg_embedded {
 namespace {
 
-// Projection table samples. The automatic 2000 does not fit the STM32F405 in double: the
-// table is 64 B a sample and construction needs as much again (it asks for ~290 KB).
+// Projection table samples, the same in float and double (so that their steps compare). The
+// automatic 2000 does not fit the STM32F405: in double the table is 64 B a sample and
+// construction needs as much again (it asks for ~290 KB).
 constexpr int kTableSize = 128;
 
 char* put_text(char* out, const char* text) {
@@ -92,9 +93,11 @@ void run_script(const Hooks& hooks, const char* name, const double (*rows)[8], i
 
 int run_cases(const Hooks& hooks) {
   {  // The circle through the C++ API: maneuver regulation, Crazyflie defaults.
+    // The scripted states are double; a float build (manreg::Real) converts them here.
+    using manreg::Real;
     const manreg::Trajectory circle = manreg::Trajectory::circle(
-        manreg::Vec3(kCircleCenter[0], kCircleCenter[1], kCircleCenter[2]), kCircleRadius,
-        kCircleSpeed);
+        Eigen::Vector3d(kCircleCenter[0], kCircleCenter[1], kCircleCenter[2]).cast<Real>(),
+        static_cast<Real>(kCircleRadius), static_cast<Real>(kCircleSpeed));
     manreg::ControllerConfig config;
     config.time_source = manreg::TimeSource::projection;
     config.projector.table_size = kTableSize;
@@ -111,8 +114,10 @@ int run_cases(const Hooks& hooks) {
     if (hooks.after_setup) hooks.after_setup("circle");
     run_script(hooks, "circle", kCircleStates, kCircleSteps,
                [&](double t, const double* z, double& tau, double* command) {
-                 const manreg::Vec7 zv = Eigen::Map<const manreg::Vec7>(z);
-                 const auto status = static_cast<std::uint32_t>(controller.step(t, zv, out));
+                 const manreg::Vec7 zv =
+                     Eigen::Map<const Eigen::Matrix<double, 7, 1>>(z).cast<Real>();
+                 const auto status =
+                     static_cast<std::uint32_t>(controller.step(static_cast<Real>(t), zv, out));
                  tau = out.tau;
                  command[0] = out.command.thrust;
                  command[1] = out.command.roll;

@@ -1,9 +1,12 @@
 // The branch-and-bound's search over the table intervals (bounds: branch_and_bound.hpp).
 #include "branch_and_bound.hpp"
 
+#include "manreg/real.hpp"
 #include "projection_refine.hpp"
 
-namespace manreg::projection {
+namespace manreg {
+inline namespace MANREG_ABI {
+namespace projection {
 
 struct BranchAndBound::Search {
   const Projector& s;
@@ -13,9 +16,9 @@ struct BranchAndBound::Search {
   int used = 0;
   int cap = kProjectionEvaluationCap;
   // A window [window_a, window_b] known to hold no point better than best (empty: a >= b).
-  double window_a = 0.0, window_b = 0.0;
+  Real window_a = 0.0, window_b = 0.0;
   bool capped = false;
-  double rel = 0.0, abs = 0.0, threshold = 0.0;
+  Real rel = 0.0, abs = 0.0, threshold = 0.0;
   // Table intervals done - 1 and done: Newton found a critical point in them and the cost
   // is convex on both, so it is their minimum (-1: none).
   int done = -1;
@@ -36,7 +39,7 @@ struct BranchAndBound::Search {
     best.status = status;
     threshold = best.p.cost - rel * best.p.cost - abs;
   }
-  End eval(double tau) noexcept {
+  End eval(Real tau) noexcept {
     Point p;
     Refine::evaluate(s, z, tau, p);
     ++evaluations;
@@ -53,7 +56,7 @@ struct BranchAndBound::Search {
     Pair stack[96];
     int top = 0;
     stack[top++] = Pair{a0, b0};
-    const double Y = s.interval_yaw_rate_[static_cast<std::size_t>(k)];
+    const Real Y = s.interval_yaw_rate_[static_cast<std::size_t>(k)];
     while (top > 0) {
       const Pair n = stack[--top];
       const Kink kk = kink(s, n.a, n.b, Y);
@@ -74,7 +77,7 @@ struct BranchAndBound::Search {
           continue;
         }
       }
-      const double mid = 0.5 * (n.a.tau + n.b.tau);
+      const Real mid = 0.5 * (n.a.tau + n.b.tau);
       if (!(mid > n.a.tau && mid < n.b.tau) || top + 2 > 96) continue;  // resolved to an ulp
       const End m = eval(mid);
       stack[top++] = Pair{m, n.b};
@@ -83,12 +86,12 @@ struct BranchAndBound::Search {
   }
 
   // Table interval k = [tau_k, tau_k+1], cut at floor and at the knots inside it.
-  void interval(int k, const End& ea, const End& eb, double floor) noexcept {
+  void interval(int k, const End& ea, const End& eb, Real floor) noexcept {
     if (!(eb.tau > floor)) return;
-    const double L = s.interval_speed_[static_cast<std::size_t>(k)];
+    const Real L = s.interval_speed_[static_cast<std::size_t>(k)];
     auto first = std::upper_bound(s.knots_.begin(), s.knots_.end(), ea.tau);
     auto last = first;
-    double jump = 0.0;
+    Real jump = 0.0;
     while (last != s.knots_.end() && *last <= eb.tau) {
       jump += s.knot_jump_[static_cast<std::size_t>(last - s.knots_.begin())];
       ++last;
@@ -100,8 +103,8 @@ struct BranchAndBound::Search {
     }
     // A coarse bound first: every point is within L w of an end on its own piece, plus
     // the jumps between.
-    const double w = eb.tau - ea.tau;
-    const double d = std::sqrt(std::min(lattice_cost(s, ea), lattice_cost(s, eb))) - L * w - jump;
+    const Real w = eb.tau - ea.tau;
+    const Real d = std::sqrt(std::min(lattice_cost(s, ea), lattice_cost(s, eb))) - L * w - jump;
     if (d > 0.0 && !(d * d < threshold)) return;
     End start = cut ? eval(floor) : ea;
     for (auto kn = first; kn != last; ++kn) {
@@ -121,7 +124,7 @@ struct BranchAndBound::Search {
     const int N = s.table_size_;
     const bool periodic = s.trajectory_.periodic();
     const int intervals = periodic ? N : N - 1;
-    const double T = s.trajectory_.duration();
+    const Real T = s.trajectory_.duration();
     auto tau_of = [&](int i) { return i >= N || (!periodic && i == N - 1) ? T : i * s.spacing_; };
     for (int j = 0; j < scan.kept_count && !capped; ++j) {
       if (!(threshold > 0.0)) return;
@@ -130,25 +133,26 @@ struct BranchAndBound::Search {
       // With m = min(ca, cb): skipped when m >= lip (the Lipschitz bound), or, where m is
       // below kinkless (then no yaw kink can be inside: |dy| <= sqrt(m)), when m >= quad
       // (the curvature bound, increasing in m: root of x^2 - B x - C = threshold).
-      const double h = s.spacing_, sq = std::sqrt(threshold);
-      const double L = s.bound_block_speed_[static_cast<std::size_t>(b)];
-      const double A = s.bound_block_accel_[static_cast<std::size_t>(b)];
-      const double Y = s.bound_block_yaw_rate_[static_cast<std::size_t>(b)];
-      const double reach = sq + L * h + s.max_interval_jump_;
-      const double lip = reach * reach;
-      const double B = 0.25 * A * h * h, C = 0.25 * (L * L + L * h * A) * h * h;
-      const double root = 0.5 * (B + std::sqrt(B * B + 4.0 * (C + threshold)));
-      const double quad = s.max_interval_jump_ > 0.0 ? kInf : root * root * (1.0 + 1e-12);
-      const double open = std::max(0.0, kPi * s.yaw_scale_ - Y * h);
-      const double kinkless = open * open;
-      auto near = [&](double m) { return m < lip && !(m < kinkless && m >= quad); };
+      const Real h = s.spacing_, sq = std::sqrt(threshold);
+      const Real L = s.bound_block_speed_[static_cast<std::size_t>(b)];
+      const Real A = s.bound_block_accel_[static_cast<std::size_t>(b)];
+      const Real Y = s.bound_block_yaw_rate_[static_cast<std::size_t>(b)];
+      const Real reach = sq + L * h + s.max_interval_jump_;
+      const Real lip = reach * reach;
+      const Real B = 0.25 * A * h * h, C = 0.25 * (L * L + L * h * A) * h * h;
+      const Real root = 0.5 * (B + std::sqrt(B * B + 4.0 * (C + threshold)));
+      const Real quad =
+          s.max_interval_jump_ > 0.0 ? kInf : root * root * (1.0 + by_scalar(1e-12, 1e-4f));
+      const Real open = std::max<Real>(0.0, kPi * s.yaw_scale_ - Y * h);
+      const Real kinkless = open * open;
+      auto near = [&](Real m) { return m < lip && !(m < kinkless && m >= quad); };
       // Every interval's min(ca, cb) is at least the smallest sample of the block and the
       // next block's first (the last interval's right end).
-      const double lowest = std::min(scan.kept_min[j], Table::sample_cost(s, q, b1 >= N ? 0 : b1));
+      const Real lowest = std::min(scan.kept_min[j], Table::sample_cost(s, q, b1 >= N ? 0 : b1));
       if (!(lowest < lip) || (lowest >= quad && lip <= kinkless)) continue;
       // The costs of samples b0 .. b1 (b1 = N: sample 0) with the scan's kernel, which gives
       // sample_cost's values bit for bit without yaw coupling (the only case here).
-      double cost[kPruneBlock + 1];
+      Real cost[kPruneBlock + 1];
       const int last = std::min(b1, N - 1);
       Table::block_costs<false>(s, q, b0, last - b0 + 1, cost);
       if (b1 >= N) cost[b1 - b0] = Table::sample_cost(s, q, 0);
@@ -163,14 +167,14 @@ struct BranchAndBound::Search {
 
   // All table intervals, skipping the blocks and groups that the triangle inequality
   // puts above the threshold.
-  void run(const Table::Query& q, double floor) noexcept {
+  void run(const Table::Query& q, Real floor) noexcept {
     const int N = s.table_size_;
     const bool periodic = s.trajectory_.periodic();
     const int intervals = periodic ? N : N - 1;
-    const double T = s.trajectory_.duration();
+    const Real T = s.trajectory_.duration();
     auto tau_of = [&](int i) { return i >= N || (!periodic && i == N - 1) ? T : i * s.spacing_; };
-    auto below = [&](int i, double radius) {
-      const double d = std::sqrt(lattice_cost(s, sample_end(s, q, i, tau_of(i)))) - radius;
+    auto below = [&](int i, Real radius) {
+      const Real d = std::sqrt(lattice_cost(s, sample_end(s, q, i, tau_of(i)))) - radius;
       return d <= 0.0 || d * d < threshold;
     };
     constexpr int kGroupIntervals = kPruneBlock * kPruneGroup;
@@ -191,15 +195,15 @@ struct BranchAndBound::Search {
   }
 
   // Every interval of block b that the triangle inequality and the Lipschitz bound leave.
-  void block(const Table::Query& q, int b, double floor) noexcept {
+  void block(const Table::Query& q, int b, Real floor) noexcept {
     const int N = s.table_size_;
     const bool periodic = s.trajectory_.periodic();
     const int intervals = periodic ? N : N - 1;
-    const double T = s.trajectory_.duration();
+    const Real T = s.trajectory_.duration();
     auto tau_of = [&](int i) { return i >= N || (!periodic && i == N - 1) ? T : i * s.spacing_; };
     const int b0 = b * kPruneBlock, b1 = std::min(b0 + kPruneBlock, intervals);
     if (tau_of(b1) <= floor || b0 >= b1) return;
-    const double d =
+    const Real d =
         std::sqrt(lattice_cost(s, sample_end(s, q, Table::anchor(s, b0, kPruneBlock),
                                              tau_of(Table::anchor(s, b0, kPruneBlock))))) -
         s.bound_block_radius_[static_cast<std::size_t>(b)];
@@ -208,17 +212,17 @@ struct BranchAndBound::Search {
     for (int k = b0; k < b1 && !capped; ++k) {
       const End eb = sample_end(s, q, k + 1, tau_of(k + 1));
       // Quick Lipschitz test before the full bound.
-      const double L = s.interval_speed_[static_cast<std::size_t>(k)];
-      const double lip = 0.5 * (std::sqrt(lattice_cost(s, ea)) + std::sqrt(lattice_cost(s, eb)) -
-                                L * (eb.tau - ea.tau)) -
-                         s.max_interval_jump_;
+      const Real L = s.interval_speed_[static_cast<std::size_t>(k)];
+      const Real lip = 0.5 * (std::sqrt(lattice_cost(s, ea)) + std::sqrt(lattice_cost(s, eb)) -
+                              L * (eb.tau - ea.tau)) -
+                       s.max_interval_jump_;
       if (lip <= 0.0 || lip * lip < threshold) outside_window(k, ea, eb, floor);
       ea = eb;
     }
   }
 
   // Table interval k less the window.
-  void outside_window(int k, const End& ea, const End& eb, double floor) noexcept {
+  void outside_window(int k, const End& ea, const End& eb, Real floor) noexcept {
     if (!(window_a < window_b) || !(eb.tau > window_a && ea.tau < window_b)) {
       interval(k, ea, eb, floor);
       return;
@@ -236,7 +240,7 @@ struct BranchAndBound::Search {
 };
 
 bool BranchAndBound::certify(const Projector& s, const Vec7& z, const Table::Query& q,
-                             const Table::Scan& scan, Solve& best, int& evaluations, double floor,
+                             const Table::Scan& scan, Solve& best, int& evaluations, Real floor,
                              int polished) noexcept {
   Search search{s, z, best, evaluations};
   if (polished >= 1 && polished + 1 < s.table_size_ &&
@@ -265,7 +269,7 @@ bool BranchAndBound::certify(const Projector& s, const Vec7& z, const Table::Que
 bool BranchAndBound::certify_blocks(const Projector& s, const Vec7& z, const Table::Query& q,
                                     Solve& best, int& evaluations,
                                     const std::array<std::uint16_t, 2 * kCompetitorRuns>& runs,
-                                    int cap, double a, double b) noexcept {
+                                    int cap, Real a, Real b) noexcept {
   Search search{s, z, best, evaluations};
   search.cap = cap;
   search.window_a = a;
@@ -280,4 +284,6 @@ bool BranchAndBound::certify_blocks(const Projector& s, const Vec7& z, const Tab
   return !search.capped;
 }
 
-}  // namespace manreg::projection
+}  // namespace projection
+}  // namespace MANREG_ABI
+}  // namespace manreg

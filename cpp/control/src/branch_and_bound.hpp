@@ -8,93 +8,95 @@
 #include <cstddef>
 
 #include "manreg/projection.hpp"
+#include "manreg/real.hpp"
 #include "newton_1d.hpp"
 #include "projection_table.hpp"
 
-namespace manreg::projection {
+namespace manreg {
+inline namespace MANREG_ABI {
+namespace projection {
 
 struct BranchAndBound {
   // A point of the curve as the bounds see it: cost = pv + (dy + cp)^2 with dy = s wrap(e_psi)
   // and cp = s b.e_pv, so that the cost on another 2 pi branch m of the yaw error is
   // pv + (dy + cp + m 2 pi s)^2.
   struct End {
-    double tau, cost, dy, cp;
+    Real tau, cost, dy, cp;
   };
 
-  static End sample_end(const Projector& s, const Table::Query& q, int i, double tau) noexcept {
+  static End sample_end(const Projector& s, const Table::Query& q, int i, Real tau) noexcept {
     const int N = s.table_size_;
     if (i >= N) i -= N;  // periodic: sample N is sample 0 at tau = T
-    double c = 0.0;
+    Real c = 0.0;
     for (int r = 0; r < 6; ++r) {
-      const double d = q.q[r] - Table::row(s, r)[i];
+      const Real d = q.q[r] - Table::row(s, r)[i];
       c += d * d;
     }
-    const double dy = Table::wrap_scaled(q.psi - Table::row(s, 7)[i], kPi * s.yaw_scale_,
-                                         2.0 * kPi * s.yaw_scale_);
-    const double cp = q.qa - Table::row(s, 6)[i];
+    const Real dy = Table::wrap_scaled(q.psi - Table::row(s, 7)[i], kPi * s.yaw_scale_,
+                                       2.0 * kPi * s.yaw_scale_);
+    const Real cp = q.qa - Table::row(s, 6)[i];
     return End{tau, c + (dy + cp) * (dy + cp), dy, cp};
   }
 
   // The squared lattice distance (yaw modulo a turn of the whitened yaw axis): at most the
   // cost, and its square root obeys the triangle inequality.
-  static double lattice_cost(const Projector& s, const End& e) noexcept {
+  static Real lattice_cost(const Projector& s, const End& e) noexcept {
     if (!s.yaw_coupled_) return e.cost;
-    const double period = 2.0 * kPi * s.yaw_scale_;
-    const double y = e.dy + e.cp;
-    const double r = y - period * std::nearbyint(y / period);
+    const Real period = 2.0 * kPi * s.yaw_scale_;
+    const Real y = e.dy + e.cp;
+    const Real r = y - period * std::nearbyint(y / period);
     return e.cost - y * y + r * r;
   }
 
   // Lower bound of a smooth cost on an interval of width w from its end values: sqrt(cost) is
   // L-Lipschitz, and d^2 cost / dtau^2 <= 2 (L^2 + |e| A) with |e| <= (da + db + L w) / 2.
-  static double smooth_bound(double ca, double cb, double w, double L, double A) noexcept {
-    const double da = std::sqrt(ca), db = std::sqrt(cb);
-    const double lip = std::max(0.0, 0.5 * (da + db - L * w));
-    const double e = 0.5 * (da + db + L * w);
-    const double quad = std::min(ca, cb) - 0.25 * (L * L + e * A) * w * w;
+  static Real smooth_bound(Real ca, Real cb, Real w, Real L, Real A) noexcept {
+    const Real da = std::sqrt(ca), db = std::sqrt(cb);
+    const Real lip = std::max(0.0, 0.5 * (da + db - L * w));
+    const Real e = 0.5 * (da + db + L * w);
+    const Real quad = std::min(ca, cb) - 0.25 * (L * L + e * A) * w * w;
     return std::max(lip * lip, quad);
   }
 
   enum class Kink { none, possible, unresolved };
 
   // Can the yaw error reach +-pi (the wrap) inside [a, b]? Y bounds |d dy / dtau|.
-  static Kink kink(const Projector& s, const End& a, const End& b, double Y) noexcept {
-    const double half = kPi * s.yaw_scale_, reach = Y * (b.tau - a.tau);
+  static Kink kink(const Projector& s, const End& a, const End& b, Real Y) noexcept {
+    const Real half = kPi * s.yaw_scale_, reach = Y * (b.tau - a.tau);
     if (reach >= half) return Kink::unresolved;
     if (std::abs(a.dy) + reach >= half && std::abs(b.dy) + reach >= half) return Kink::possible;
     return Kink::none;
   }
 
-  static double node_bound(const Projector& s, const End& a, const End& b, int k,
-                           Kink kk) noexcept {
-    const double w = b.tau - a.tau;
-    const double L = s.interval_speed_[static_cast<std::size_t>(k)];
-    const double A = s.interval_accel_[static_cast<std::size_t>(k)];
+  static Real node_bound(const Projector& s, const End& a, const End& b, int k, Kink kk) noexcept {
+    const Real w = b.tau - a.tau;
+    const Real L = s.interval_speed_[static_cast<std::size_t>(k)];
+    const Real A = s.interval_accel_[static_cast<std::size_t>(k)];
     if (kk == Kink::none) return smooth_bound(a.cost, b.cost, w, L, A);
     if (kk == Kink::unresolved) return 0.0;
     // Each 2 pi branch of the yaw error is smooth; the wrapped cost is one of them at every
     // tau (b's yaw error continued from a's branch: it moves by less than pi here).
-    const double half = kPi * s.yaw_scale_, period = 2.0 * half;
-    const double pva = a.cost - (a.dy + a.cp) * (a.dy + a.cp);
-    const double pvb = b.cost - (b.dy + b.cp) * (b.dy + b.cp);
-    const double dyb = a.dy + Table::wrap_scaled(b.dy - a.dy, half, period);
-    double out = kInf;
+    const Real half = kPi * s.yaw_scale_, period = 2.0 * half;
+    const Real pva = a.cost - (a.dy + a.cp) * (a.dy + a.cp);
+    const Real pvb = b.cost - (b.dy + b.cp) * (b.dy + b.cp);
+    const Real dyb = a.dy + Table::wrap_scaled(b.dy - a.dy, half, period);
+    Real out = kInf;
     for (int m = -1; m <= 1; ++m) {
-      const double ya = a.dy + a.cp + m * period, yb = dyb + b.cp + m * period;
-      out = std::min(
-          out, smooth_bound(std::max(pva, 0.0) + ya * ya, std::max(pvb, 0.0) + yb * yb, w, L, A));
+      const Real ya = a.dy + a.cp + m * period, yb = dyb + b.cp + m * period;
+      out = std::min(out, smooth_bound(std::max<Real>(pva, 0.0) + ya * ya,
+                                       std::max<Real>(pvb, 0.0) + yb * yb, w, L, A));
     }
     return out;
   }
 
   // The cost is convex on [a, b] (no kink there): d^2 cost / dtau^2 / 2 >= v_min^2 - |e| A.
   static bool convex(const Projector& s, const End& a, const End& b, int k) noexcept {
-    const double w = b.tau - a.tau;
-    const double L = s.interval_speed_[static_cast<std::size_t>(k)];
-    const double A = s.interval_accel_[static_cast<std::size_t>(k)];
-    const double v = s.interval_min_speed_[static_cast<std::size_t>(k)];
-    const double e = 0.5 * (std::sqrt(a.cost) + std::sqrt(b.cost) + L * w);
-    return e * A < v * v * (1.0 - 1e-9);
+    const Real w = b.tau - a.tau;
+    const Real L = s.interval_speed_[static_cast<std::size_t>(k)];
+    const Real A = s.interval_accel_[static_cast<std::size_t>(k)];
+    const Real v = s.interval_min_speed_[static_cast<std::size_t>(k)];
+    const Real e = 0.5 * (std::sqrt(a.cost) + std::sqrt(b.cost) + L * w);
+    return e * A < v * v * (1.0 - by_scalar(1e-9, 1e-4f));
   }
 
   struct Search;  // the search's state (branch_and_bound.cpp)
@@ -104,7 +106,7 @@ struct BranchAndBound {
   // polished: the table sample whose bracket [tau_i - h, tau_i + h] Newton searched to best
   // (a converged critical point), or -1.
   static bool certify(const Projector& s, const Vec7& z, const Table::Query& q,
-                      const Table::Scan& scan, Solve& best, int& evaluations, double floor = -kInf,
+                      const Table::Scan& scan, Solve& best, int& evaluations, Real floor = -kInf,
                       int polished = -1) noexcept;
 
   // The same search over the table blocks of the runs [runs[0], runs[1]), [runs[2],
@@ -114,11 +116,11 @@ struct BranchAndBound {
   static bool certify_blocks(const Projector& s, const Vec7& z, const Table::Query& q, Solve& best,
                              int& evaluations,
                              const std::array<std::uint16_t, 2 * kCompetitorRuns>& runs, int cap,
-                             double a, double b) noexcept;
+                             Real a, Real b) noexcept;
 
   // The status of a point the branch-and-bound found: at an end of a finite maneuver its
   // clamp (floor: project_after's edge, which is not an end), inside it converged.
-  static void end_status(const Projector& s, Solve& r, double floor) noexcept {
+  static void end_status(const Projector& s, Solve& r, Real floor) noexcept {
     if (r.status != ProjectionStatus::converged || s.trajectory_.periodic()) return;
     if (r.p.tau >= s.trajectory_.duration() && r.p.g <= 0.0)
       r.status = ProjectionStatus::clamped_end;
@@ -127,4 +129,6 @@ struct BranchAndBound {
   }
 };
 
-}  // namespace manreg::projection
+}  // namespace projection
+}  // namespace MANREG_ABI
+}  // namespace manreg

@@ -57,18 +57,19 @@ manreg_error_code create(const double* rows, std::size_t row_count, const manreg
                          manreg_controller** out, manreg_error* error) {
   manreg::ConfigError e;
   std::optional<manreg::Trajectory> trajectory = manreg::Trajectory::try_from_crazyswarm_rows(
-      rows, row_count, manreg::Vec3(c.offset_ned[0], c.offset_ned[1], c.offset_ned[2]), c.max_gap,
-      e);
+      rows, row_count,
+      Eigen::Vector3d(c.offset_ned[0], c.offset_ned[1], c.offset_ned[2]).cast<manreg::Real>(),
+      static_cast<manreg::Real>(c.max_gap), e);
   if (!trajectory) return report(error, MANREG_ERROR_BAD_TRAJECTORY, e.what());
   manreg::ControllerConfig cc;
   cc.time_source = c.time_source == MANREG_TIME_CLOCK ? manreg::TimeSource::clock
                                                       : manreg::TimeSource::projection;
   for (int i = 0; i < 3; ++i) {
-    cc.gains.kp[i] = c.gains.kp[i];
-    cc.gains.kd[i] = c.gains.kd[i];
-    cc.gains.ki[i] = c.gains.ki[i];
+    cc.gains.kp[i] = static_cast<manreg::Real>(c.gains.kp[i]);
+    cc.gains.kd[i] = static_cast<manreg::Real>(c.gains.kd[i]);
+    cc.gains.ki[i] = static_cast<manreg::Real>(c.gains.ki[i]);
   }
-  cc.gains.kpsi = c.gains.kpsi;
+  cc.gains.kpsi = static_cast<manreg::Real>(c.gains.kpsi);
   cc.projector.table_size = c.table_size;
   if (c.memory_budget > 0) {
     const manreg::MemoryPlan plan =
@@ -140,15 +141,17 @@ manreg_error_code manreg_controller_create(const double* rows, std::size_t row_c
 void manreg_controller_destroy(manreg_controller* controller) { delete controller; }
 
 void manreg_controller_reset(manreg_controller* controller, double t_start) {
-  if (controller) controller->controller.reset(t_start);
+  if (controller) controller->controller.reset(static_cast<manreg::Real>(t_start));
 }
 
 std::uint32_t manreg_controller_step(manreg_controller* controller, double t, const double z[7],
                                      manreg_output* out) {
   if (!controller || !z || !out) return MANREG_STATUS_INVALID_INPUT;
-  const manreg::Vec7 state = Eigen::Map<const manreg::Vec7>(z);
+  // The C interface is double in every build; a float build converts at this boundary.
+  const manreg::Vec7 state = Eigen::Map<const Eigen::Matrix<double, 7, 1>>(z).cast<manreg::Real>();
   manreg::ControlOutput& o = controller->output;
-  const std::uint32_t status = static_cast<std::uint32_t>(controller->controller.step(t, state, o));
+  const std::uint32_t status = static_cast<std::uint32_t>(
+      controller->controller.step(static_cast<manreg::Real>(t), state, o));
   out->command[MANREG_THRUST] = o.command.thrust;
   out->command[MANREG_ROLL] = o.command.roll;
   out->command[MANREG_PITCH] = o.command.pitch;
@@ -162,7 +165,7 @@ std::uint32_t manreg_controller_step(manreg_controller* controller, double t, co
 
 void manreg_controller_reference(const manreg_controller* controller, double tau, double z_ref[7]) {
   if (!controller || !z_ref) return;
-  const manreg::Vec7 z = controller->controller.trajectory().state(tau);
+  const manreg::Vec7 z = controller->controller.trajectory().state(static_cast<manreg::Real>(tau));
   for (int i = 0; i < 7; ++i) z_ref[i] = z[i];
 }
 

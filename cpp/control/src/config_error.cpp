@@ -11,9 +11,12 @@
 #include <charconv>
 #endif
 
+#include "manreg/real.hpp"
 #include "require.hpp"
 
-namespace manreg::detail {
+namespace manreg {
+inline namespace MANREG_ABI {
+namespace detail {
 
 std::size_t compact_number(char* b, double x, int p) noexcept {
   char* o = b;
@@ -184,4 +187,6 @@ void Checker::require_text(bool ok, std::string_view field, double value,
 #endif
 }
 
-}  // namespace manreg::detail
+}  // namespace detail
+}  // namespace MANREG_ABI
+}  // namespace manreg

@@ -5,6 +5,7 @@
 #include <optional>
 #include <utility>
 
+#include "manreg/real.hpp"
 #include "require.hpp"
 
 // The step's parts are functions for reading, one body for the compiler (as when written
@@ -16,12 +17,13 @@
 #endif
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 namespace {
 
 // The part of f along the unit tangent t stays within [-limit, limit].
-void bound_along_path(Vec3& f, const Vec3& tangent, double limit, Status& status) noexcept {
-  const double along = tangent.dot(f);
+void bound_along_path(Vec3& f, const Vec3& tangent, Real limit, Status& status) noexcept {
+  const Real along = tangent.dot(f);
   if (along > limit || along < -limit) {
     f.noalias() += ((along > limit ? limit : -limit) - along) * tangent;
     status |= Status::integrator_saturated;
@@ -82,11 +84,9 @@ ControllerConfig Controller::config() const {
   return c;
 }
 
-double Controller::remaining_length(double tau) const noexcept {
-  return time_.remaining_length(tau);
-}
+Real Controller::remaining_length(Real tau) const noexcept { return time_.remaining_length(tau); }
 
-void Controller::reset(double t_start) noexcept {
+void Controller::reset(Real t_start) noexcept {
   law_ = LawState{};
   law_.t_start = std::isfinite(t_start) ? t_start : 0.0;
   law_.t_prev = law_.t_start;
@@ -124,12 +124,12 @@ void Controller::set_time_source(TimeSource source) noexcept {
 }
 
 MANREG_STEP_PART Vec3 Controller::disturbance_feedforward(const Vec7& z, const FlatOutput& ref,
-                                                          const Vec3& e_v, double dt,
+                                                          const Vec3& e_v, Real dt,
                                                           Status& status) noexcept {
   // Along the path direction t (z_d'(tau)) f stays within along_path_limit, so that a hand
   // holding the vehicle back outpushes it (docs/disturbance-rejection.md).
   const ControllerConfig& config = model_->config();
-  const double speed_ref = ref.v.norm();
+  const Real speed_ref = ref.v.norm();
   const Vec3 tangent = speed_ref > 1e-9 ? Vec3(ref.v / speed_ref) : Vec3::Zero();
   const bool integrate = law_.started && dt > 0.0 && law_.integrate_prev;
   if (config.disturbance_rejection == DisturbanceRejection::observer) {
@@ -145,9 +145,9 @@ MANREG_STEP_PART Vec3 Controller::disturbance_feedforward(const Vec7& z, const F
     // keeps the along-path bound).
     clamp_each(estimate, config.feedforward_limit, status);
     bound_along_path(estimate, tangent, config.along_path_limit, status);
-    double scale = 1.0;
+    Real scale = 1.0;
     for (int i = 0; i < 3; ++i) {
-      const double size = std::abs(estimate[i]);
+      const Real size = std::abs(estimate[i]);
       if (size > config.feedforward_limit[i])
         scale = std::min(scale, config.feedforward_limit[i] / size);
     }
@@ -160,9 +160,9 @@ MANREG_STEP_PART Vec3 Controller::disturbance_feedforward(const Vec7& z, const F
   if (config.disturbance_rejection == DisturbanceRejection::split_integrator) {
     // Along the path the projection removes the position error; the speed error's integral
     // takes its place with tracking's position gain (a PI speed loop), bounded.
-    const double gain = config.gains.kp.head<2>().minCoeff();
+    const Real gain = config.gains.kp.head<2>().minCoeff();
     if (integrate) law_.speed_integral += dt * tangent.dot(e_v);
-    const double lim = config.along_path_limit / gain;
+    const Real lim = config.along_path_limit / gain;
     if (law_.speed_integral > lim || law_.speed_integral < -lim) {
       law_.speed_integral = law_.speed_integral > lim ? lim : -lim;
       status |= Status::integrator_saturated;
@@ -172,7 +172,7 @@ MANREG_STEP_PART Vec3 Controller::disturbance_feedforward(const Vec7& z, const F
   return Vec3::Zero();
 }
 
-MANREG_STEP_PART void Controller::update_integrators(const Vec7& z, const Vec3& e_p, double dt,
+MANREG_STEP_PART void Controller::update_integrators(const Vec7& z, const Vec3& e_p, Real dt,
                                                      Status command_status, const Vec4& mu_applied,
                                                      bool integral, Status& status) noexcept {
   // Conditional integration: near the path and with the command achieved.
@@ -192,21 +192,21 @@ MANREG_STEP_PART void Controller::update_integrators(const Vec7& z, const Vec3& 
   }
 }
 
-MANREG_STEP_PART double Controller::lyapunov(const Vec7& e, bool integral) const noexcept {
+MANREG_STEP_PART Real Controller::lyapunov(const Vec7& e, bool integral) const noexcept {
   const LyapunovMetric& metric = model_->metric();
-  double V = e.dot(metric.P_z * e);
+  Real V = e.dot(metric.P_z * e);
   if (integral) V += law_.eta.dot(metric.P_eta * law_.eta) + 2.0 * law_.eta.dot(metric.P_eta_z * e);
   return V;
 }
 
-MANREG_STEP_PART bool Controller::valid_input(double t, const Vec7& z) const noexcept {
+MANREG_STEP_PART bool Controller::valid_input(Real t, const Vec7& z) const noexcept {
   // A time whose distance to the start or to the previous step overflows (t = -1e308 then
   // 1e308) is as invalid as a non-finite one.
   return std::isfinite(t) && std::isfinite(t - law_.t_start) &&
          (!law_.started || std::isfinite(t - law_.t_prev)) && z.allFinite();
 }
 
-Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
+Status Controller::step(Real t, const Vec7& z, ControlOutput& out) noexcept {
   if (!valid_input(t, z)) {  // the safe hover, nothing of the state changed
     write_safe_hover(out, Status::invalid_input);
     return out.status;
@@ -220,7 +220,7 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
 
   // The reference time: the only line where tracking and maneuver regulation differ.
   FlatOutput ref;
-  const double tau = time_.next(model.projector(), t, z, law_.eta, ref, out.projection, status);
+  const Real tau = time_.next(model.projector(), t, z, law_.eta, ref, out.projection, status);
 
   // The law at z_d(tau): PD (+ I) on the error, the disturbance feedforward f, then the
   // feedback linearization. The observer takes the integrator's place: eta stays 0, so pi
@@ -229,8 +229,8 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
       k.has_integral() && model.config().disturbance_rejection != DisturbanceRejection::observer;
   const Vec3 e_p = z.segment<3>(zi::p) - ref.p;
   const Vec3 e_v = z.segment<3>(zi::v) - ref.v;
-  const double e_psi = wrap_angle(z[zi::psi] - ref.yaw);
-  const double dt = law_.started ? t - law_.t_prev : 0.0;
+  const Real e_psi = wrap_angle(z[zi::psi] - ref.yaw);
+  const Real dt = law_.started ? t - law_.t_prev : 0.0;
   const Vec3 feedforward = disturbance_feedforward(z, ref, e_v, dt, status);
   out.mu.head<3>() = ref.a - k.kp.cwiseProduct(e_p) - k.kd.cwiseProduct(e_v) - feedforward;
   if (integral) out.mu.head<3>() -= k.ki.cwiseProduct(law_.eta);
@@ -262,4 +262,5 @@ Status Controller::step(double t, const Vec7& z, ControlOutput& out) noexcept {
   return status;
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

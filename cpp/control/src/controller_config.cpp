@@ -2,13 +2,15 @@
 
 #include <cmath>
 
+#include "manreg/real.hpp"
 #include "require.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 namespace {
 
-bool finite_at_least(double x, double lo) { return std::isfinite(x) && x >= lo; }
+bool finite_at_least(Real x, Real lo) { return std::isfinite(x) && x >= lo; }
 
 }  // namespace
 
@@ -92,4 +94,5 @@ ReferenceTimeRules ControllerConfig::reference_time_rules() const noexcept {
   return r;
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

@@ -3,12 +3,14 @@
 
 #include <Eigen/Cholesky>
 #include <cmath>
+#include "manreg/real.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 namespace {
 
-[[noreturn]] void reject(const char* field, double value, const char* why) {
+[[noreturn]] void reject(const char* field, Real value, const char* why) {
   detail::Message name;
   name << "Gains." << field;
   detail::reject(name.view(), value, why);
@@ -36,17 +38,17 @@ ConfigError Gains::check() const noexcept {
 
 namespace {
 
-Eigen::Matrix2d pd_axis_closed_form(double kp, double kd) noexcept {
-  Eigen::Matrix2d P;
+Eigen::Matrix<Real, 2, 2> pd_axis_closed_form(Real kp, Real kd) noexcept {
+  Eigen::Matrix<Real, 2, 2> P;
   P(0, 0) = (kd * kd + kp * kp + kp) / (2.0 * kp * kd);
   P(0, 1) = P(1, 0) = 1.0 / (2.0 * kp);
   P(1, 1) = (kp + 1.0) / (2.0 * kp * kd);
   return P;
 }
 
-Eigen::Matrix3d pid_axis_closed_form(double kp, double kd, double ki) noexcept {
-  const double D = 2.0 * ki * (kp * kd - ki);
-  Eigen::Matrix3d P;
+Eigen::Matrix<Real, 3, 3> pid_axis_closed_form(Real kp, Real kd, Real ki) noexcept {
+  const Real D = 2.0 * ki * (kp * kd - ki);
+  Eigen::Matrix<Real, 3, 3> P;
   P(0, 0) = (kd * kd * ki + kd * ki * ki + kd * kp * kp + ki * ki * ki - ki * kp) / D;
   P(0, 1) = (kd * kd * kp + ki * ki * kp + ki * ki) / D;
   P(0, 2) = 1.0 / (2.0 * ki);
@@ -61,13 +63,13 @@ Eigen::Matrix3d pid_axis_closed_form(double kp, double kd, double ki) noexcept {
 
 }  // namespace
 
-Eigen::Matrix2d pd_axis_metric(double kp, double kd) {
+Eigen::Matrix<Real, 2, 2> pd_axis_metric(Real kp, Real kd) {
   if (!(kp > 0.0) || !(kd > 0.0) || !std::isfinite(kp) || !std::isfinite(kd))
     reject(kp > 0.0 ? "kd" : "kp", kp > 0.0 ? kd : kp, "must be positive (Hurwitz)");
   return pd_axis_closed_form(kp, kd);
 }
 
-Eigen::Matrix3d pid_axis_metric(double kp, double kd, double ki) {
+Eigen::Matrix<Real, 3, 3> pid_axis_metric(Real kp, Real kd, Real ki) {
   if (!(kp > 0.0) || !std::isfinite(kp)) reject("kp", kp, "must be positive (Hurwitz)");
   if (!(kd > 0.0) || !std::isfinite(kd)) reject("kd", kd, "must be positive (Hurwitz)");
   if (!(ki > 0.0) || !std::isfinite(ki)) reject("ki", ki, "must be positive (Hurwitz)");
@@ -85,12 +87,14 @@ ConfigError metric_error(const Gains& gains) noexcept {
   Mat7 P_z = Mat7::Zero();
   for (int i = 0; i < 3; ++i) {
     const int pi = zi::p + i, vi = zi::v + i;
-    Eigen::Matrix2d Pee;
+    Eigen::Matrix<Real, 2, 2> Pee;
     if (integral) {
-      const Eigen::Matrix3d A = pid_axis_closed_form(gains.kp[i], gains.kd[i], gains.ki[i]);
+      const Eigen::Matrix<Real, 3, 3> A =
+          pid_axis_closed_form(gains.kp[i], gains.kd[i], gains.ki[i]);
       finite = finite && A.allFinite();
       Pee = A.bottomRightCorner<2, 2>();
-      finite = finite && Pee.ldlt().solve(Eigen::Vector2d(A.block<2, 1>(1, 0))).allFinite();
+      finite =
+          finite && Pee.ldlt().solve(Eigen::Matrix<Real, 2, 1>(A.block<2, 1>(1, 0))).allFinite();
     } else {
       Pee = pd_axis_closed_form(gains.kp[i], gains.kd[i]);
       finite = finite && Pee.allFinite();
@@ -122,23 +126,24 @@ LyapunovMetric lyapunov_metric(const Gains& gains) {
   m.P_z.setZero();
   const bool integral = gains.has_integral();
   const int offset = integral ? 3 : 0;  // eta comes first in P_full
-  m.P_full = Eigen::MatrixXd::Zero(7 + offset, 7 + offset);
+  m.P_full = Eigen::Matrix<Real, Eigen::Dynamic, Eigen::Dynamic>::Zero(7 + offset, 7 + offset);
   for (int i = 0; i < 3; ++i) {
     const int pi = zi::p + i, vi = zi::v + i;
     if (integral) {
-      const Eigen::Matrix3d A = pid_axis_closed_form(gains.kp[i], gains.kd[i], gains.ki[i]);
+      const Eigen::Matrix<Real, 3, 3> A =
+          pid_axis_closed_form(gains.kp[i], gains.kd[i], gains.ki[i]);
       const int idx[3] = {i, offset + pi, offset + vi};
       for (int r = 0; r < 3; ++r)
         for (int c = 0; c < 3; ++c) m.P_full(idx[r], idx[c]) = A(r, c);
-      const Eigen::Matrix2d Pee = A.bottomRightCorner<2, 2>();
+      const Eigen::Matrix<Real, 2, 2> Pee = A.bottomRightCorner<2, 2>();
       m.P_z(pi, pi) = Pee(0, 0);
       m.P_z(pi, vi) = m.P_z(vi, pi) = Pee(0, 1);
       m.P_z(vi, vi) = Pee(1, 1);
-      const Eigen::Vector2d shift = Pee.ldlt().solve(A.block<2, 1>(1, 0));
+      const Eigen::Matrix<Real, 2, 1> shift = Pee.ldlt().solve(A.block<2, 1>(1, 0));
       m.integral_shift(pi, i) = shift[0];
       m.integral_shift(vi, i) = shift[1];
     } else {
-      const Eigen::Matrix2d A = pd_axis_closed_form(gains.kp[i], gains.kd[i]);
+      const Eigen::Matrix<Real, 2, 2> A = pd_axis_closed_form(gains.kp[i], gains.kd[i]);
       m.P_z(pi, pi) = A(0, 0);
       m.P_z(pi, vi) = m.P_z(vi, pi) = A(0, 1);
       m.P_z(vi, vi) = A(1, 1);
@@ -155,4 +160,5 @@ LyapunovMetric lyapunov_metric(const Gains& gains) {
   return m;
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <utility>
+#include "manreg/real.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 namespace {
 
@@ -13,7 +15,7 @@ const ControllerConfig& validated(const ControllerConfig& config) {
   return config;
 }
 
-VehicleParams with_thrust_limit(const VehicleParams& vehicle, double max_thrust) {
+VehicleParams with_thrust_limit(const VehicleParams& vehicle, Real max_thrust) {
   VehicleParams v = vehicle;
   if (max_thrust > 0.0) v.motor_thrust_max = max_thrust / 4.0;
   return v;
@@ -40,17 +42,17 @@ ArcLengthTable::ArcLengthTable(const Trajectory& trajectory, int samples)
 
 MemoryUse ArcLengthTable::memory(const Trajectory& trajectory, int samples) noexcept {
   if (trajectory.periodic()) return {};
-  return memory_block(static_cast<std::size_t>(std::max(samples, 1)) + 1, sizeof(double));
+  return memory_block(static_cast<std::size_t>(std::max(samples, 1)) + 1, sizeof(Real));
 }
 
-double ArcLengthTable::remaining_length(double tau) const noexcept {
+Real ArcLengthTable::remaining_length(Real tau) const noexcept {
   if (arc_length_.empty() || !std::isfinite(tau)) return 0.0;
-  const double x = std::min(std::max(tau / duration_, 0.0), 1.0) * samples_;
+  const Real x = std::min<Real>(std::max<Real>(tau / duration_, 0.0), 1.0) * samples_;
   const int i = std::min(static_cast<int>(x), samples_ - 1);
-  const double f = x - i;
-  const double at = (1.0 - f) * arc_length_[static_cast<std::size_t>(i)] +
-                    f * arc_length_[static_cast<std::size_t>(i + 1)];
-  return std::max(arc_length_.back() - at, 0.0);
+  const Real f = x - i;
+  const Real at = (1.0 - f) * arc_length_[static_cast<std::size_t>(i)] +
+                  f * arc_length_[static_cast<std::size_t>(i + 1)];
+  return std::max<Real>(arc_length_.back() - at, 0.0);
 }
 
 ManeuverModel::ManeuverModel(Trajectory trajectory, const ControllerConfig& config)
@@ -88,7 +90,7 @@ MemoryUse ManeuverModel::memory(const Trajectory& trajectory,
   MemoryUse use{header + sizeof(ManeuverModel), 1};
   // LyapunovMetric::P_full (Eigen's aligned malloc: up to 16 bytes more to align it).
   const std::size_t n = config.gains.has_integral() ? 10 : 7;
-  use += MemoryUse{n * n * sizeof(double) + 16, 1};
+  use += MemoryUse{n * n * sizeof(Real) + 16, 1};
   use += Projector::memory(trajectory, config.projector.table_size);
   use += ArcLengthTable::memory(trajectory, config.arc_length_samples);
   return use;
@@ -97,7 +99,7 @@ MemoryUse ManeuverModel::memory(const Trajectory& trajectory,
 MemoryPlan ManeuverModel::plan_memory(const Trajectory& trajectory, const ControllerConfig& config,
                                       std::size_t bytes, std::size_t overhead) noexcept {
   const bool periodic = trajectory.periodic();
-  const double T = trajectory.duration();
+  const Real T = trajectory.duration();
   const int arc_cap = std::max(config.arc_length_samples, 2);
   auto plan = [&](int n) {
     MemoryPlan p;
@@ -134,4 +136,5 @@ std::shared_ptr<const ManeuverModel> ManeuverModel::make(Trajectory trajectory,
   return std::make_shared<const ManeuverModel>(std::move(trajectory), config);
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

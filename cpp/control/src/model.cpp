@@ -1,13 +1,15 @@
 #include "manreg/model.hpp"
 
 #include <algorithm>
+#include "manreg/real.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
-Mat3 rotation_from_rpy(double roll, double pitch, double yaw) noexcept {
-  const double cr = std::cos(roll), sr = std::sin(roll);
-  const double cp = std::cos(pitch), sp = std::sin(pitch);
-  const double cy = std::cos(yaw), sy = std::sin(yaw);
+Mat3 rotation_from_rpy(Real roll, Real pitch, Real yaw) noexcept {
+  const Real cr = std::cos(roll), sr = std::sin(roll);
+  const Real cp = std::cos(pitch), sp = std::sin(pitch);
+  const Real cy = std::cos(yaw), sy = std::sin(yaw);
   Mat3 R;
   R << cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr,  //
       sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr,   //
@@ -16,14 +18,14 @@ Mat3 rotation_from_rpy(double roll, double pitch, double yaw) noexcept {
 }
 
 Vec3 rpy_from_rotation(const Mat3& R) noexcept {
-  const double sp = std::clamp(-R(2, 0), -1.0, 1.0);
+  const Real sp = std::clamp<Real>(-R(2, 0), -1.0, 1.0);
   return {std::atan2(R(2, 1), R(2, 2)), std::asin(sp), std::atan2(R(1, 0), R(0, 0))};
 }
 
-Vec3 body_z_axis(double roll, double pitch, double yaw) noexcept {
-  const double cr = std::cos(roll), sr = std::sin(roll);
-  const double cp = std::cos(pitch), sp = std::sin(pitch);
-  const double cy = std::cos(yaw), sy = std::sin(yaw);
+Vec3 body_z_axis(Real roll, Real pitch, Real yaw) noexcept {
+  const Real cr = std::cos(roll), sr = std::sin(roll);
+  const Real cp = std::cos(pitch), sp = std::sin(pitch);
+  const Real cy = std::cos(yaw), sy = std::sin(yaw);
   return {sr * sy + cy * sp * cr, -sr * cy + sy * sp * cr, cr * cp};
 }
 
@@ -44,7 +46,7 @@ Vec7 reduced_dynamics(const VehicleParams& vehicle, const Vec7& x, const Vec4& u
   return dx;
 }
 
-void rigid_body_dynamics(const VehicleParams& vehicle, const RigidBodyState& x, double thrust,
+void rigid_body_dynamics(const VehicleParams& vehicle, const RigidBodyState& x, Real thrust,
                          const Vec3& torque, const Vec3& external_force,
                          RigidBodyDerivative& out) noexcept {
   const Vec3& I = vehicle.inertia;
@@ -62,4 +64,5 @@ Vec7 linear_state(const RigidBodyState& x) noexcept {
   return z;
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

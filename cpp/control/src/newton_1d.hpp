@@ -6,22 +6,25 @@
 #include <cmath>
 
 #include "manreg/projection.hpp"
+#include "manreg/real.hpp"
 
-namespace manreg::projection {
+namespace manreg {
+inline namespace MANREG_ABI {
+namespace projection {
 
 // A Hessian below this fraction of its terms is flat: no strict minimum.
-inline constexpr double kFlatHessian = 1e-10;
+inline constexpr Real kFlatHessian = by_scalar(1e-10, 1e-4f);
 
 // Cost and its tau-derivatives at one tau.
 struct Point {
-  double tau = 0.0;
-  double cost = 0.0;
-  double g = 0.0;          // d cost / d tau / 2 = -(e^T P z_d')
-  double H = 0.0;          // d g / d tau = z_d'^T P z_d' - e^T P z_d''
-  double speed2 = 0.0;     // ||z_d'||_P^2
-  double curvature = 0.0;  // e^T P z_d''
-  double ey = 0.0;         // wrap(e_psi)
-  double cp = 0.0;         // s b.e_pv: the yaw coupling of the split cost (0 without)
+  Real tau = 0.0;
+  Real cost = 0.0;
+  Real g = 0.0;          // d cost / d tau / 2 = -(e^T P z_d')
+  Real H = 0.0;          // d g / d tau = z_d'^T P z_d' - e^T P z_d''
+  Real speed2 = 0.0;     // ||z_d'||_P^2
+  Real curvature = 0.0;  // e^T P z_d''
+  Real ey = 0.0;         // wrap(e_psi)
+  Real cp = 0.0;         // s b.e_pv: the yaw coupling of the split cost (0 without)
 };
 
 struct Solve {
@@ -32,8 +35,8 @@ struct Solve {
 };
 
 struct NewtonTolerances {
-  double tau = 1e-10;       // stop when the Newton step is below
-  double gradient = 1e-13;  // where flat, stop when |g| <= gradient (1 + speed2)
+  Real tau = by_scalar(1e-10, 1e-5f);       // stop when the Newton step is below
+  Real gradient = by_scalar(1e-13, 5e-5f);  // where flat, stop when |g| <= gradient (1 + speed2)
 };
 
 // What to do with a last Newton step whose predicted error is far below the tau tolerance.
@@ -50,14 +53,14 @@ enum class Extrapolation {
 // extrapolation: accept a last Newton step when its predicted error, |dH/dtau| / (2 H) *
 // step^2 with dH/dtau from the last two points, is far below the tau tolerance.
 template <class Evaluate>
-inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, double tau, double lo,
-                    double hi, bool lo_end, bool hi_end, int max_iterations,
+inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, Real tau, Real lo,
+                    Real hi, bool lo_end, bool hi_end, int max_iterations,
                     Extrapolation extrapolation = Extrapolation::none) noexcept {
   Solve out;
   evaluate(tau, out.p);
   out.evaluations = 1;
   bool have_lo = false, have_hi = false;
-  double last_tau = 0.0, last_H = 0.0;  // the point before out.p (evaluations >= 2)
+  Real last_tau = 0.0, last_H = 0.0;  // the point before out.p (evaluations >= 2)
   for (;;) {
     Point& p = out.p;
     // KKT at the ends: the cost increases into the interval.
@@ -88,14 +91,14 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, doubl
       out.status = ProjectionStatus::not_converged;
       break;
     }
-    double next = p.tau - p.g / p.H;
+    Real next = p.tau - p.g / p.H;
     bool toward_open_edge = false, to_end = false;
     if (!(p.H > 0.0) || !(next > lo && next < hi)) {
       if (have_lo && have_hi) {
         next = 0.5 * (lo + hi);
       } else {
         const bool down = p.g > 0.0;  // the cost decreases toward smaller tau
-        const double edge = down ? lo : hi;
+        const Real edge = down ? lo : hi;
         to_end = down ? lo_end : hi_end;  // a curve end is tried directly (KKT)
         next = to_end ? edge : 0.5 * (p.tau + edge);
         toward_open_edge = !to_end;
@@ -109,10 +112,10 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, doubl
     if (extrapolation != Extrapolation::none && out.evaluations >= 2 && !toward_open_edge &&
         !to_end && p.H > 0.0 && next > lo && next < hi && next == p.tau - p.g / p.H &&
         last_tau != p.tau) {
-      const double step = next - p.tau;
+      const Real step = next - p.tau;
       // error = |dH| / (2 H) step^2 with dH = (H - last_H) / (tau - last_tau), compared
       // without dividing (two divisions off the dependent chain).
-      const double span = std::abs(p.tau - last_tau);
+      const Real span = std::abs(p.tau - last_tau);
       if (std::abs(step) <= 1e-4 &&
           std::abs(p.H - last_H) * step * step <= 2e-2 * tol.tau * p.H * span) {
         ++out.iterations;
@@ -125,8 +128,8 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, doubl
         }
         // The Taylor model's cost and gradient equal an evaluation to rounding (its error,
         // |dH| step^3 / 3, is below 1e-2 tau_tolerance H step here).
-        const double dH = (p.H - last_H) / (p.tau - last_tau);
-        p.cost = std::max(p.cost + p.g * step, 0.0);  // cost + 2 g step + H step^2
+        const Real dH = (p.H - last_H) / (p.tau - last_tau);
+        p.cost = std::max<Real>(p.cost + p.g * step, 0.0);  // cost + 2 g step + H step^2
         p.g = 0.5 * dH * step * step;
         p.H += dH * step;
         p.tau = next;
@@ -142,4 +145,6 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, doubl
   return out;
 }
 
-}  // namespace manreg::projection
+}  // namespace projection
+}  // namespace MANREG_ABI
+}  // namespace manreg

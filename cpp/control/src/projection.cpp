@@ -14,6 +14,7 @@
 #include <string>
 
 #include "branch_and_bound.hpp"
+#include "manreg/real.hpp"
 #include "newton_1d.hpp"
 #include "projection_refine.hpp"
 #include "projection_table.hpp"
@@ -21,6 +22,7 @@
 #include "require.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 namespace {
 
@@ -41,8 +43,8 @@ using projection::Tube;
 constexpr int kWarmCompetitorCap = 24;
 
 // Cyclic or plain distance between two times.
-double tau_distance(double a, double b, double period, bool periodic) noexcept {
-  double d = std::abs(a - b);
+Real tau_distance(Real a, Real b, Real period, bool periodic) noexcept {
+  Real d = std::abs(a - b);
   if (periodic) {
     d = std::fmod(d, period);
     d = std::min(d, period - d);
@@ -62,24 +64,25 @@ MANREG_PROJECTION_INLINE ProjectionResult to_result(const Solve& r) noexcept {
 }
 
 bool too_slow(const Projector& s, const Point& p) noexcept {
-  const double d = s.options().degenerate_speed;
+  const Real d = s.options().degenerate_speed;
   return p.speed2 < d * d;
 }
 
 // tau into the domain: [0, T) for a periodic curve (then unwrapped near the hint), [0, T].
-double place(const Projector& s, double tau, double hint, bool has_hint) noexcept {
-  const double T = s.trajectory().duration();
-  if (!s.trajectory().periodic()) return std::min(std::max(tau, 0.0), T);
+Real place(const Projector& s, Real tau, Real hint, bool has_hint) noexcept {
+  const Real T = s.trajectory().duration();
+  if (!s.trajectory().periodic()) return std::min(std::max<Real>(tau, 0.0), T);
   tau -= T * std::floor(tau / T);
   if (!(tau >= 0.0 && tau < T)) tau = 0.0;
   if (has_hint) tau += T * std::round((hint - tau) / T);
   return tau;
 }
 
-ProjectionResult invalid(const Projector& s, double tau) noexcept {
+ProjectionResult invalid(const Projector& s, Real tau) noexcept {
   ProjectionResult out;
   if (!std::isfinite(tau)) tau = 0.0;
-  if (!s.trajectory().periodic()) tau = std::min(std::max(tau, 0.0), s.trajectory().duration());
+  if (!s.trajectory().periodic())
+    tau = std::min(std::max<Real>(tau, 0.0), s.trajectory().duration());
   out.tau = tau;
   out.status = ProjectionStatus::invalid_input;
   return out;
@@ -87,7 +90,7 @@ ProjectionResult invalid(const Projector& s, double tau) noexcept {
 
 // Never a success on a value that is not finite (a finite z far out overflows the cost).
 MANREG_PROJECTION_INLINE ProjectionResult checked(const Projector& s, const ProjectionResult& r,
-                                                  double fallback) noexcept {
+                                                  Real fallback) noexcept {
   if (std::isfinite(r.tau) && std::isfinite(r.cost) && std::isfinite(r.gradient)) return r;
   ProjectionResult out = invalid(s, std::isfinite(r.tau) ? r.tau : fallback);
   out.evaluations = r.evaluations;
@@ -120,7 +123,7 @@ void ProjectorOptions::validate() const { detail::raise_if(check()); }
 
 ConfigError ProjectorOptions::check() const noexcept {
   detail::Checker c;
-  auto require = [&c](bool ok, const char* field, double value, const char* what) {
+  auto require = [&c](bool ok, const char* field, Real value, const char* what) {
     c.require(ok, field, value, what);
   };
   require(table_size == 0 || (table_size >= 8 && table_size <= kMaxTableSize),
@@ -160,18 +163,18 @@ UniquenessTube Projector::uniqueness_tube() const { return tube_; }
 
 // ------------------------------------------------------------------------------ queries
 
-double Projector::cost(const Vec7& z, double tau) const noexcept {
+Real Projector::cost(const Vec7& z, Real tau) const noexcept {
   if (!z.allFinite() || !std::isfinite(tau)) return kInf;
   Point p;
   Refine::evaluate(*this, z, tau, p);
   return p.cost;
 }
 
-ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const noexcept {
+ProjectionResult Projector::project_global(const Vec7& z, Real tau_hint) const noexcept {
   const bool has_hint = std::isfinite(tau_hint);
   if (!z.allFinite()) return invalid(*this, has_hint ? tau_hint : 0.0);
   const bool periodic = trajectory_.periodic();
-  const double T = trajectory_.duration();
+  const Real T = trajectory_.duration();
 
   const Table::Query q = Table::prepare(*this, z);
   Table::Scan scan;
@@ -180,10 +183,10 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   else
     Table::scan_pruned(*this, q, has_hint ? options_.hysteresis_cost : 0.0, scan);
 
-  const double tie = Table::tie_tolerance(*this);
+  const Real tie = Table::tie_tolerance(*this);
   // Flat over the whole table: every tau is as close as any other (circle centre at rest).
   if (scan.max_cost - scan.min_cost <= tie * scan.max_cost) {
-    const double tau =
+    const Real tau =
         has_hint ? place(*this, tau_hint, tau_hint, true) : Table::sample_tau(*this, scan.argmin);
     Solve s;
     Refine::evaluate(*this, z, tau, s.p);
@@ -194,14 +197,14 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
 
   // Polish the best two basins, and any other that sampling error (or, with a hint, the
   // branch hysteresis) could make the chosen one.
-  const double held = has_hint ? options_.hysteresis_cost : 0.0;
+  const Real held = has_hint ? options_.hysteresis_cost : 0.0;
   Solve solved[kMaxCandidates + 1];
   int bracket[kMaxCandidates + 1];  // the table sample each was polished from (-1: none)
   int count = 0, evaluations = 0;
-  const double h = spacing_;
+  const Real h = spacing_;
   for (int k = 0; k < scan.count; ++k) {
-    const double c = scan.cand[k].cost;
-    const double margin =
+    const Real c = scan.cand[k].cost;
+    const Real margin =
         0.5 * (max_speed_ * max_speed_ + (std::sqrt(c) + max_speed_ * h) * max_accel_) * h * h;
     if (k >= 2 && c - margin > scan.cand[0].cost + held) continue;
     solved[count] = Refine::polish(*this, z, scan.cand[k].index);
@@ -223,16 +226,16 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
       }
       return false;
     };
-    const double local = place(*this, tau_hint, tau_hint, true);
-    const double wrapped = periodic ? local - T * std::floor(local / T) : local;
+    const Real local = place(*this, tau_hint, tau_hint, true);
+    const Real wrapped = periodic ? local - T * std::floor(local / T) : local;
     int i = at(
         std::min(std::max(static_cast<int>(std::lround(wrapped / h)), 0), N - (periodic ? 0 : 1)));
     // Down the sampled cost from the hint to its basin's sampled minimum, then polish.
     bool skip = covered(i);
-    double c = Table::sample_cost(*this, q, i);
+    Real c = Table::sample_cost(*this, q, i);
     for (int step = 0; !skip && step < N; ++step) {
-      const double cl = (periodic || i >= 1) ? Table::sample_cost(*this, q, at(i - 1)) : kInf;
-      const double cr = (periodic || i + 1 < N) ? Table::sample_cost(*this, q, at(i + 1)) : kInf;
+      const Real cl = (periodic || i >= 1) ? Table::sample_cost(*this, q, at(i - 1)) : kInf;
+      const Real cr = (periodic || i + 1 < N) ? Table::sample_cost(*this, q, at(i + 1)) : kInf;
       if (!(cl < c) && !(cr < c)) break;
       i = cl < cr ? at(i - 1) : at(i + 1);
       c = std::min(cl, cr);
@@ -260,13 +263,13 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   // Near ties: another minimum as close within the hysteresis. Distinct minima make pi a
   // set (degenerate); with a hint the tie goes to the one nearest to it.
   // Costs closer than a 1e-9 relative distance are one cost (e.g. a curve's coinciding ends).
-  double q2 = q.qa * q.qa + q.psi * q.psi;
-  for (double x : q.q) q2 += x * x;
-  const double floor = 1e-18 * (1.0 + q2);
-  const double best_cost = solved[best].p.cost;
+  Real q2 = q.qa * q.qa + q.psi * q.psi;
+  for (Real x : q.q) q2 += x * x;
+  const Real floor = by_scalar(1e-18, 1e-10f) * (1.0 + q2);
+  const Real best_cost = solved[best].p.cost;
   bool degenerate = false;
   int chosen = best;
-  double chosen_distance = has_hint ? tau_distance(solved[best].p.tau, tau_hint, T, periodic) : 0.0;
+  Real chosen_distance = has_hint ? tau_distance(solved[best].p.tau, tau_hint, T, periodic) : 0.0;
   // Branch hysteresis (hysteresis_cost): with a hint, a minimum within it of the best is
   // held if it lies nearer the hint; not a degenerate answer, a choice of branch.
   for (int k = 0; k < count; ++k) {
@@ -276,7 +279,7 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
     if (tied && tau_distance(solved[k].p.tau, solved[best].p.tau, T, periodic) > 2.0 * h)
       degenerate = true;
     if (has_hint) {
-      const double d = tau_distance(solved[k].p.tau, tau_hint, T, periodic);
+      const Real d = tau_distance(solved[k].p.tau, tau_hint, T, periodic);
       if (d < chosen_distance) {
         chosen = k;
         chosen_distance = d;
@@ -292,9 +295,9 @@ ProjectionResult Projector::project_global(const Vec7& z, double tau_hint) const
   return checked(*this, out, has_hint ? tau_hint : 0.0);
 }
 
-ProjectionResult Projector::project_after(const Vec7& z, double tau_min) const noexcept {
+ProjectionResult Projector::project_after(const Vec7& z, Real tau_min) const noexcept {
   if (!z.allFinite() || std::isnan(tau_min)) return invalid(*this, tau_min);
-  const double T = trajectory_.duration();
+  const Real T = trajectory_.duration();
   if (trajectory_.periodic() || !(tau_min > 0.0)) return project_global(z);
   tau_min = std::min(tau_min, T);
 
@@ -303,13 +306,13 @@ ProjectionResult Projector::project_after(const Vec7& z, double tau_min) const n
   // over [tau_min, T] (as in project_global).
   const Table::Query q = Table::prepare(*this, z);
   const int N = table_size_;
-  const double h = spacing_;
+  const Real h = spacing_;
   const int iterations = std::max(options_.max_iterations, kPolishIterations);
   int first = static_cast<int>(std::ceil(tau_min / h));
   first = std::min(std::max(first, 0), N - 1);
   Table::Scan scan;
-  double worst = kInf, prev2 = kInf, prev1 = kInf;  // costs of samples i - 2, i - 1
-  double buf[kBlock];
+  Real worst = kInf, prev2 = kInf, prev1 = kInf;  // costs of samples i - 2, i - 1
+  Real buf[kBlock];
   for (int begin = first & ~1; begin < N; begin += kBlock) {  // even: aligned loads
     const int n = std::min(kBlock, N - begin);
     Table::block_costs<true>(*this, q, begin, n, buf);
@@ -326,7 +329,7 @@ ProjectionResult Projector::project_after(const Vec7& z, double tau_min) const n
   if (prev1 < worst && prev1 <= prev2) Table::insert(scan, prev1, N - 1, worst);
 
   int evaluations = 0;
-  const auto polish_in = [&](double tau, double lo, double hi) {
+  const auto polish_in = [&](Real tau, Real lo, Real hi) {
     const bool hi_end = hi >= T;
     Solve r = Refine::newton(*this, z, tau, lo, hi, true, hi_end, iterations);
     if (r.status == ProjectionStatus::clamped_start) r.status = ProjectionStatus::converged;
@@ -338,11 +341,11 @@ ProjectionResult Projector::project_after(const Vec7& z, double tau_min) const n
   Solve best = polish_in(tau_min, tau_min, std::min(tau_min + h, T));
   {
     const Solve inside =
-        polish_in(std::min(tau_min + 0.5 * h, T), tau_min, std::min(tau_min + h, T));
+        polish_in(std::min<Real>(tau_min + 0.5 * h, T), tau_min, std::min(tau_min + h, T));
     if (inside.p.cost < best.p.cost) best = inside;
   }
   for (int k = 0; k < scan.count; ++k) {
-    const double tau = Table::sample_tau(*this, scan.cand[k].index);
+    const Real tau = Table::sample_tau(*this, scan.cand[k].index);
     const Solve r = polish_in(tau, std::max(tau - h, tau_min), std::min(tau + h, T));
     if (r.p.cost < best.p.cost) best = r;
   }
@@ -356,15 +359,15 @@ ProjectionResult Projector::project_after(const Vec7& z, double tau_min) const n
   return checked(*this, out, tau_min);
 }
 
-ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const noexcept {
+ProjectionResult Projector::project_warm(const Vec7& z, Real tau_prev) const noexcept {
   if (!z.allFinite() || !std::isfinite(tau_prev)) return invalid(*this, tau_prev);
   const bool periodic = trajectory_.periodic();
-  const double T = trajectory_.duration();
-  double tau0 = tau_prev;
-  double lo = tau0 - warm_window_, hi = tau0 + warm_window_;
+  const Real T = trajectory_.duration();
+  Real tau0 = tau_prev;
+  Real lo = tau0 - warm_window_, hi = tau0 + warm_window_;
   bool lo_end = false, hi_end = false;
   if (!periodic) {
-    tau0 = std::min(std::max(tau0, 0.0), T);
+    tau0 = std::min(std::max<Real>(tau0, 0.0), T);
     lo = tau0 - warm_window_;
     hi = tau0 + warm_window_;
     if (lo <= 0.0) {
@@ -384,12 +387,12 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
   // that beats the answer sends it to global, and so does one off the answer's piece whose
   // cost falls into its piece (a lower minimum there).
   if (accept && !knots_.empty()) {
-    const double found = s.p.cost;
+    const Real found = s.p.cost;
     bool descends = false;
-    double knots_lo = std::min(lo, s.p.tau - 2.0 * spacing_);
-    double knots_hi = std::max(hi, s.p.tau + 2.0 * spacing_);
+    Real knots_lo = std::min<Real>(lo, s.p.tau - 2.0 * spacing_);
+    Real knots_hi = std::max<Real>(hi, s.p.tau + 2.0 * spacing_);
     if (!periodic) {
-      knots_lo = std::max(knots_lo, 0.0);
+      knots_lo = std::max<Real>(knots_lo, 0.0);
       knots_hi = std::min(knots_hi, T);
     }
     Refine::check_knots(*this, z, knots_lo, knots_hi, s, s.p.tau, &descends);
@@ -432,10 +435,10 @@ ProjectionResult Projector::project_warm(const Vec7& z, double tau_prev) const n
   return checked(*this, out, tau_prev);
 }
 
-void Projector::project_sequence(const double* Z, int n, bool warm, double tau0,
-                                 ProjectionResult* out, bool first_warm) const noexcept {
+void Projector::project_sequence(const Real* Z, int n, bool warm, Real tau0, ProjectionResult* out,
+                                 bool first_warm) const noexcept {
   if (Z == nullptr || out == nullptr || n <= 0) return;
-  double tau = tau0;
+  Real tau = tau0;
   bool have_tau = first_warm && std::isfinite(tau0);  // a valid answer to warm-start from
   for (int i = 0; i < n; ++i) {
     const Vec7 z = Eigen::Map<const Vec7>(Z + static_cast<std::size_t>(i) * 7);
@@ -451,4 +454,5 @@ void Projector::project_sequence(const double* Z, int n, bool warm, double tau0,
   }
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

@@ -7,10 +7,12 @@
 #include <cstdint>
 #include <string_view>
 
+#include "manreg/real.hpp"
 #include "projection_tube.hpp"
 #include "require.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 namespace projection {
 
 // Per block a branch-free min/max first; the serial local-minimum pass runs only in blocks
@@ -19,14 +21,14 @@ template <bool kCoupled>
 void Table::scan(const Projector& s, const Query& q, Scan& r) noexcept {
   const int N = s.table_size_;
   const bool periodic = s.trajectory_.periodic();
-  double buf[kBlock];
-  double prev1 = periodic ? sample_cost(s, q, N - 1) : kInf;  // c(-1)
-  double prev2 = kInf;
-  double first = kInf;
-  double worst = kInf;
+  Real buf[kBlock];
+  Real prev1 = periodic ? sample_cost(s, q, N - 1) : kInf;  // c(-1)
+  Real prev2 = kInf;
+  Real first = kInf;
+  Real worst = kInf;
   for (int begin = 0; begin < N; begin += kBlock) {
     const int n = std::min(kBlock, N - begin);
-    const double lo = block_into_scan<kCoupled>(s, q, begin, n, buf, r);
+    const Real lo = block_into_scan<kCoupled>(s, q, begin, n, buf, r);
     if (begin == 0) first = buf[0];
     // prev1 (sample begin + k - 1) is a local minimum of the sampled cost.
     if (prev1 < worst && prev1 <= prev2 && prev1 < buf[0] && begin > 0)
@@ -35,7 +37,7 @@ void Table::scan(const Projector& s, const Query& q, Scan& r) noexcept {
       // Sample begin: its left neighbour is the previous block's last.
       if (buf[0] < worst && buf[0] <= prev1 && buf[0] < buf[1]) insert(r, buf[0], begin, worst);
       int k = 1;
-#if defined(__SSE2__)
+#if defined(MANREG_TABLE_SSE2)
       // Samples 1 .. n - 2: a SIMD mask of local minima, then only its set bits.
       for (; k + 2 <= n - 1; k += 2) {
         const __m128d c = _mm_loadu_pd(buf + k);
@@ -44,13 +46,13 @@ void Table::scan(const Projector& s, const Query& q, Scan& r) noexcept {
         const int bits = _mm_movemask_pd(_mm_and_pd(m, _mm_cmplt_pd(c, _mm_set1_pd(worst))));
         if (bits == 0) continue;
         for (int j = 0; j < 2; ++j) {
-          const double cj = buf[k + j];
+          const Real cj = buf[k + j];
           if ((bits >> j & 1) && cj < worst) insert(r, cj, begin + k + j, worst);
         }
       }
 #endif
       for (; k < n - 1; ++k) {
-        const double c = buf[k];
+        const Real c = buf[k];
         if (c < worst && c <= buf[k - 1] && c < buf[k + 1]) insert(r, c, begin + k, worst);
       }
       prev2 = buf[n - 2];
@@ -61,7 +63,7 @@ void Table::scan(const Projector& s, const Query& q, Scan& r) noexcept {
       prev1 = buf[n - 1];
     }
   }
-  const double after = periodic ? first : kInf;
+  const Real after = periodic ? first : kInf;
   if (prev1 < worst && prev1 <= prev2 && prev1 < after) insert(r, prev1, N - 1, worst);
   if (r.count == 0) insert(r, r.min_cost, r.argmin, worst);  // a plateau
 }
@@ -78,7 +80,7 @@ template void Table::scan<true>(const Projector&, const Query&, Scan&) noexcept;
 // margin project_global applies (`extra`: its branch hysteresis), so none of its samples
 // could be polished, tie, be held or be the minimum. Skipped parts add their bound to
 // max_cost, which keeps the flatness test right.
-void Table::scan_pruned(const Projector& s, const Query& q, double extra, Scan& r) noexcept {
+void Table::scan_pruned(const Projector& s, const Query& q, Real extra, Scan& r) noexcept {
   const int N = s.table_size_;
   const bool periodic = s.trajectory_.periodic();
   r.kept_all = false;
@@ -87,8 +89,8 @@ void Table::scan_pruned(const Projector& s, const Query& q, double extra, Scan& 
   constexpr int kGroupSamples = kPruneBlock * kPruneGroup;
   // The first groups' bounds are kept from the first pass (each is needed three times).
   constexpr int kKeptGroups = 64;
-  double group_gap[kKeptGroups];
-  auto group_gap_of = [&](int g, double anchor_cost) {
+  Real group_gap[kKeptGroups];
+  auto group_gap_of = [&](int g, Real anchor_cost) {
     return std::sqrt(anchor_cost) - s.bound_group_radius_[static_cast<std::size_t>(g)];
   };
   auto group_below = [&](int g) {
@@ -102,13 +104,13 @@ void Table::scan_pruned(const Projector& s, const Query& q, double extra, Scan& 
   };
   // An upper bound on the minimum: anchor samples of the groups, then of the blocks in
   // the groups that the first cutoff keeps.
-  double best = kInf;
+  Real best = kInf;
   for (int g = 0; g < groups; ++g) {
-    const double c = sample_cost(s, q, anchor(s, g * kGroupSamples, kGroupSamples));
+    const Real c = sample_cost(s, q, anchor(s, g * kGroupSamples, kGroupSamples));
     if (g < kKeptGroups) group_gap[g] = group_gap_of(g, c);
     best = std::min(best, c);
   }
-  double cutoff = std::sqrt(prune_cutoff(s, best, extra));
+  Real cutoff = std::sqrt(prune_cutoff(s, best, extra));
   for (int g = 0; g < groups; ++g) {
     if (group_below(g) > cutoff) continue;
     for (int b = g * kPruneGroup; b < std::min((g + 1) * kPruneGroup, blocks); ++b)
@@ -120,23 +122,23 @@ void Table::scan_pruned(const Projector& s, const Query& q, double extra, Scan& 
     if (periodic) return sample_cost(s, q, static_cast<int>(((i % N) + N) % N));
     return i < 0 || i >= N ? kInf : sample_cost(s, q, static_cast<int>(i));
   };
-  double buf[kPruneBlock];
-  double worst = kInf;
+  Real buf[kPruneBlock];
+  Real worst = kInf;
   for (int g = 0; g < groups; ++g) {
-    const double gb = group_below(g);
+    const Real gb = group_below(g);
     if (gb > cutoff) {
       r.max_cost = std::max(r.max_cost, gb * gb);
       continue;
     }
     for (int b = g * kPruneGroup; b < std::min((g + 1) * kPruneGroup, blocks); ++b) {
-      const double bb = block_below(b);
+      const Real bb = block_below(b);
       if (bb > cutoff) {
         r.max_cost = std::max(r.max_cost, bb * bb);
         continue;
       }
       const int begin = b * kPruneBlock;
       const int n = std::min(kPruneBlock, N - begin);
-      const double lo = block_into_scan<false>(s, q, begin, n, buf, r);
+      const Real lo = block_into_scan<false>(s, q, begin, n, buf, r);
       if (r.kept_count < Scan::kMaxKept) {
         r.kept[r.kept_count] = b;
         r.kept_min[r.kept_count] = lo;
@@ -146,10 +148,10 @@ void Table::scan_pruned(const Projector& s, const Query& q, double extra, Scan& 
       }
       if (!(lo < worst)) continue;
       for (int k = 0; k < n; ++k) {
-        const double c = buf[k];
+        const Real c = buf[k];
         if (!(c < worst)) continue;
-        const double left = k > 0 ? buf[k - 1] : cost_at(static_cast<long>(begin) - 1);
-        const double right = k + 1 < n ? buf[k + 1] : cost_at(static_cast<long>(begin) + n);
+        const Real left = k > 0 ? buf[k - 1] : cost_at(static_cast<long>(begin) - 1);
+        const Real right = k + 1 < n ? buf[k + 1] : cost_at(static_cast<long>(begin) + n);
         if (c <= left && c < right) insert(r, c, begin + k, worst);
       }
     }
@@ -170,7 +172,7 @@ using projection::Table;
 
 Vec7 Projector::whiten(const Vec7& d) const {
   Vec7 out;
-  const Eigen::Matrix<double, 6, 1> pv = d.head<6>();
+  const Eigen::Matrix<Real, 6, 1> pv = d.head<6>();
   out.head<6>() = scan_U_ * pv;
   out(6) = yaw_scale_ * d(zi::psi) + yaw_coupling_.dot(pv);
   return out;
@@ -182,9 +184,9 @@ ConfigError Projector::check(const Trajectory& trajectory, const Mat7& P,
   if (!bad.ok()) return bad;
   if (!P.allFinite())
     return detail::error("Projector: P (sum of entries)", P.sum(), "P must be finite");
-  const double scale = P.cwiseAbs().maxCoeff();
-  const double asymmetry = (P - P.transpose()).cwiseAbs().maxCoeff();
-  if (asymmetry > 1e-9 * scale) {
+  const Real scale = P.cwiseAbs().maxCoeff();
+  const Real asymmetry = (P - P.transpose()).cwiseAbs().maxCoeff();
+  if (asymmetry > by_scalar(1e-9, 1e-5f) * scale) {
     detail::Message field;
     field << "Projector: max |P - P^T| (max |P| = " << detail::Fixed{scale, 6} << ")";
     return detail::error(field.view(), asymmetry, "P must be symmetric");
@@ -195,14 +197,14 @@ ConfigError Projector::check(const Trajectory& trajectory, const Mat7& P,
     return detail::error("Projector: min eigenvalue of P",
                          S.selfadjointView<Eigen::Lower>().eigenvalues().minCoeff(),
                          "P must be positive definite (Cholesky failed)");
-  const double p_yaw = S(zi::psi, zi::psi);
-  const Eigen::Matrix<double, 6, 1> cross = S.block<6, 1>(0, zi::psi);
-  const Eigen::Matrix<double, 6, 6> schur =
+  const Real p_yaw = S(zi::psi, zi::psi);
+  const Eigen::Matrix<Real, 6, 1> cross = S.block<6, 1>(0, zi::psi);
+  const Eigen::Matrix<Real, 6, 6> schur =
       S.topLeftCorner<6, 6>() - cross * cross.transpose() / p_yaw;
-  if (Eigen::LLT<Eigen::Matrix<double, 6, 6>>(schur).info() != Eigen::Success)
+  if (Eigen::LLT<Eigen::Matrix<Real, 6, 6>>(schur).info() != Eigen::Success)
     return detail::error("Projector: P_psipsi", p_yaw,
                          "P must be positive definite (Schur complement)");
-  const double T = trajectory.duration();
+  const Real T = trajectory.duration();
   if (!(T > 0.0 && std::isfinite(T)))
     return detail::error("Projector: trajectory duration", T, "must be positive and finite");
   return {};
@@ -214,11 +216,11 @@ void Projector::build_metric(const Mat7& P) {
   W_ = llt.matrixU();
 
   // Split off yaw so that its wrapped error enters one channel.
-  const double p_yaw = P_(zi::psi, zi::psi);
-  const Eigen::Matrix<double, 6, 1> cross = P_.block<6, 1>(0, zi::psi);
-  const Eigen::Matrix<double, 6, 6> schur =
+  const Real p_yaw = P_(zi::psi, zi::psi);
+  const Eigen::Matrix<Real, 6, 1> cross = P_.block<6, 1>(0, zi::psi);
+  const Eigen::Matrix<Real, 6, 6> schur =
       P_.topLeftCorner<6, 6>() - cross * cross.transpose() / p_yaw;
-  const Eigen::LLT<Eigen::Matrix<double, 6, 6>> llt6(schur);
+  const Eigen::LLT<Eigen::Matrix<Real, 6, 6>> llt6(schur);
   scan_U_ = llt6.matrixU();
   yaw_scale_ = std::sqrt(p_yaw);
   yaw_coupling_ = cross / yaw_scale_;  // s b with b = cross / p_yaw
@@ -236,15 +238,16 @@ void Projector::build_metric(const Mat7& P) {
 }
 
 void Projector::find_knots() {
-  const double T = trajectory_.duration();
+  const Real T = trajectory_.duration();
   if (trajectory_.kind() == Trajectory::Kind::piecewise_polynomial) {
     // Only where the state jumps (by more than rounding): a kink alone is found by bisection.
-    auto jumps = [&](double knot, double before) {
+    auto jumps = [&](Real knot, Real before) {
       Vec7 d = trajectory_.state(knot) - trajectory_.state(before);
       d(zi::psi) = wrap_angle(d(zi::psi));
-      return (W_ * d).norm() > 1e-12 * (1.0 + (W_ * trajectory_.state(knot)).norm());
+      return (W_ * d).norm() >
+             by_scalar(1e-12, 1e-5f) * (1.0 + (W_ * trajectory_.state(knot)).norm());
     };
-    double b = 0.0;  // summed like the trajectory's own breaks
+    Real b = 0.0;  // summed like the trajectory's own breaks
     const auto& durations = trajectory_.piece_durations();
     if (trajectory_.periodic() && jumps(0.0, std::nextafter(T, 0.0))) knots_.push_back(0.0);
     for (std::size_t i = 0; i + 1 < durations.size(); ++i) {
@@ -256,7 +259,7 @@ void Projector::find_knots() {
 }
 
 void Projector::size_table() {
-  const double T = trajectory_.duration();
+  const Real T = trajectory_.duration();
   const bool periodic = trajectory_.periodic();
   const int N = options_.table_size > 0 ? options_.table_size : kAutoTableSize;
   table_size_ = N;
@@ -265,13 +268,13 @@ void Projector::size_table() {
   // The scan's SSE2 aligned loads need 16-byte rows: AlignedAllocator gives them on any heap.
   table_.assign(static_cast<std::size_t>(8) * table_stride_, 0.0);
   // Auto: at least a few 100 Hz control periods, which is how far the answer moves.
-  warm_window_ =
-      options_.warm_window > 0.0 ? options_.warm_window : std::max(4.0 * spacing_, kAutoWarmWindow);
-  if (periodic) warm_window_ = std::min(warm_window_, 0.5 * T);
+  warm_window_ = options_.warm_window > 0.0 ? options_.warm_window
+                                            : std::max<Real>(4.0 * spacing_, kAutoWarmWindow);
+  if (periodic) warm_window_ = std::min<Real>(warm_window_, 0.5 * T);
 }
 
 MemoryUse Projector::memory(const Trajectory& trajectory, int table_size) noexcept {
-  constexpr std::size_t d = sizeof(double);
+  constexpr std::size_t d = sizeof(Real);
   const bool periodic = trajectory.periodic();
   const int N = table_size > 0 ? table_size : kAutoTableSize;
   MemoryUse use;
@@ -315,16 +318,16 @@ projection::SampleJets Projector::fill_samples() {
   const int N = table_size_;
   projection::SampleJets jets;
   std::vector<Vec7>& tangent = jets.tangent;
-  std::vector<double>& yaw = jets.yaw;
+  std::vector<Real>& yaw = jets.yaw;
   tangent.resize(static_cast<std::size_t>(N));
   yaw.resize(static_cast<std::size_t>(N));
-  double rho = kInf;
-  double max_speed2 = 0.0, max_accel2 = 0.0;
+  Real rho = kInf;
+  Real max_speed2 = 0.0, max_accel2 = 0.0;
   StateJet jet;
   for (int i = 0; i < N; ++i) {
     trajectory_.evaluate_state(Table::sample_tau(*this, i), jet);
-    const Eigen::Matrix<double, 6, 1> pv = jet.z.head<6>();
-    const Eigen::Matrix<double, 6, 1> u = scan_U_ * pv;
+    const Eigen::Matrix<Real, 6, 1> pv = jet.z.head<6>();
+    const Eigen::Matrix<Real, 6, 1> u = scan_U_ * pv;
     for (int r = 0; r < 6; ++r) table_[static_cast<std::size_t>(r) * table_stride_ + i] = u(r);
     table_[6 * static_cast<std::size_t>(table_stride_) + i] = yaw_coupling_.dot(pv);
     table_[7 * static_cast<std::size_t>(table_stride_) + i] =
@@ -335,13 +338,13 @@ projection::SampleJets Projector::fill_samples() {
                      wrap_angle(jet.z(zi::psi) - yaw[static_cast<std::size_t>(i - 1)]);
     tangent[static_cast<std::size_t>(i)] = whiten(jet.dz);
     const Vec7 wa = whiten(jet.ddz);
-    const double v2 = tangent[static_cast<std::size_t>(i)].squaredNorm();
-    const double a2 = wa.squaredNorm();
-    const double va = tangent[static_cast<std::size_t>(i)].dot(wa);
+    const Real v2 = tangent[static_cast<std::size_t>(i)].squaredNorm();
+    const Real a2 = wa.squaredNorm();
+    const Real va = tangent[static_cast<std::size_t>(i)].dot(wa);
     max_speed2 = std::max(max_speed2, v2);
     max_accel2 = std::max(max_accel2, a2);
     // Radius of curvature ||c'||^3 / ||c' ^ c''|| of the whitened curve c = W z_d.
-    const double wedge2 = v2 * a2 - va * va;
+    const Real wedge2 = v2 * a2 - va * va;
     if (std::sqrt(v2) > options_.degenerate_speed && v2 > 0.0 && wedge2 > 0.0)
       rho = std::min(rho, v2 * std::sqrt(v2) / std::sqrt(wedge2));
   }
@@ -353,28 +356,28 @@ projection::SampleJets Projector::fill_samples() {
 
 void Projector::bound_intervals() {
   const bool periodic = trajectory_.periodic();
-  const double T = trajectory_.duration();
+  const Real T = trajectory_.duration();
   const int N = table_size_;
   StateJet jet;
   // Per table interval: bounds on ||z_d'||_P, ||z_d''||_P and s |psi_d'| across it, from
   // points at most T / 8000 apart (at least 5 per interval; 25 % spare on the acceleration,
   // and the speed between points moves by at most the acceleration times half their gap).
   const int intervals = periodic ? N : N - 1;
-  const int sub =
-      4 * std::max(1, static_cast<int>(std::ceil(spacing_ * kAutoTableSize / T - 1e-9)));
-  const double step = spacing_ / sub;
+  const int sub = 4 * std::max(1, static_cast<int>(std::ceil(spacing_ * kAutoTableSize / T -
+                                                             by_scalar(1e-9, 1e-4f))));
+  const Real step = spacing_ / sub;
   interval_speed_.assign(static_cast<std::size_t>(N), 0.0);
   interval_accel_.assign(static_cast<std::size_t>(N), 0.0);
   interval_min_speed_.assign(static_cast<std::size_t>(N), 0.0);
   interval_yaw_rate_.assign(static_cast<std::size_t>(N), 0.0);
   interval_jerk_.assign(static_cast<std::size_t>(N), 0.0);
   for (int k = 0; k < intervals; ++k) {
-    double v = 0.0, a = 0.0, v_min = kInf, y = 0.0, y_accel = 0.0, jerk = 0.0;
-    const double t0 = Table::sample_tau(*this, k);
+    Real v = 0.0, a = 0.0, v_min = kInf, y = 0.0, y_accel = 0.0, jerk = 0.0;
+    const Real t0 = Table::sample_tau(*this, k);
     Vec7 prev_ddz = Vec7::Zero();
     for (int j = 0; j <= sub; ++j) {
       trajectory_.evaluate_state(std::min(t0 + j * step, periodic ? kInf : T), jet);
-      const double speed = whiten(jet.dz).norm();
+      const Real speed = whiten(jet.dz).norm();
       v = std::max(v, speed);
       v_min = std::min(v_min, speed);
       const Vec7 ddz = whiten(jet.ddz);
@@ -399,11 +402,11 @@ void Projector::bound_intervals() {
 
 void Projector::bound_blocks() {
   const bool periodic = trajectory_.periodic();
-  const double T = trajectory_.duration();
+  const Real T = trajectory_.duration();
   const int N = table_size_;
   // Knot jumps and the branch-and-bound block radii, in the lattice distance (yaw modulo a
   // turn of the whitened yaw axis).
-  const double period = 2.0 * kPi * yaw_scale_;
+  const Real period = 2.0 * kPi * yaw_scale_;
   auto lattice = [&](const Vec7& x, const Vec7& y) {
     Vec7 d = whiten(x) - whiten(y);
     d(6) -= period * std::nearbyint(d(6) / period);
@@ -419,12 +422,13 @@ void Projector::bound_blocks() {
   };
   knot_jump_.assign(knots_.size(), 0.0);
   for (std::size_t i = 0; i < knots_.size(); ++i) {
-    const double k = knots_[i];
-    const double left = k > 0.0 ? std::nextafter(k, -kInf) : std::nextafter(T, -kInf);
-    knot_jump_[i] = lattice(trajectory_.state(k), trajectory_.state(left)) * (1.0 + 1e-9);
+    const Real k = knots_[i];
+    const Real left = k > 0.0 ? std::nextafter(k, -kInf) : std::nextafter(T, -kInf);
+    knot_jump_[i] =
+        lattice(trajectory_.state(k), trajectory_.state(left)) * (1.0 + by_scalar(1e-9, 1e-4f));
   }
   const int intervals = periodic ? N : N - 1;
-  std::vector<double> jump_in(static_cast<std::size_t>(intervals), 0.0);  // summed over (a, b]
+  std::vector<Real> jump_in(static_cast<std::size_t>(intervals), 0.0);  // summed over (a, b]
   for (std::size_t i = 0; i < knots_.size(); ++i) {
     int k = static_cast<int>(std::ceil(knots_[i] / spacing_)) - 1;
     k = std::min(std::max(k, 0), intervals - 1);
@@ -434,11 +438,14 @@ void Projector::bound_blocks() {
     if (knots_[i] > 0.0) jump_in[static_cast<std::size_t>(k)] += knot_jump_[i];
   }
   max_interval_jump_ = 0.0;
-  for (double j : jump_in) max_interval_jump_ = std::max(max_interval_jump_, j);
+  for (Real j : jump_in) max_interval_jump_ = std::max(max_interval_jump_, j);
   auto radius = [&](int first, int count) {
     const int end = std::max(std::min(first + count, intervals), first);
     const Vec7 c0 = table_point(Table::anchor(*this, first, count));
-    double r = 0.0, L = 0.0, J = 0.0;
+    Real r = 0.0, L = 0.0, J = 0.0;
+    // Rounding: relative in the sums, and absolute in each evaluated point (a few ulps of
+    // its size, which in float is not small beside a radius).
+    const Real rounding = by_scalar(0.0, 64 * kEps) * (1.0 + c0.norm());
     for (int i = first; i <= end; ++i) {
       Vec7 d = table_point(i) - c0;
       d(6) -= period * std::nearbyint(d(6) / period);
@@ -449,7 +456,7 @@ void Projector::bound_blocks() {
       J += jump_in[static_cast<std::size_t>(k)];
     }
     // A curve point is within L h / 2 (plus the jumps between) of a sample on its side.
-    return (r + 0.5 * L * spacing_ + J) * (1.0 + 1e-12) + 1e-300;
+    return (r + 0.5 * L * spacing_ + J) * (1.0 + by_scalar(1e-12, 1e-4f)) + rounding + kTiny;
   };
   // Counted in samples (the pruned scan's blocks): a last block may hold no interval.
   const int blocks = (N + kPruneBlock - 1) / kPruneBlock;
@@ -467,7 +474,7 @@ void Projector::bound_blocks() {
     bound_block_yaw_rate_[b] = std::max(bound_block_yaw_rate_[b], interval_yaw_rate_[kk]);
     bound_block_jerk_[b] = std::max(bound_block_jerk_[b], interval_jerk_[kk]);
   }
-  std::vector<double>().swap(interval_jerk_);  // only the block maxima are used
+  std::vector<Real>().swap(interval_jerk_);  // only the block maxima are used
   bound_group_radius_.resize(static_cast<std::size_t>(groups));
   for (int b = 0; b < blocks; ++b)
     bound_block_radius_[static_cast<std::size_t>(b)] = radius(b * kPruneBlock, kPruneBlock);
@@ -476,4 +483,5 @@ void Projector::bound_blocks() {
         radius(g * kPruneBlock * kPruneGroup, kPruneBlock * kPruneGroup);
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

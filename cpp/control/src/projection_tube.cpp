@@ -5,48 +5,50 @@
 #include <cmath>
 
 #include "branch_and_bound.hpp"
+#include "manreg/real.hpp"
 #include "projection_table.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 namespace projection {
 
-std::vector<double> far_bottleneck2(const TubeGrid& grid) {
+std::vector<Real> far_bottleneck2(const TubeGrid& grid) {
   const int M = grid.M;
   const bool periodic = grid.periodic;
-  const double yaw_scale = grid.yaw_scale;
-  const double total_turning = grid.total_turning, period_yaw = grid.period_yaw;
-  const std::vector<double>& coarse = grid.coarse;
-  const std::vector<double>& cum = grid.cum;
-  const std::vector<double>& cum_yaw = grid.cum_yaw;
-  std::vector<double> bottleneck2(static_cast<std::size_t>(M), kInf);
-  const double quarter = 0.5 * kPi;
-  const double lap = 2.0 * kPi * yaw_scale;
+  const Real yaw_scale = grid.yaw_scale;
+  const Real total_turning = grid.total_turning, period_yaw = grid.period_yaw;
+  const std::vector<Real>& coarse = grid.coarse;
+  const std::vector<Real>& cum = grid.cum;
+  const std::vector<Real>& cum_yaw = grid.cum_yaw;
+  std::vector<Real> bottleneck2(static_cast<std::size_t>(M), kInf);
+  const Real quarter = 0.5 * kPi;
+  const Real lap = 2.0 * kPi * yaw_scale;
   const long period_turns = periodic ? std::lround(period_yaw / (2.0 * kPi)) : 0;
   for (int m = 0; m < M; ++m) {
-    const double base = cum[static_cast<std::size_t>(m)];
-    const double base_yaw = cum_yaw[static_cast<std::size_t>(m)];
-    const double* c[8];
-    double a[8];
+    const Real base = cum[static_cast<std::size_t>(m)];
+    const Real base_yaw = cum_yaw[static_cast<std::size_t>(m)];
+    const Real* c[8];
+    Real a[8];
     for (int r = 0; r < 8; ++r) {
       c[r] = coarse.data() + static_cast<std::size_t>(r) * M;
       a[r] = c[r][m];
     }
-    double best_far = bottleneck2[static_cast<std::size_t>(m)];
+    Real best_far = bottleneck2[static_cast<std::size_t>(m)];
     for (int j = m + 1; j < M; ++j) {
-      double d2 = 0.0;
+      Real d2 = 0.0;
       for (int r = 0; r < 6; ++r) {
-        const double d = c[r][j] - a[r];
+        const Real d = c[r][j] - a[r];
         d2 += d * d;
       }
       // Whitened yaw difference along the forward path; its nearest turn k0 of the yaw circle.
-      const double dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw;
-      const double y = yaw_scale * dyaw + (c[6][j] - a[6]);
-      const double x = y / lap;
+      const Real dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw;
+      const Real y = yaw_scale * dyaw + (c[6][j] - a[6]);
+      const Real x = y / lap;
       const long k0 = static_cast<long>(x + (x >= 0.0 ? 0.5 : -0.5));
-      const double rest = y - static_cast<double>(k0) * lap;  // |rest| <= lap / 2
-      const long k1 = k0 + (rest > 0.0 ? 1 : -1);             // the next nearest turn
+      const Real rest = y - static_cast<Real>(k0) * lap;  // |rest| <= lap / 2
+      const long k1 = k0 + (rest > 0.0 ? 1 : -1);         // the next nearest turn
 
-      const double turn = cum[static_cast<std::size_t>(j)] - base;
+      const Real turn = cum[static_cast<std::size_t>(j)] - base;
       const bool near_forward = turn <= quarter && std::abs(dyaw) <= kPi;
       const bool near_backward =
           periodic && total_turning - turn <= quarter && std::abs(dyaw - period_yaw) <= kPi;
@@ -54,8 +56,8 @@ std::vector<double> far_bottleneck2(const TubeGrid& grid) {
         return (near_forward && k == 0) || (near_backward && k == period_turns);
       };
       if (!taken(k0) || !taken(k1)) {
-        const double dy = !taken(k0) ? std::abs(rest) : lap - std::abs(rest);
-        const double far2 = d2 + dy * dy;
+        const Real dy = !taken(k0) ? std::abs(rest) : lap - std::abs(rest);
+        const Real far2 = d2 + dy * dy;
         best_far = std::min(best_far, far2);
         bottleneck2[static_cast<std::size_t>(j)] =
             std::min(bottleneck2[static_cast<std::size_t>(j)], far2);
@@ -73,8 +75,8 @@ namespace {
 // hyperplanes meet arbitrarily close to c_m, and only |D| / 2 is left) and q = |D|^2 / 4.
 struct Competitor {
   long ks[2];
-  double f[2], q[2];
-  double denom;  // 1 - cos^2 of the tangents' angle (1 where m is free)
+  Real f[2], q[2];
+  Real denom;  // 1 - cos^2 of the tangents' angle (1 where m is free)
   bool free;
 };
 
@@ -89,31 +91,31 @@ class TubeRow {
   }
 
   Competitor at(int j) const {
-    const double lap = 2.0 * kPi * g_.yaw_scale;
+    const Real lap = 2.0 * kPi * g_.yaw_scale;
     // A periodic curve reaches the samples before m past its end.
     const bool wrapped = g_.periodic && j < m_;
-    const double dyaw = g_.cum_yaw[static_cast<std::size_t>(j)] -
-                        g_.cum_yaw[static_cast<std::size_t>(m_)] + (wrapped ? g_.period_yaw : 0.0);
+    const Real dyaw = g_.cum_yaw[static_cast<std::size_t>(j)] -
+                      g_.cum_yaw[static_cast<std::size_t>(m_)] + (wrapped ? g_.period_yaw : 0.0);
     const Vec7& uj = g_.unit[static_cast<std::size_t>(j)];
     Competitor out;
     out.free = g_.free_point[static_cast<std::size_t>(j)] != 0;
-    double d2 = 0.0, cj = 0.0;
+    Real d2 = 0.0, cj = 0.0;
     for (int r = 0; r < 6; ++r) {
-      const double d = c_[r][j] - a_[r];
+      const Real d = c_[r][j] - a_[r];
       d2 += d * d;
       cj += d * uj(r);
     }
-    const double y = g_.yaw_scale * dyaw + (c_[6][j] - a_[6]);
-    const double x = y / lap;
+    const Real y = g_.yaw_scale * dyaw + (c_[6][j] - a_[6]);
+    const Real x = y / lap;
     const long k0 = static_cast<long>(x + (x >= 0.0 ? 0.5 : -0.5));
     out.ks[0] = k0;
-    out.ks[1] = k0 + (y - static_cast<double>(k0) * lap > 0.0 ? 1 : -1);
-    const double cos_mj = g_.unit[static_cast<std::size_t>(m_)].dot(uj);
+    out.ks[1] = k0 + (y - static_cast<Real>(k0) * lap > 0.0 ? 1 : -1);
+    const Real cos_mj = g_.unit[static_cast<std::size_t>(m_)].dot(uj);
     out.denom = g_.free_point[static_cast<std::size_t>(m_)] != 0
                     ? 1.0
-                    : std::max(1.0 - cos_mj * cos_mj, 1e-300);
+                    : std::max<Real>(1.0 - cos_mj * cos_mj, kTiny);
     for (int n = 0; n < 2; ++n) {
-      const double yk = y - static_cast<double>(out.ks[n]) * lap;
+      const Real yk = y - static_cast<Real>(out.ks[n]) * lap;
       out.q[n] = 0.25 * (d2 + yk * yk);
       out.f[n] = cj + yk * uj(6);
     }
@@ -139,13 +141,13 @@ class TubeRow {
   // the sample before it; after a dropped prev, a sign change leaves j its own |D| / 2 (the
   // critical point between them lies in one of their cells; the dropped one's is checked
   // against the query).
-  double own(int j, const Competitor& cj, const Competitor* prev, int prev_j,
-             bool prev_dropped) const {
+  Real own(int j, const Competitor& cj, const Competitor* prev, int prev_j,
+           bool prev_dropped) const {
     const bool pair = prev != nullptr && !prev->free && !cj.free;
-    double out = kInf;
+    Real out = kInf;
     for (int n = 0; n < 2; ++n) {
-      double bound = cj.free ? cj.q[n] : std::max(cj.q[n], cj.f[n] * cj.f[n] / cj.denom);
-      double slack_j = g_.cell_slack[static_cast<std::size_t>(j)];
+      Real bound = cj.free ? cj.q[n] : std::max(cj.q[n], cj.f[n] * cj.f[n] / cj.denom);
+      Real slack_j = g_.cell_slack[static_cast<std::size_t>(j)];
       if (pair)
         for (int o = 0; o < 2; ++o)
           if (prev->ks[o] == cj.ks[n] && prev->f[o] * cj.f[n] <= 0.0) {
@@ -163,8 +165,8 @@ class TubeRow {
 
   // A kept prev before a dropped j: where the sign changes between them, prev competes from
   // its own |D| / 2 (inf: no change).
-  double before_drop(const Competitor& cj, const Competitor& prev, int prev_j) const {
-    double out = kInf;
+  Real before_drop(const Competitor& cj, const Competitor& prev, int prev_j) const {
+    Real out = kInf;
     if (prev.free || cj.free) return out;
     for (int n = 0; n < 2; ++n)
       for (int o = 0; o < 2; ++o)
@@ -177,8 +179,8 @@ class TubeRow {
  private:
   const TubeGrid& g_;
   int m_;
-  const double* c_[8];
-  double a_[8];
+  const Real* c_[8];
+  Real a_[8];
 };
 
 // The local radius at grid sample m (before its own cell slack): the smallest, over the
@@ -186,10 +188,10 @@ class TubeRow {
 // competing. dropped (or null): samples left out, their cells checked against the query
 // instead (the competitor blocks). per_j (or null): each kept sample's own bound, for
 // choosing what to drop.
-double radius_at(const TubeGrid& grid, int m, const std::vector<char>* dropped,
-                 std::vector<double>* per_j) {
+Real radius_at(const TubeGrid& grid, int m, const std::vector<char>* dropped,
+               std::vector<Real>* per_j) {
   const TubeRow row(grid, m);
-  double best = kInf;
+  Real best = kInf;
   Competitor prev{};
   bool prev_dropped = false;
   for (int step = 1; step < grid.M; ++step) {
@@ -200,7 +202,7 @@ double radius_at(const TubeGrid& grid, int m, const std::vector<char>* dropped,
     if (j_dropped) {
       if (pj >= 0 && !prev_dropped) best = std::min(best, row.before_drop(cj, prev, pj));
     } else {
-      const double own = row.own(j, cj, pj >= 0 ? &prev : nullptr, pj, prev_dropped);
+      const Real own = row.own(j, cj, pj >= 0 ? &prev : nullptr, pj, prev_dropped);
       best = std::min(best, own);
       if (per_j != nullptr) (*per_j)[static_cast<std::size_t>(j)] = own;
     }
@@ -243,13 +245,13 @@ TubeRadii tube_radii(const TubeGrid& grid) {
     out.competitor = out.local;
     return out;
   }
-  std::vector<double> per_j(static_cast<std::size_t>(M));
+  std::vector<Real> per_j(static_cast<std::size_t>(M));
   std::vector<char> dropped(static_cast<std::size_t>(M));
   std::vector<int> newly;  // the cells one greedy step drops
   std::vector<char> in_set(static_cast<std::size_t>(blocks));
   for (int m = 0; m < M; ++m) {
     std::fill(per_j.begin(), per_j.end(), kInf);
-    const double local =
+    const Real local =
         radius_at(grid, m, nullptr, &per_j) - grid.cell_slack[static_cast<std::size_t>(m)];
     out.local[static_cast<std::size_t>(m)] = local;
     out.competitor[static_cast<std::size_t>(m)] = local;
@@ -345,7 +347,7 @@ TubeRadii tube_radii(const TubeGrid& grid) {
       }
     }
     if (chosen == 0) continue;
-    const double r2 =
+    const Real r2 =
         radius_at(grid, m, &dropped, nullptr) - grid.cell_slack[static_cast<std::size_t>(m)];
     if (!(r2 > local)) continue;
     out.competitor[static_cast<std::size_t>(m)] = r2;
@@ -354,17 +356,17 @@ TubeRadii tube_radii(const TubeGrid& grid) {
   return out;
 }
 
-void Tube::window(const Projector& s, const Solve& r, double& a, double& b) noexcept {
+void Tube::window(const Projector& s, const Solve& r, Real& a, Real& b) noexcept {
   const Point& p = r.p;
   a = b = p.tau;
   const bool periodic = s.trajectory_.periodic();
-  const double T = s.trajectory_.duration();
+  const Real T = s.trajectory_.duration();
   // A critical point, or an end with the cost falling into it.
   const bool minimum = r.status == ProjectionStatus::converged ||
                        (r.status == ProjectionStatus::clamped_start && p.g >= 0.0) ||
                        (r.status == ProjectionStatus::clamped_end && p.g <= 0.0);
   if (!minimum || !(p.H > 0.0) || !(p.cost >= 0.0)) return;
-  double tau = p.tau;
+  Real tau = p.tau;
   if (periodic) tau -= T * std::floor(tau * s.inverse_duration_);
   if (!(tau >= 0.0 && tau <= T)) return;
   const int N = s.table_size_;
@@ -374,24 +376,24 @@ void Tube::window(const Projector& s, const Solve& r, double& a, double& b) noex
   const int own = k / kPruneBlock;
   // Bounds over the answer's block and its two neighbours, which the window stays inside.
   const int b0 = std::max(own - 1, 0), b1 = std::min(own + 1, blocks - 1);
-  double L = 0.0, A = 0.0, J = 0.0;
+  Real L = 0.0, A = 0.0, J = 0.0;
   for (int i = b0; i <= b1; ++i) {
     L = std::max(L, s.bound_block_speed_[static_cast<std::size_t>(i)]);
     A = std::max(A, s.bound_block_accel_[static_cast<std::size_t>(i)]);
     J = std::max(J, s.bound_block_jerk_[static_cast<std::size_t>(i)]);
   }
-  const double lo = Table::sample_tau(s, b0 * kPruneBlock);
-  const double hi = std::min(Table::sample_tau(s, std::min((b1 + 1) * kPruneBlock, intervals)), T);
+  const Real lo = Table::sample_tau(s, b0 * kPruneBlock);
+  const Real hi = std::min(Table::sample_tau(s, std::min((b1 + 1) * kPruneBlock, intervals)), T);
   // g' = H = |z_d'|^2 - e.z_d'' (P inner products) moves at |dH/dt| = |3 z_d'.z_d'' -
   // e.z_d^(3)| <= D(u) = 3 L A + (sqrt(cost) + L u) J at u = |t - tau| (|e| grows at most
   // by L u). From g(tau) = 0 (or of the sign that falls into an end), the cost at t is at
   // least cost + H u^2 - D u^3 / 3: no lower while D(u) u <= 3 H.
-  const double B = 3.0 * L * A + std::sqrt(p.cost) * J;
-  const double disc = B * B + 12.0 * L * J * p.H;
-  double w = B > 0.0 ? 6.0 * p.H / (B + std::sqrt(disc)) : kInf;
-  w *= 1.0 - 1e-6;
+  const Real B = 3.0 * L * A + std::sqrt(p.cost) * J;
+  const Real disc = B * B + 12.0 * L * J * p.H;
+  Real w = B > 0.0 ? 6.0 * p.H / (B + std::sqrt(disc)) : kInf;
+  w *= 1.0 - by_scalar(1e-6, 1e-4f);
   // No yaw wrap inside: the wrapped yaw error stays below pi.
-  if (s.max_yaw_rate_ > 0.0) w = std::min(w, 0.99 * (kPi - std::abs(p.ey)) / s.max_yaw_rate_);
+  if (s.max_yaw_rate_ > 0.0) w = std::min<Real>(w, 0.99 * (kPi - std::abs(p.ey)) / s.max_yaw_rate_);
   // No knot inside (the cost may jump there).
   if (!s.knots_.empty()) {
     auto it = std::lower_bound(s.knots_.begin(), s.knots_.end(), tau);
@@ -413,7 +415,7 @@ bool Tube::certify(const Projector& s, const Vec7& z, const Solve& r, int cap,
   const auto& runs = s.competitor_blocks_[k];
   if (s.yaw_coupled_ || !(p.cost <= s.competitor_cost_[k])) return false;
   if (runs[0] == runs[1]) return false;  // none (the first run is filled first)
-  double a, b;
+  Real a, b;
   window(s, r, a, b);
   Solve best;
   best.p = p;
@@ -429,22 +431,22 @@ using projection::kMaxFarSamples;
 
 projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
   const bool periodic = trajectory_.periodic();
-  const double T = trajectory_.duration();
+  const Real T = trajectory_.duration();
   const int N = table_size_;
   const std::vector<Vec7>& tangent = jets.tangent;
-  const std::vector<double>& yaw = jets.yaw;
+  const std::vector<Real>& yaw = jets.yaw;
   // Cumulative turning of the whitened tangent (stationary samples carry no direction).
-  std::vector<double> turning(static_cast<std::size_t>(N), 0.0);
-  const double still = std::max(options_.degenerate_speed, 1e-12 * max_speed_);
+  std::vector<Real> turning(static_cast<std::size_t>(N), 0.0);
+  const Real still = std::max(options_.degenerate_speed, by_scalar(1e-12, 1e-5f) * max_speed_);
   auto angle = [](const Vec7& a, const Vec7& b) {
-    const double c = a.dot(b);
-    const double s2 = std::max(a.squaredNorm() * b.squaredNorm() - c * c, 0.0);
+    const Real c = a.dot(b);
+    const Real s2 = std::max<Real>(a.squaredNorm() * b.squaredNorm() - c * c, 0.0);
     return std::atan2(std::sqrt(s2), c);
   };
   int last = -1;
   for (int i = 0; i < N; ++i) {
     const Vec7& t = tangent[static_cast<std::size_t>(i)];
-    double add = 0.0;
+    Real add = 0.0;
     if (t.norm() > still) {
       if (last >= 0) add = angle(tangent[static_cast<std::size_t>(last)], t);
       last = i;
@@ -452,7 +454,7 @@ projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
     turning[static_cast<std::size_t>(i)] =
         (i > 0 ? turning[static_cast<std::size_t>(i - 1)] : 0.0) + add;
   }
-  double total_turning = turning.back();
+  Real total_turning = turning.back();
   if (periodic && last >= 0) {
     int first_moving = 0;
     while (tangent[static_cast<std::size_t>(first_moving)].norm() <= still) ++first_moving;
@@ -477,8 +479,8 @@ projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
   far_spacing_ = stride * spacing_;
   inverse_far_spacing_ = 1.0 / far_spacing_;
   inverse_duration_ = 1.0 / T;
-  std::vector<double> coarse(static_cast<std::size_t>(8) * M);
-  std::vector<double> cum(static_cast<std::size_t>(M)), cum_yaw(static_cast<std::size_t>(M));
+  std::vector<Real> coarse(static_cast<std::size_t>(8) * M);
+  std::vector<Real> cum(static_cast<std::size_t>(M)), cum_yaw(static_cast<std::size_t>(M));
   std::vector<Vec7> unit(static_cast<std::size_t>(M));        // zero where at rest
   std::vector<char> free_point(static_cast<std::size_t>(M));  // competes without being critical
   for (int m = 0; m < M; ++m) {
@@ -488,25 +490,25 @@ projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
           table_[static_cast<std::size_t>(r) * table_stride_ + i];
     cum[static_cast<std::size_t>(m)] = turning[i];
     cum_yaw[static_cast<std::size_t>(m)] = yaw[i];
-    const double speed = tangent[i].norm();
+    const Real speed = tangent[i].norm();
     unit[static_cast<std::size_t>(m)] = speed > still ? Vec7(tangent[i] / speed) : Vec7::Zero();
     free_point[static_cast<std::size_t>(m)] =
         (!periodic && (m == 0 || m == M - 1)) || !(speed > still);
   }
-  const double period_yaw =
+  const Real period_yaw =
       yaw.back() + wrap_angle(yaw.front() - yaw.back()) - yaw.front();  // periodic only
   // Curve points lie within half a grid step of a grid sample (up to a whole step beyond
   // the last one of a finite maneuver when the grid is coarser than the table), so within
   // cell_slack = (the speed bound there) x that step: local speeds, so that the tube is not
   // shrunk to nothing near where the maneuver is at rest.
-  std::vector<double> cell_slack(static_cast<std::size_t>(M));
+  std::vector<Real> cell_slack(static_cast<std::size_t>(M));
   {
     const int reach = (stride + 1) / 2;
     const int intervals = periodic ? N : N - 1;
     for (int m = 0; m < M; ++m) {
       const int i = m * stride;
       const bool last = !periodic && m == M - 1 && stride > 1;
-      double v = 0.0;
+      Real v = 0.0;
       for (int k = i - (last ? stride : reach); k < i + (last ? stride : reach); ++k) {
         const int kk = periodic ? ((k % N) + N) % N : std::min(std::max(k, 0), intervals - 1);
         v = std::max(v, interval_speed_[static_cast<std::size_t>(kk)]);
@@ -533,24 +535,24 @@ projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
 
 void Projector::build_tube(const projection::SampleJets& jets) {
   const projection::TubeGrid grid = tube_grid(jets);
-  const std::vector<double> bottleneck2 = projection::far_bottleneck2(grid);
+  const std::vector<Real> bottleneck2 = projection::far_bottleneck2(grid);
   const projection::TubeRadii radii = projection::tube_radii(grid);
   const bool periodic = trajectory_.periodic();
   const int M = grid.M, stride = grid.stride;
-  const double rho = jets.rho;
+  const Real rho = jets.rho;
   // Curve points lie within max_speed * grid / 2 of a grid sample (up to a whole grid step
   // before the end of a finite maneuver when the grid is coarser than the table).
-  const double slack = (!periodic && stride > 1 ? 1.5 : 1.0) * far_spacing_ * max_speed_;
+  const Real slack = (!periodic && stride > 1 ? 1.5 : 1.0) * far_spacing_ * max_speed_;
   far_cost_.assign(static_cast<std::size_t>(M), kInf);
   competitor_cost_.assign(static_cast<std::size_t>(M), kInf);
   competitor_blocks_.assign(static_cast<std::size_t>(M), {});
-  double min_bottleneck = kInf;
+  Real min_bottleneck = kInf;
   for (int m = 0; m < M; ++m) {
-    const double b = std::sqrt(bottleneck2[static_cast<std::size_t>(m)]);
-    if (std::isfinite(b)) min_bottleneck = std::min(min_bottleneck, std::max(b - slack, 0.0));
-    const double r = std::max(radii.local[static_cast<std::size_t>(m)], 0.0);
+    const Real b = std::sqrt(bottleneck2[static_cast<std::size_t>(m)]);
+    if (std::isfinite(b)) min_bottleneck = std::min(min_bottleneck, std::max<Real>(b - slack, 0.0));
+    const Real r = std::max<Real>(radii.local[static_cast<std::size_t>(m)], 0.0);
     far_cost_[static_cast<std::size_t>(m)] = std::isfinite(r) ? r * r : kInf;
-    const double r2 = std::max(radii.competitor[static_cast<std::size_t>(m)], 0.0);
+    const Real r2 = std::max<Real>(radii.competitor[static_cast<std::size_t>(m)], 0.0);
     competitor_cost_[static_cast<std::size_t>(m)] = std::isfinite(r2) ? r2 * r2 : kInf;
     const projection::CompetitorRuns& runs = radii.runs[static_cast<std::size_t>(m)];
     for (int r = 0; r < projection::kCompetitorRuns; ++r) {
@@ -562,8 +564,9 @@ void Projector::build_tube(const projection::SampleJets& jets) {
   }
   tube_.rho_local = rho;
   tube_.bottleneck = min_bottleneck;
-  const double radius = std::min(rho, 0.5 * min_bottleneck);
+  const Real radius = std::min<Real>(rho, 0.5 * min_bottleneck);
   tube_.c_star = radius * radius;
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

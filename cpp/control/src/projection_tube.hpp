@@ -8,10 +8,13 @@
 #include <vector>
 
 #include "manreg/projection.hpp"
+#include "manreg/real.hpp"
 #include "newton_1d.hpp"
 #include "projection_table.hpp"
 
-namespace manreg::projection {
+namespace manreg {
+inline namespace MANREG_ABI {
+namespace projection {
 
 // The bottleneck is O(M^2) over at most this many samples (construction only).
 inline constexpr int kMaxFarSamples = 512;
@@ -22,20 +25,20 @@ struct TubeGrid {
   int stride = 1;  // table samples per grid step
   int table_size = 0;
   bool periodic = false;
-  double yaw_scale = 1.0;          // s = sqrt(P_psipsi)
-  std::vector<double> coarse;      // 8 rows of M: the table's rows at the grid samples
-  std::vector<double> cum;         // cumulative turning of the whitened tangent
-  std::vector<double> cum_yaw;     // yaw, unwrapped along the curve
-  std::vector<Vec7> unit;          // unit whitened tangent, zero where at rest
-  std::vector<char> free_point;    // competes without being critical (an end, at rest)
-  std::vector<double> cell_slack;  // how far a curve point can lie from its grid sample
-  double period_yaw = 0.0;         // yaw gained over one period (periodic only)
-  double total_turning = 0.0;      // of the tangent over the curve (periodic: closed)
+  Real yaw_scale = 1.0;          // s = sqrt(P_psipsi)
+  std::vector<Real> coarse;      // 8 rows of M: the table's rows at the grid samples
+  std::vector<Real> cum;         // cumulative turning of the whitened tangent
+  std::vector<Real> cum_yaw;     // yaw, unwrapped along the curve
+  std::vector<Vec7> unit;        // unit whitened tangent, zero where at rest
+  std::vector<char> free_point;  // competes without being critical (an end, at rest)
+  std::vector<Real> cell_slack;  // how far a curve point can lie from its grid sample
+  Real period_yaw = 0.0;         // yaw gained over one period (periodic only)
+  Real total_turning = 0.0;      // of the tangent over the curve (periodic: closed)
 };
 
 // Per grid sample: the squared distance to the nearest part of the curve reached only with the
 // tangent turning by more than pi/2, the yaw by more than pi, or another turn of the yaw circle.
-std::vector<double> far_bottleneck2(const TubeGrid& grid);
+std::vector<Real> far_bottleneck2(const TubeGrid& grid);
 // The second certificate: where the tube is limited by a few far parts of the curve, those
 // parts' table blocks (at most kCompetitorBlocks, in kCompetitorRuns runs of consecutive
 // blocks; begin == end: none) are checked against the query by the branch-and-bound's
@@ -48,16 +51,16 @@ struct CompetitorRuns {
 //  local       a radius r_m such that a state within r_m of c(tau_m) has no second minimizer;
 //  competitor  the same with the cells of runs[m]'s blocks left out (at least local).
 struct TubeRadii {
-  std::vector<double> local, competitor;
+  std::vector<Real> local, competitor;
   std::vector<CompetitorRuns> runs;
 };
 TubeRadii tube_radii(const TubeGrid& grid);
 
 struct Tube {
   // The grid sample of tau.
-  static std::size_t cell(const Projector& s, double tau) noexcept {
+  static std::size_t cell(const Projector& s, Real tau) noexcept {
     const int M = static_cast<int>(s.far_cost_.size());
-    const double T = s.trajectory_.duration();
+    const Real T = s.trajectory_.duration();
     if (s.trajectory_.periodic()) tau -= T * std::floor(tau * s.inverse_duration_);
     long k = static_cast<long>(tau * s.inverse_far_spacing_ + 0.5);  // tau >= 0 here
     if (s.trajectory_.periodic()) {
@@ -71,12 +74,12 @@ struct Tube {
 
   // The local tube's cost bound at tau: a warm answer there with a lower cost is the unique
   // minimizer.
-  static double far_cost_at(const Projector& s, double tau) noexcept {
+  static Real far_cost_at(const Projector& s, Real tau) noexcept {
     if (s.far_cost_.empty()) return kInf;
     return s.far_cost_[cell(s, tau)];
   }
   // The competitor tube's bound at tau (at least far_cost_at's).
-  static double competitor_cost_at(const Projector& s, double tau) noexcept {
+  static Real competitor_cost_at(const Projector& s, Real tau) noexcept {
     if (s.competitor_cost_.empty()) return kInf;
     return s.competitor_cost_[cell(s, tau)];
   }
@@ -91,7 +94,9 @@ struct Tube {
   // [a, b] (table times) around the answer r where no point costs less than r (a == b:
   // none): from r's curvature H and bounds on the speed, acceleration and third derivative
   // of the curve, without a knot or the yaw wrap inside.
-  static void window(const Projector& s, const Solve& r, double& a, double& b) noexcept;
+  static void window(const Projector& s, const Solve& r, Real& a, Real& b) noexcept;
 };
 
-}  // namespace manreg::projection
+}  // namespace projection
+}  // namespace MANREG_ABI
+}  // namespace manreg

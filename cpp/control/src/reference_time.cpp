@@ -4,8 +4,10 @@
 #include <cmath>
 
 #include "manreg/maneuver_model.hpp"
+#include "manreg/real.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 namespace {
 
@@ -28,11 +30,11 @@ Status status_of(ProjectionStatus s) noexcept {
   return Status::ok;
 }
 
-double clamp(double x, double lo, double hi) noexcept { return std::min(std::max(x, lo), hi); }
+Real clamp(Real x, Real lo, Real hi) noexcept { return std::min(std::max(x, lo), hi); }
 
 }  // namespace
 
-double ReferenceTime::rate() const noexcept {
+Real ReferenceTime::rate() const noexcept {
   if (rules_.source == TimeSource::time_stretch || rules_.source == TimeSource::update_law)
     return rate_;
   return step_dt_ > 0.0 ? step_dtau_ / step_dt_ : 1.0;
@@ -54,11 +56,11 @@ const char* to_string(TimeSource source) noexcept {
   return "";
 }
 
-ProjectorOptions with_branch_hysteresis(const ProjectorOptions& options, double branch_hysteresis,
+ProjectorOptions with_branch_hysteresis(const ProjectorOptions& options, Real branch_hysteresis,
                                         const LyapunovMetric& metric) noexcept {
   ProjectorOptions raised = options;
-  const double weight = metric.P_z.diagonal().head<3>().minCoeff();
-  const double cost = branch_hysteresis * branch_hysteresis * weight;
+  const Real weight = metric.P_z.diagonal().head<3>().minCoeff();
+  const Real cost = branch_hysteresis * branch_hysteresis * weight;
   raised.hysteresis_cost = std::max(raised.hysteresis_cost, cost);
   return raised;
 }
@@ -79,11 +81,11 @@ ReferenceTime::ReferenceTime(const Trajectory& trajectory, const ReferenceTimeRu
       duration_(path_->duration()),
       periodic_(path_->periodic()) {}
 
-double ReferenceTime::remaining_length(double tau) const noexcept {
+Real ReferenceTime::remaining_length(Real tau) const noexcept {
   return path_->remaining_length(tau);
 }
 
-void ReferenceTime::reset(double t_start) noexcept {
+void ReferenceTime::reset(Real t_start) noexcept {
   t_start_ = std::isfinite(t_start) ? t_start : 0.0;
   t_prev_ = t_start_;
   tau_prev_ = 0.0;
@@ -99,7 +101,7 @@ void ReferenceTime::set_source(TimeSource source) noexcept {
   rules_.source = source;
 }
 
-void ReferenceTime::project(const Projector& projector, double t, const Vec7& z, const Vec3& eta,
+void ReferenceTime::project(const Projector& projector, Real t, const Vec7& z, const Vec3& eta,
                             ProjectionResult& projection, Status& status) noexcept {
   Vec7 query = z;
   if (rules_.integral && rules_.project_with_integral)
@@ -109,7 +111,7 @@ void ReferenceTime::project(const Projector& projector, double t, const Vec7& z,
                      : projector.project_global(query, t - t_start_);
   // No rewind past max_rewind behind the furthest point reached (finite maneuvers).
   // (Past the end tau runs on with the clock; the floor stays below the end.)
-  const double floor = std::min(tau_reached_, duration_) - rules_.max_rewind;
+  const Real floor = std::min(tau_reached_, duration_) - rules_.max_rewind;
   if (warm_ && !periodic_ && projection.tau < floor) {
     const int evaluations = projection.evaluations;
     projection = projector.project_after(query, floor);
@@ -129,11 +131,11 @@ void ReferenceTime::project(const Projector& projector, double t, const Vec7& z,
   if (!warm_ || projection.tau > tau_reached_) tau_reached_ = projection.tau;
 }
 
-double ReferenceTime::stretch_rate(const Vec7& z) const noexcept {
+Real ReferenceTime::stretch_rate(const Vec7& z) const noexcept {
   // PX4 PositionSmoothing::_generateTrajectory: drone_to_trajectory = p_ref - p; each axis
   // group is stretched only while the reference leads the vehicle (dot with v_ref >= 0).
   const Vec3 d = prev_ref_.p - z.segment<3>(zi::p);
-  double s_xy = 1.0, s_z = 1.0;
+  Real s_xy = 1.0, s_z = 1.0;
   if (rules_.stretch_xy_error_max > 0.0 && d.head<2>().dot(prev_ref_.v.head<2>()) >= 0.0)
     s_xy = 1.0 - clamp(d.head<2>().norm() / rules_.stretch_xy_error_max, 0.0, 1.0);
   if (rules_.stretch_z_error_max > 0.0 && d[2] * prev_ref_.v[2] >= 0.0)
@@ -141,8 +143,8 @@ double ReferenceTime::stretch_rate(const Vec7& z) const noexcept {
   return std::min(s_xy, s_z);  // one path parameter: the slower axis group sets it
 }
 
-double ReferenceTime::update_rate(const Trajectory& trajectory, const Vec7& z, const Vec3& eta,
-                                  double tau) noexcept {
+Real ReferenceTime::update_rate(const Trajectory& trajectory, const Vec7& z, const Vec3& eta,
+                                Real tau) noexcept {
   // V = e^T P_z e (+ eta^T P_eta eta + 2 eta^T P_eta,z e), e = z - z_d(tau):
   // dV/dtau = -2 (P_z e + P_eta,z^T eta)^T z_d'(tau), z_d' = [v_d; a_d; yaw_rate_d],
   // at the clock's prediction of tau (z is measured now, not a step ago).
@@ -154,29 +156,29 @@ double ReferenceTime::update_rate(const Trajectory& trajectory, const Vec7& z, c
   dz << r.v, r.a, r.yaw_rate;
   Vec7 g = metric_->P_z * e;
   if (rules_.integral) g.noalias() += metric_->P_eta_z.transpose() * eta;
-  const double dV_dtau = -2.0 * g.dot(dz);
-  const double rate = 1.0 - rules_.update_gain * dV_dtau;
+  const Real dV_dtau = -2.0 * g.dot(dz);
+  const Real rate = 1.0 - rules_.update_gain * dV_dtau;
   return std::isfinite(rate) ? clamp(rate, 0.0, rules_.update_rate_max) : 0.0;
 }
 
-double ReferenceTime::next(const Projector& projector, double t, const Vec7& z, const Vec3& eta,
-                           FlatOutput& ref, ProjectionResult& projection, Status& status) noexcept {
+Real ReferenceTime::next(const Projector& projector, Real t, const Vec7& z, const Vec3& eta,
+                         FlatOutput& ref, ProjectionResult& projection, Status& status) noexcept {
   const Trajectory& trajectory = projector.trajectory();
   const TimeSource source = rules_.source;
-  double tau;
+  Real tau;
   switch (source) {
     case TimeSource::projection:
     case TimeSource::leash:
       project(projector, t, z, eta, projection, status);
       tau = projection.tau;
       if (source == TimeSource::leash) {
-        const double dt = warm_ && t > t_prev_ ? t - t_prev_ : 0.0;
+        const Real dt = warm_ && t > t_prev_ ? t - t_prev_ : 0.0;
         tau = std::min(warm_ ? tau_prev_ + dt : t - t_start_, projection.tau + rules_.leash_time);
       }
       break;
     case TimeSource::time_stretch:
     case TimeSource::update_law: {
-      const double dt = warm_ && t > t_prev_ ? t - t_prev_ : 0.0;
+      const Real dt = warm_ && t > t_prev_ ? t - t_prev_ : 0.0;
       rate_ = !warm_ ? 1.0
               : source == TimeSource::time_stretch
                   ? stretch_rate(z)
@@ -197,7 +199,7 @@ double ReferenceTime::next(const Projector& projector, double t, const Vec7& z, 
 
   // Past the end of a finite maneuver the reference is its end point at rest.
   const bool projected = source == TimeSource::projection;
-  const auto reference_at = [&](double s) {
+  const auto reference_at = [&](Real s) {
     const bool past_end =
         !periodic_ &&
         (s > duration_ || (projected && projection.status == ProjectionStatus::clamped_end));
@@ -205,7 +207,7 @@ double ReferenceTime::next(const Projector& projector, double t, const Vec7& z, 
   };
   reference_at(tau);
   if (projected && warm_ && (arrived_ || ref.v.norm() < rules_.rest_speed) && t > t_prev_) {
-    const double advanced = tau_prev_ + (t - t_prev_);
+    const Real advanced = tau_prev_ + (t - t_prev_);
     if (advanced > tau) {
       tau = advanced;
       reference_at(tau);
@@ -223,4 +225,5 @@ double ReferenceTime::next(const Projector& projector, double t, const Vec7& z, 
   return tau;
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

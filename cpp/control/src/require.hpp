@@ -22,8 +22,11 @@
 #include <type_traits>
 
 #include "manreg/config_error.hpp"
+#include "manreg/real.hpp"
 
-namespace manreg::detail {
+namespace manreg {
+inline namespace MANREG_ABI {
+namespace detail {
 
 struct Shortest {
   double x;
@@ -168,4 +171,6 @@ inline std::string shortest(double x) {
   return std::string(buf, format_number(buf, x, 0));
 }
 
-}  // namespace manreg::detail
+}  // namespace detail
+}  // namespace MANREG_ABI
+}  // namespace manreg

@@ -6,9 +6,11 @@
 #include <cmath>
 #include <string>
 
+#include "manreg/real.hpp"
 #include "trajectory_internal.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 using namespace trajectory_internal;
 
@@ -19,20 +21,26 @@ namespace {
 // bits, so k * high is exact, and the rest), then Taylor series on |r| <= pi/4, whose
 // truncation error (r^19 / 19!, r^18 / 18!) is below 1e-17. A third of glibc's sincos, which
 // is two thirds of a circle's evaluation.
-inline void sin_cos(double x, double& s, double& c) noexcept {
+inline void sin_cos(Real x, Real& s, Real& c) noexcept {
   if (!(std::abs(x) < 1e5)) {
     s = std::sin(x);
     c = std::cos(x);
     return;
   }
-  constexpr double kTwoOverPi = 0.63661977236758134308;
-  constexpr double kHalfPiHigh = 1.57079632673412561417e+00;  // pi/2 to 33 bits
-  constexpr double kHalfPiLow = 6.07710050650619224932e-11;   // pi/2 - kHalfPiHigh
-  const double k = std::nearbyint(x * kTwoOverPi);
-  const double r = (x - k * kHalfPiHigh) - k * kHalfPiLow;
-  const double r2 = r * r;
+  constexpr Real kTwoOverPi = 0.63661977236758134308;
+#if defined(MANREG_CONTROL_FLOAT)
+  // pi/2 to 8 bits: k * high is exact for |k| < 2^16 (|x| < 1e5) in float too.
+  constexpr Real kHalfPiHigh = 1.5703125f;
+  constexpr Real kHalfPiLow = 4.83826794896619231e-4f;  // pi/2 - kHalfPiHigh
+#else
+  constexpr Real kHalfPiHigh = 1.57079632673412561417e+00;  // pi/2 to 33 bits
+  constexpr Real kHalfPiLow = 6.07710050650619224932e-11;   // pi/2 - kHalfPiHigh
+#endif
+  const Real k = std::nearbyint(x * kTwoOverPi);
+  const Real r = (x - k * kHalfPiHigh) - k * kHalfPiLow;
+  const Real r2 = r * r;
   // 1/n! for the odd (sin) and even (cos) powers.
-  const double sp =
+  const Real sp =
       r +
       r * r2 *
           (-1.0 / 6 +
@@ -42,7 +50,7 @@ inline void sin_cos(double x, double& s, double& c) noexcept {
                                                   r2 * (1.0 / 6227020800.0 +
                                                         r2 * (-1.0 / 1307674368000.0 +
                                                               r2 * (1.0 / 355687428096000.0))))))));
-  const double cp =
+  const Real cp =
       1.0 +
       r2 * (-0.5 +
             r2 * (1.0 / 24 +
@@ -73,14 +81,13 @@ inline void sin_cos(double x, double& s, double& c) noexcept {
 
 // d[k] = k-th derivative of c + r [cos a, sin a, 0], a = phase + w tau.
 template <int Order>
-inline void circle_jet(const Vec3& c, double r, double w, double phase, double tau,
-                       Vec3* d) noexcept {
-  double cx, sx;
+inline void circle_jet(const Vec3& c, Real r, Real w, Real phase, Real tau, Vec3* d) noexcept {
+  Real cx, sx;
   sin_cos(phase + w * tau, sx, cx);
-  double scale = r;
+  Real scale = r;
   for (int k = 0; k <= Order; ++k) {
     d[k] = Vec3(scale * cx, scale * sx, 0.0);
-    const double t = cx;  // differentiating rotates by +90 degrees
+    const Real t = cx;  // differentiating rotates by +90 degrees
     cx = -sx;
     sx = t;
     scale *= w;
@@ -90,15 +97,14 @@ inline void circle_jet(const Vec3& c, double r, double w, double phase, double t
 
 // d[k] = k-th derivative of c + [ax sin(w tau), ay sin(2 w tau) / 2, 0].
 template <int Order>
-inline void lemniscate_jet(const Vec3& c, double ax, double ay, double w, double tau,
-                           Vec3* d) noexcept {
-  double s1, c1;
+inline void lemniscate_jet(const Vec3& c, Real ax, Real ay, Real w, Real tau, Vec3* d) noexcept {
+  Real s1, c1;
   sin_cos(w * tau, s1, c1);
-  double s2 = 2.0 * s1 * c1, c2 = c1 * c1 - s1 * s1;
-  double k1 = ax, k2 = 0.5 * ay;
+  Real s2 = 2.0 * s1 * c1, c2 = c1 * c1 - s1 * s1;
+  Real k1 = ax, k2 = 0.5 * ay;
   for (int k = 0; k <= Order; ++k) {
     d[k] = Vec3(k1 * s1, k2 * s2, 0.0);
-    double t = s1;  // d/dt sin(x) = cos(x): (s, c) -> (c, -s)
+    Real t = s1;  // d/dt sin(x) = cos(x): (s, c) -> (c, -s)
     s1 = c1;
     c1 = -t;
     t = s2;
@@ -113,13 +119,13 @@ inline void lemniscate_jet(const Vec3& c, double ax, double ay, double w, double
 // The largest |d^k/dt^k| of sum_i c[i] t^i over t in [0, T], k = 0..4, can be at most
 // sum_{i>=k} |c_i| i!/(i-k)! T^(i-k). Returns the largest of those bounds over k (inf when
 // it overflows) and the order k where it is reached.
-double channel_bound(const double* c, double T, int& order) {
-  double worst = 0.0;
+Real channel_bound(const Real* c, Real T, int& order) {
+  Real worst = 0.0;
   order = 0;
   for (int k = 0; k <= 4; ++k) {
-    double bound = 0.0;
+    Real bound = 0.0;
     for (int i = k; i < kC; ++i) {
-      double falling = 1.0;
+      Real falling = 1.0;
       for (int m = 0; m < k; ++m) falling *= (i - m);
       bound += std::abs(c[i]) * falling * std::pow(T, i - k);
     }
@@ -138,7 +144,7 @@ const char* kOrderNames[5] = {"value", "first derivative", "second derivative", 
 }  // namespace
 
 ConfigError trajectory_internal::piece_error(std::string_view where, std::string_view what,
-                                             const double* piece, double T) noexcept {
+                                             const Real* piece, Real T) noexcept {
   using detail::Shortest;
   if (!(T <= Trajectory::kMaxDuration)) {
     detail::Message m;
@@ -148,9 +154,9 @@ ConfigError trajectory_internal::piece_error(std::string_view where, std::string
   }
   for (int ch = 0; ch < kCh; ++ch) {
     int order = 0;
-    const double bound = channel_bound(piece + ch * kC, T, order);
+    const Real bound = channel_bound(piece + ch * kC, T, order);
     if (!(bound <= Trajectory::kMaxMagnitude)) {
-      double largest = 0.0;
+      Real largest = 0.0;
       for (int i = 0; i < kC; ++i) largest = std::max(largest, std::abs(piece[ch * kC + i]));
       detail::Message m;
       m << what << ", channel " << kChannelNames[ch] << ": its " << kOrderNames[order]
@@ -164,7 +170,7 @@ ConfigError trajectory_internal::piece_error(std::string_view where, std::string
 }
 
 void trajectory_internal::check_piece(const std::string& where, const std::string& what,
-                                      const double* piece, double T) {
+                                      const Real* piece, Real T) {
   detail::raise_if(piece_error(where, what, piece, T));
 }
 
@@ -181,7 +187,7 @@ ConfigError Trajectory::evaluable_error(std::string_view where) const noexcept {
     return error(where, "duration", duration_, m);
   }
   ConfigError e;
-  auto bounded = [&](const char* name, double value) {
+  auto bounded = [&](const char* name, Real value) {
     if (!e.ok() || value <= kMaxMagnitude) return;
     detail::Message m;
     m << name << " can reach " << Shortest{value} << ", beyond the bound "
@@ -189,7 +195,7 @@ ConfigError Trajectory::evaluable_error(std::string_view where) const noexcept {
     e = error(where, name, value, m);
   };
   bounded("|yaw|", std::abs(yaw_));
-  const double w = std::abs(rate_);
+  const Real w = std::abs(rate_);
   switch (kind_) {
     case Kind::circle:
       bounded("|position|", origin_.norm() + radius_);
@@ -218,7 +224,7 @@ ConfigError Trajectory::evaluable_error(std::string_view where) const noexcept {
 
 // ---------------------------------------------------------------- evaluation
 
-int Trajectory::find_piece(double tau) const noexcept {
+int Trajectory::find_piece(Real tau) const noexcept {
   // Pieces i covers [breaks_[i], breaks_[i+1]); the last one also holds its right end.
   const auto first = breaks_.begin() + 1;
   const auto last = breaks_.end() - 1;
@@ -228,7 +234,7 @@ int Trajectory::find_piece(double tau) const noexcept {
 // d[k] = k-th derivative of the position, k <= Order; y = yaw and its first two
 // derivatives; tau already mapped into [0, T]. One body for every jet order.
 template <int Order>
-inline void Trajectory::position_jet(double tau, Vec3* d, double* y) const noexcept {
+inline void Trajectory::position_jet(Real tau, Vec3* d, Real* y) const noexcept {
   y[0] = yaw_;
   y[1] = y[2] = 0.0;
   switch (kind_) {
@@ -246,9 +252,9 @@ inline void Trajectory::position_jet(double tau, Vec3* d, double* y) const noexc
     case Kind::piecewise_polynomial:
     default: {
       const int i = find_piece(tau);
-      const double local = tau - breaks_[i];
-      const double* c = coefficients_.data() + static_cast<std::size_t>(i) * kCh * kC;
-      double ch[Order + 1];
+      const Real local = tau - breaks_[i];
+      const Real* c = coefficients_.data() + static_cast<std::size_t>(i) * kCh * kC;
+      Real ch[Order + 1];
       for (int axis = 0; axis < 3; ++axis) {
         horner_jet<Order>(c + axis * kC, local, ch);
         for (int k = 0; k <= Order; ++k) d[k](axis) = ch[k];
@@ -259,9 +265,9 @@ inline void Trajectory::position_jet(double tau, Vec3* d, double* y) const noexc
   }
 }
 
-void Trajectory::evaluate_inside(double tau, FlatOutput& out) const noexcept {
+void Trajectory::evaluate_inside(Real tau, FlatOutput& out) const noexcept {
   Vec3 d[5];
-  double y[3];
+  Real y[3];
   position_jet<4>(tau, d, y);
   out.p = d[0];
   out.v = d[1];
@@ -277,7 +283,7 @@ namespace {
 
 // Maps tau into [0, T]. Returns false when a finite curve is outside it (hold at rest).
 // Non-finite tau maps to the start so that it never spreads NaN.
-inline bool map_tau(double& tau, double T, bool periodic) noexcept {
+inline bool map_tau(Real& tau, Real T, bool periodic) noexcept {
   if (std::isnan(tau)) {
     tau = 0.0;
     return true;
@@ -306,7 +312,7 @@ inline bool map_tau(double& tau, double T, bool periodic) noexcept {
 
 }  // namespace
 
-void Trajectory::evaluate(double tau, FlatOutput& out) const noexcept {
+void Trajectory::evaluate(Real tau, FlatOutput& out) const noexcept {
   const bool inside = map_tau(tau, duration_, periodic_);
   evaluate_inside(tau, out);
   if (!inside) {
@@ -319,10 +325,10 @@ void Trajectory::evaluate(double tau, FlatOutput& out) const noexcept {
   }
 }
 
-void Trajectory::evaluate_state(double tau, StateJet& out) const noexcept {
+void Trajectory::evaluate_state(Real tau, StateJet& out) const noexcept {
   const bool inside = map_tau(tau, duration_, periodic_);
   Vec3 d[4];
-  double y[3];
+  Real y[3];
   position_jet<3>(tau, d, y);
   if (!inside) {
     d[1] = d[2] = d[3] = Vec3::Zero();
@@ -339,13 +345,13 @@ void Trajectory::evaluate_state(double tau, StateJet& out) const noexcept {
   out.ddz(6) = y[2];
 }
 
-Vec7 Trajectory::state(double tau) const noexcept {
+Vec7 Trajectory::state(Real tau) const noexcept {
   StateJet jet;
   evaluate_state(tau, jet);
   return jet.z;
 }
 
-AttitudeCommand Trajectory::input(const VehicleParams& vehicle, double tau) const noexcept {
+AttitudeCommand Trajectory::input(const VehicleParams& vehicle, Real tau) const noexcept {
   StateJet jet;
   evaluate_state(tau, jet);
   AttitudeCommand u;
@@ -360,7 +366,7 @@ namespace {
 
 // The coefficients of p(s0 + s) in s from those of p(s), ascending powers: Horner's synthetic
 // division by (s - s0), repeated (c'_j = sum_{k >= j} c_k binom(k, j) s0^(k - j)).
-void shift_polynomial(const double* c, double s0, double* out) noexcept {
+void shift_polynomial(const Real* c, Real s0, Real* out) noexcept {
   for (int k = 0; k < kC; ++k) out[k] = c[k];
   for (int j = 0; j < kC - 1; ++j)
     for (int k = kC - 2; k >= j; --k) out[k] += s0 * out[k + 1];
@@ -368,7 +374,7 @@ void shift_polynomial(const double* c, double s0, double* out) noexcept {
 
 }  // namespace
 
-Trajectory Trajectory::starting_at(double tau0) const {
+Trajectory Trajectory::starting_at(Real tau0) const {
   const std::string where = "Trajectory::starting_at: tau0";
   detail::require(std::isfinite(tau0), where, tau0, "must be finite");
   if (!periodic_)
@@ -396,19 +402,20 @@ Trajectory Trajectory::starting_at(double tau0) const {
   }
   const int pieces = piece_count();
   int i = find_piece(tau0);
-  double s0 = tau0 - breaks_[i];
-  if (durations_[i] - s0 <= 1e-12 * std::max(1.0, durations_[i])) {  // on a break
+  Real s0 = tau0 - breaks_[i];
+  if (durations_[i] - s0 <=
+      by_scalar(1e-12, 1e-6f) * std::max<Real>(1.0, durations_[i])) {  // on a break
     i = (i + 1) % pieces;
     s0 = 0.0;
   }
   const auto piece = [this](int k) {
     return coefficients_.data() + static_cast<std::size_t>(k) * kCh * kC;
   };
-  std::vector<double> durations;
-  std::vector<double> coefficients;
-  const auto append = [&](int k, double duration, double shift) {
+  std::vector<Real> durations;
+  std::vector<Real> coefficients;
+  const auto append = [&](int k, Real duration, Real shift) {
     durations.push_back(duration);
-    double c[kCh * kC];
+    Real c[kCh * kC];
     for (int ch = 0; ch < kCh; ++ch) shift_polynomial(piece(k) + ch * kC, shift, c + ch * kC);
     coefficients.insert(coefficients.end(), c, c + kCh * kC);
   };
@@ -421,24 +428,23 @@ Trajectory Trajectory::starting_at(double tau0) const {
   return piecewise_polynomial(durations, coefficients, periodic_);
 }
 
-Vec3 Trajectory::body_rate(const VehicleParams& vehicle, double tau) const noexcept {
+Vec3 Trajectory::body_rate(const VehicleParams& vehicle, Real tau) const noexcept {
   FlatOutput f;
   evaluate(tau, f);
   const Vec3 F = vehicle.gravity * Vec3::UnitZ() - f.a;
   const AttitudeCommand u = input(vehicle, tau);
   if (!(F.z() > 0.0) || !F.allFinite()) return {0.0, 0.0, f.yaw_rate};
   const Mat3 R = rotation_from_rpy(u.roll, u.pitch, f.yaw);
-  const double norm = F.norm();
+  const Real norm = F.norm();
   const Vec3 b3 = F / norm;
   const Vec3 db3 = -(f.j - b3 * b3.dot(f.j)) / norm;
-  const double wx = -R.col(1).dot(db3);
-  const double wy = R.col(0).dot(db3);
-  const double wz = (std::cos(u.pitch) * f.yaw_rate - std::sin(u.roll) * wy) / std::cos(u.roll);
+  const Real wx = -R.col(1).dot(db3);
+  const Real wy = R.col(0).dot(db3);
+  const Real wz = (std::cos(u.pitch) * f.yaw_rate - std::sin(u.roll) * wy) / std::cos(u.roll);
   return {wx, wy, wz};
 }
 
-RigidBodyState Trajectory::rigid_body_state(const VehicleParams& vehicle,
-                                            double tau) const noexcept {
+RigidBodyState Trajectory::rigid_body_state(const VehicleParams& vehicle, Real tau) const noexcept {
   const Vec7 z = state(tau);
   const AttitudeCommand u = input(vehicle, tau);
   RigidBodyState x;
@@ -449,4 +455,5 @@ RigidBodyState Trajectory::rigid_body_state(const VehicleParams& vehicle,
   return x;
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

@@ -13,9 +13,11 @@
 #include <string>
 #include <vector>
 
+#include "manreg/real.hpp"
 #include "trajectory_internal.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 using namespace trajectory_internal;
 
@@ -26,21 +28,21 @@ namespace {
 // Bytes: a Crazyswarm file of a million pieces (a few hundred times the largest known) fits.
 constexpr std::uintmax_t kMaxCsvBytes = std::uintmax_t{256} << 20;
 
-void require_gap(const std::string& w, double max_gap) {
+void require_gap(const std::string& w, Real max_gap) {
   if (std::isnan(max_gap) || max_gap < 0.0)
     fail(w, "max_gap = " + num(max_gap) + ": must be >= 0 (inf: no check)");
 }
 
 Trajectory parse_crazyswarm(const std::string& text, const std::string& source, const Vec3& offset,
-                            double max_gap, const std::string& w) {
+                            Real max_gap, const std::string& w) {
   auto where = [&](int line) { return source + ":" + std::to_string(line); };
-  std::vector<double> durations;
-  std::vector<double> coefficients;
+  std::vector<Real> durations;
+  std::vector<Real> coefficients;
   std::istringstream in(text);
   std::string line;
   int line_number = 0;
   bool header_seen = false;
-  std::vector<double> row;
+  std::vector<Real> row;
   row.reserve(40);
   std::vector<int> piece_lines;
   while (std::getline(in, line)) {
@@ -69,7 +71,7 @@ Trajectory parse_crazyswarm(const std::string& text, const std::string& source, 
     bool numeric = true;
     std::string bad;
     for (const std::string& f : fields) {
-      double x = 0.0;
+      Real x = 0.0;
       const char* first = f.data();
       const char* last = f.data() + f.size();
       if (!f.empty() && *first == '+') ++first;
@@ -103,7 +105,7 @@ Trajectory parse_crazyswarm(const std::string& text, const std::string& source, 
     const std::size_t base = coefficients.size();
     coefficients.resize(base + kCh * kC, 0.0);
     // z-up (x forward, y left, z up) to NED: x, -y, -z, -yaw.
-    const double sign[4] = {1.0, -1.0, -1.0, -1.0};
+    const Real sign[4] = {1.0, -1.0, -1.0, -1.0};
     for (int ch = 0; ch < 4; ++ch)
       for (int k = 0; k < 8; ++k) coefficients[base + ch * kC + k] = sign[ch] * row[1 + ch * 8 + k];
     for (int ch = 0; ch < 3; ++ch) coefficients[base + ch * kC] += offset(ch);
@@ -115,13 +117,13 @@ Trajectory parse_crazyswarm(const std::string& text, const std::string& source, 
   for (std::size_t i = 0; i + 1 < durations.size(); ++i) {
     Vec3 end, start;
     for (int ch = 0; ch < 3; ++ch) {
-      const double* c = coefficients.data() + i * kCh * kC + ch * kC;
-      double x = 0.0;
+      const Real* c = coefficients.data() + i * kCh * kC + ch * kC;
+      Real x = 0.0;
       for (int k = kC - 1; k >= 0; --k) x = x * durations[i] + c[k];
       end(ch) = x;
       start(ch) = coefficients[(i + 1) * kCh * kC + ch * kC];
     }
-    const double gap = (start - end).norm();
+    const Real gap = (start - end).norm();
     if (gap > max_gap) {
       std::ostringstream g;
       g.precision(3);
@@ -138,7 +140,7 @@ Trajectory parse_crazyswarm(const std::string& text, const std::string& source, 
 }  // namespace
 
 Trajectory Trajectory::from_crazyswarm_csv(const std::string& path, const Vec3& offset_ned,
-                                           double max_gap) {
+                                           Real max_gap) {
   require_finite("from_crazyswarm_csv", "offset_ned", offset_ned);
   require_gap("from_crazyswarm_csv", max_gap);
   const std::string w = "from_crazyswarm_csv";
@@ -164,7 +166,7 @@ Trajectory Trajectory::from_crazyswarm_csv(const std::string& path, const Vec3& 
 }
 
 Trajectory Trajectory::from_crazyswarm_text(const std::string& text, const Vec3& offset_ned,
-                                            double max_gap) {
+                                            Real max_gap) {
   require_finite("from_crazyswarm_text", "offset_ned", offset_ned);
   require_gap("from_crazyswarm_text", max_gap);
   return parse_crazyswarm(text, "<text>", offset_ned, max_gap, "from_crazyswarm_text");
@@ -179,31 +181,31 @@ constexpr int kSplineDegree = 5;
 // Nonzero B-spline basis functions of degree p on interval `span` (knots[span] <= x <
 // knots[span+1]) and their derivatives up to n: ders[k][j] is the k-th derivative of
 // B_{span-p+j}. The NURBS Book, algorithm A2.3.
-void basis_derivatives(const std::vector<double>& knots, int span, double x, int n,
-                       double ders[kSplineDegree + 1][kSplineDegree + 1]) {
+void basis_derivatives(const std::vector<Real>& knots, int span, Real x, int n,
+                       Real ders[kSplineDegree + 1][kSplineDegree + 1]) {
   constexpr int p = kSplineDegree;
-  double ndu[p + 1][p + 1];
-  double left[p + 1], right[p + 1];
+  Real ndu[p + 1][p + 1];
+  Real left[p + 1], right[p + 1];
   ndu[0][0] = 1.0;
   for (int j = 1; j <= p; ++j) {
     left[j] = x - knots[span + 1 - j];
     right[j] = knots[span + j] - x;
-    double saved = 0.0;
+    Real saved = 0.0;
     for (int r = 0; r < j; ++r) {
       ndu[j][r] = right[r + 1] + left[j - r];
-      const double temp = ndu[r][j - 1] / ndu[j][r];
+      const Real temp = ndu[r][j - 1] / ndu[j][r];
       ndu[r][j] = saved + right[r + 1] * temp;
       saved = left[j - r] * temp;
     }
     ndu[j][j] = saved;
   }
   for (int j = 0; j <= p; ++j) ders[0][j] = ndu[j][p];
-  double a[2][p + 1];
+  Real a[2][p + 1];
   for (int r = 0; r <= p; ++r) {
     int s1 = 0, s2 = 1;
     a[0][0] = 1.0;
     for (int k = 1; k <= n; ++k) {
-      double d = 0.0;
+      Real d = 0.0;
       const int rk = r - k, pk = p - k;
       if (r >= k) {
         a[s2][0] = a[s1][0] / ndu[pk + 1][rk];
@@ -223,7 +225,7 @@ void basis_derivatives(const std::vector<double>& knots, int span, double x, int
       std::swap(s1, s2);
     }
   }
-  double factor = p;
+  Real factor = p;
   for (int k = 1; k <= n; ++k) {
     for (int j = 0; j <= p; ++j) ders[k][j] *= factor;
     factor *= (p - k);
@@ -233,7 +235,7 @@ void basis_derivatives(const std::vector<double>& knots, int span, double x, int
 }
 
 // The span index for x in [knots[p], knots[m - p - 1]]; the last span holds the right end.
-int find_span(const std::vector<double>& knots, int n_basis, double x) {
+int find_span(const std::vector<Real>& knots, int n_basis, Real x) {
   constexpr int p = kSplineDegree;
   if (x >= knots[n_basis]) return n_basis - 1;
   const auto it = std::upper_bound(knots.begin() + p, knots.begin() + n_basis + 1, x);
@@ -242,9 +244,9 @@ int find_span(const std::vector<double>& knots, int n_basis, double x) {
 
 }  // namespace
 
-Trajectory Trajectory::from_samples(const std::vector<double>& times,
+Trajectory Trajectory::from_samples(const std::vector<Real>& times,
                                     const std::vector<Vec3>& positions,
-                                    const std::vector<double>& yaw) {
+                                    const std::vector<Real>& yaw) {
   const std::string w = "from_samples";
   constexpr int p = kSplineDegree;
   const int n = static_cast<int>(times.size());
@@ -267,11 +269,11 @@ Trajectory Trajectory::from_samples(const std::vector<double>& times,
       fail(w, "yaw[" + std::to_string(i) + "] must be finite, got " + num(yaw[i]));
   }
   // Local time from the first sample keeps the numbers well scaled.
-  std::vector<double> t(n);
+  std::vector<Real> t(n);
   for (int i = 0; i < n; ++i) t[i] = times[i] - times[0];
 
   // Not-a-knot (odd degree): interior knots at the samples except the two next to each end.
-  std::vector<double> knots;
+  std::vector<Real> knots;
   knots.reserve(n + p + 1);
   for (int i = 0; i <= p; ++i) knots.push_back(t[0]);
   for (int i = (p + 1) / 2; i <= n - 1 - (p + 1) / 2; ++i) knots.push_back(t[i]);
@@ -279,45 +281,45 @@ Trajectory Trajectory::from_samples(const std::vector<double>& times,
   // knots.size() == n + p + 1: n basis functions.
 
   // Interpolation matrix B_j(t_i): at most p + 1 nonzeros per row, banded.
-  std::vector<Eigen::Triplet<double>> entries;
+  std::vector<Eigen::Triplet<Real>> entries;
   entries.reserve(static_cast<std::size_t>(n) * (p + 1));
-  double ders[p + 1][p + 1];
+  Real ders[p + 1][p + 1];
   for (int i = 0; i < n; ++i) {
     const int span = find_span(knots, n, t[i]);
     basis_derivatives(knots, span, t[i], 0, ders);
     for (int j = 0; j <= p; ++j)
       if (ders[0][j] != 0.0) entries.emplace_back(i, span - p + j, ders[0][j]);
   }
-  Eigen::SparseMatrix<double> B(n, n);
+  Eigen::SparseMatrix<Real> B(n, n);
   B.setFromTriplets(entries.begin(), entries.end());
   B.makeCompressed();
-  Eigen::SparseLU<Eigen::SparseMatrix<double>> lu;
+  Eigen::SparseLU<Eigen::SparseMatrix<Real>> lu;
   lu.compute(B);
   if (lu.info() != Eigen::Success) fail(w, "the interpolation system is singular");
 
   // Right-hand sides: x, y, z and unwrapped yaw.
-  Eigen::MatrixXd rhs(n, kCh);
-  double unwrapped = yaw.empty() ? 0.0 : yaw[0];
+  Eigen::Matrix<Real, Eigen::Dynamic, Eigen::Dynamic> rhs(n, kCh);
+  Real unwrapped = yaw.empty() ? 0.0 : yaw[0];
   for (int i = 0; i < n; ++i) {
     rhs.block<1, 3>(i, 0) = positions[i].transpose();
     if (!yaw.empty() && i > 0) unwrapped += wrap_angle(yaw[i] - yaw[i - 1]);
     rhs(i, 3) = unwrapped;
   }
-  const Eigen::MatrixXd control = lu.solve(rhs);
+  const Eigen::Matrix<Real, Eigen::Dynamic, Eigen::Dynamic> control = lu.solve(rhs);
   if (lu.info() != Eigen::Success || !control.allFinite())
     fail(w, "the interpolation system could not be solved (samples too unevenly spaced?)");
 
   // Each knot interval becomes a piece: Taylor coefficients at its left end.
   PieceList list;
   for (int span = p; span < n; ++span) {
-    const double a = knots[span], b = knots[span + 1];
+    const Real a = knots[span], b = knots[span + 1];
     if (!(b > a)) continue;
     basis_derivatives(knots, span, a, p, ders);
-    double* piece = list.add(b - a);
-    double factorial = 1.0;
+    Real* piece = list.add(b - a);
+    Real factorial = 1.0;
     for (int k = 0; k <= p; ++k) {
       for (int ch = 0; ch < kCh; ++ch) {
-        double d = 0.0;
+        Real d = 0.0;
         for (int j = 0; j <= p; ++j) d += ders[k][j] * control(span - p + j, ch);
         piece[ch * kC + k] = d / factorial;
       }
@@ -327,4 +329,5 @@ Trajectory Trajectory::from_samples(const std::vector<double>& times,
   return piecewise_polynomial(list.durations, list.coefficients, false);
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

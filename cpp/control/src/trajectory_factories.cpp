@@ -9,9 +9,11 @@
 #include <string>
 #include <vector>
 
+#include "manreg/real.hpp"
 #include "trajectory_internal.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 using namespace trajectory_internal;
 
@@ -19,41 +21,41 @@ namespace {
 
 // The coefficients of the degree-9 polynomial on [0, T] with the given p..s at both ends
 // (per channel, end[k] = k-th derivative).
-void hermite9(double T, const double* start, const double* end, double* c) {
+void hermite9(Real T, const Real* start, const Real* end, Real* c) {
   // Normalized time x = t / T: q^(k) = T^k p^(k).
-  double q0[5], q1[5];
-  double Tk = 1.0;
+  Real q0[5], q1[5];
+  Real Tk = 1.0;
   for (int k = 0; k < 5; ++k) {
     q0[k] = start[k] * Tk;
     q1[k] = end[k] * Tk;
     Tk *= T;
   }
-  double b[10];
-  double factorial = 1.0;
+  Real b[10];
+  Real factorial = 1.0;
   for (int k = 0; k < 5; ++k) {
     b[k] = q0[k] / factorial;
     factorial *= (k + 1);
   }
   // Rows: k-th derivative at x = 1 of sum_i b_i x^i, unknowns b5..b9.
-  Eigen::Matrix<double, 5, 5> A;
-  Eigen::Matrix<double, 5, 1> rhs;
+  Eigen::Matrix<Real, 5, 5> A;
+  Eigen::Matrix<Real, 5, 1> rhs;
   for (int k = 0; k < 5; ++k) {
-    double known = 0.0;
+    Real known = 0.0;
     for (int i = k; i < 5; ++i) {
-      double f = 1.0;
+      Real f = 1.0;
       for (int m = 0; m < k; ++m) f *= (i - m);
       known += b[i] * f;
     }
     rhs(k) = q1[k] - known;
     for (int i = 5; i < 10; ++i) {
-      double f = 1.0;
+      Real f = 1.0;
       for (int m = 0; m < k; ++m) f *= (i - m);
       A(k, i - 5) = f;
     }
   }
-  const Eigen::Matrix<double, 5, 1> hi = A.fullPivLu().solve(rhs);
+  const Eigen::Matrix<Real, 5, 1> hi = A.fullPivLu().solve(rhs);
   for (int i = 5; i < 10; ++i) b[i] = hi(i - 5);
-  double Ti = 1.0;
+  Real Ti = 1.0;
   for (int i = 0; i < 10; ++i) {
     c[i] = b[i] / Ti;
     Ti *= T;
@@ -61,11 +63,11 @@ void hermite9(double T, const double* start, const double* end, double* c) {
 }
 
 // A 3-D Hermite piece: p, v, a, j, s at both ends, constant yaw.
-void add_hermite_piece(PieceList& list, double T, const Vec3 (&start)[5], const Vec3 (&end)[5],
-                       double yaw) {
-  double* piece = list.add(T);
+void add_hermite_piece(PieceList& list, Real T, const Vec3 (&start)[5], const Vec3 (&end)[5],
+                       Real yaw) {
+  Real* piece = list.add(T);
   for (int ch = 0; ch < 3; ++ch) {
-    double s[5], e[5];
+    Real s[5], e[5];
     for (int k = 0; k < 5; ++k) {
       s[k] = start[k](ch);
       e[k] = end[k](ch);
@@ -76,26 +78,25 @@ void add_hermite_piece(PieceList& list, double T, const Vec3 (&start)[5], const 
 }
 
 // Path length of a planar piece over [0, T] (composite Simpson on the speed, smooth).
-double piece_length(const double* piece, double T) {
+Real piece_length(const Real* piece, Real T) {
   constexpr int n = 256;
-  double sum = 0.0;
+  Real sum = 0.0;
   for (int i = 0; i <= n; ++i) {
-    const double t = T * i / n;
+    const Real t = T * i / n;
     Vec3 v;
     for (int ch = 0; ch < 3; ++ch) {
-      double d[2];
+      Real d[2];
       horner_jet<1>(piece + ch * kC, t, d);
       v(ch) = d[1];
     }
-    const double w = (i == 0 || i == n) ? 1.0 : (i % 2 ? 4.0 : 2.0);
+    const Real w = (i == 0 || i == n) ? 1.0 : (i % 2 ? 4.0 : 2.0);
     sum += w * v.norm();
   }
   return sum * T / (3.0 * n);
 }
 
-void add_straight_piece(PieceList& list, const Vec3& from, const Vec3& velocity, double T,
-                        double yaw) {
-  double* piece = list.add(T);
+void add_straight_piece(PieceList& list, const Vec3& from, const Vec3& velocity, Real T, Real yaw) {
+  Real* piece = list.add(T);
   for (int ch = 0; ch < 3; ++ch) {
     piece[ch * kC] = from(ch);
     piece[ch * kC + 1] = velocity(ch);
@@ -107,8 +108,8 @@ void add_straight_piece(PieceList& list, const Vec3& from, const Vec3& velocity,
 
 // ---------------------------------------------------------------- analytic factories
 
-Trajectory Trajectory::circle(const Vec3& center, double radius, double speed, double yaw,
-                              double phase, int direction) {
+Trajectory Trajectory::circle(const Vec3& center, Real radius, Real speed, Real yaw, Real phase,
+                              int direction) {
   const std::string w = "circle";
   require_finite(w, "center", center);
   require_positive(w, "radius", radius);
@@ -130,13 +131,13 @@ Trajectory Trajectory::circle(const Vec3& center, double radius, double speed, d
   return t;
 }
 
-Trajectory Trajectory::line(const Vec3& start, const Vec3& end, double speed, double yaw) {
+Trajectory Trajectory::line(const Vec3& start, const Vec3& end, Real speed, Real yaw) {
   const std::string w = "line";
   require_finite(w, "start", start);
   require_finite(w, "end", end);
   require_positive(w, "speed", speed);
   require_finite(w, "yaw", yaw);
-  const double length = (end - start).norm();
+  const Real length = (end - start).norm();
   if (!(length > 0.0) || !std::isfinite(length))
     fail(w, "end must differ from start (length " + num(length) + ")");
   Trajectory t;
@@ -151,20 +152,20 @@ Trajectory Trajectory::line(const Vec3& start, const Vec3& end, double speed, do
   return t;
 }
 
-Trajectory Trajectory::hover(const Vec3& point, double yaw, double duration) {
+Trajectory Trajectory::hover(const Vec3& point, Real yaw, Real duration) {
   const std::string w = "hover";
   require_finite(w, "point", point);
   require_finite(w, "yaw", yaw);
   if (!(duration > 0.0)) fail(w, "duration must be positive (inf: periodic), got " + num(duration));
   const bool periodic = std::isinf(duration);
-  std::vector<double> coefficients(kCh * kC, 0.0);
+  std::vector<Real> coefficients(kCh * kC, 0.0);
   for (int c = 0; c < 3; ++c) coefficients[c * kC] = point[c];
   coefficients[3 * kC] = yaw;
-  return piecewise_polynomial({periodic ? 1.0 : duration}, coefficients, periodic);
+  return piecewise_polynomial({periodic ? Real(1) : duration}, coefficients, periodic);
 }
 
-Trajectory Trajectory::lemniscate(const Vec3& center, double half_length_x, double half_width_y,
-                                  double period, double yaw) {
+Trajectory Trajectory::lemniscate(const Vec3& center, Real half_length_x, Real half_width_y,
+                                  Real period, Real yaw) {
   const std::string w = "lemniscate";
   require_finite(w, "center", center);
   require_positive(w, "half_length_x", half_length_x);
@@ -186,9 +187,8 @@ Trajectory Trajectory::lemniscate(const Vec3& center, double half_length_x, doub
 
 // ---------------------------------------------------------------- piecewise polynomials
 
-Trajectory Trajectory::piecewise_polynomial(const std::vector<double>& durations,
-                                            const std::vector<double>& coefficients,
-                                            bool periodic) {
+Trajectory Trajectory::piecewise_polynomial(const std::vector<Real>& durations,
+                                            const std::vector<Real>& coefficients, bool periodic) {
   ConfigError e;
   std::optional<Trajectory> t = try_piecewise_polynomial(durations, coefficients, periodic, e);
   detail::raise_if(e);
@@ -196,7 +196,7 @@ Trajectory Trajectory::piecewise_polynomial(const std::vector<double>& durations
 }
 
 std::optional<Trajectory> Trajectory::try_piecewise_polynomial(
-    const std::vector<double>& durations, const std::vector<double>& coefficients, bool periodic,
+    const std::vector<Real>& durations, const std::vector<Real>& coefficients, bool periodic,
     ConfigError& e) {
   using detail::Shortest;
   const std::string_view w = "piecewise_polynomial";
@@ -216,7 +216,7 @@ std::optional<Trajectory> Trajectory::try_piecewise_polynomial(
   if (coefficients.size() != expected) {
     m << "coefficients must have " << expected << " entries (" << durations.size()
       << " pieces x 4 channels x 10 powers), got " << coefficients.size();
-    e = error(w, "coefficients", static_cast<double>(coefficients.size()), m);
+    e = error(w, "coefficients", static_cast<Real>(coefficients.size()), m);
     return std::nullopt;
   }
   for (std::size_t i = 0; i < coefficients.size(); ++i)
@@ -251,8 +251,8 @@ std::optional<Trajectory> Trajectory::try_piecewise_polynomial(
     const Vec3 ends[3][2] = {{first.p, last.p}, {first.v, last.v}, {first.a, last.a}};
     const char* names[3] = {"position", "velocity", "acceleration"};
     for (int k = 0; k < 3; ++k) {
-      const double scale = 1.0 + std::max(ends[k][0].norm(), ends[k][1].norm());
-      const double gap = (ends[k][0] - ends[k][1]).norm();
+      const Real scale = 1.0 + std::max(ends[k][0].norm(), ends[k][1].norm());
+      const Real gap = (ends[k][0] - ends[k][1]).norm();
       if (!(gap <= 1e-4 * scale)) {
         m << "periodic curve does not close: " << names[k] << " jumps by " << Shortest{gap}
           << " across the wrap";
@@ -260,8 +260,8 @@ std::optional<Trajectory> Trajectory::try_piecewise_polynomial(
         return std::nullopt;
       }
     }
-    const double yaw_gap = std::abs(wrap_angle(last.yaw - first.yaw));
-    const double rate_gap = std::abs(last.yaw_rate - first.yaw_rate);
+    const Real yaw_gap = std::abs(wrap_angle(last.yaw - first.yaw));
+    const Real rate_gap = std::abs(last.yaw_rate - first.yaw_rate);
     if (!(yaw_gap <= 1e-4) || !(rate_gap <= 1e-4 * (1.0 + std::abs(first.yaw_rate)))) {
       m << "periodic curve does not close: yaw jumps by " << Shortest{yaw_gap}
         << " rad, yaw rate by " << Shortest{rate_gap} << " rad/s across the wrap";
@@ -274,14 +274,14 @@ std::optional<Trajectory> Trajectory::try_piecewise_polynomial(
 
 // ---------------------------------------------------------------- turn
 
-Trajectory Trajectory::turn(const Vec3& start, double heading, double turn_angle, double speed,
-                            double leg_in, double leg_out, double corner_radius, double ramp_time,
-                            double yaw) {
+Trajectory Trajectory::turn(const Vec3& start, Real heading, Real turn_angle, Real speed,
+                            Real leg_in, Real leg_out, Real corner_radius, Real ramp_time,
+                            Real yaw) {
   const std::string w = "turn";
   require_finite(w, "start", start);
   require_finite(w, "heading", heading);
   require_finite(w, "turn_angle", turn_angle);
-  const double angle = std::abs(turn_angle);
+  const Real angle = std::abs(turn_angle);
   if (!(angle > 1e-9 && angle < kPi - 1e-6))
     fail(w, "turn_angle must satisfy 0 < |turn_angle| < pi, got " + num(turn_angle));
   require_positive(w, "speed", speed);
@@ -294,11 +294,11 @@ Trajectory Trajectory::turn(const Vec3& start, double heading, double turn_angle
   // NED: heading 0 = north (+x), pi/2 = east (+y); a positive turn goes clockwise from above.
   const Vec3 d1(std::cos(heading), std::sin(heading), 0.0);
   const Vec3 d2(std::cos(heading + turn_angle), std::sin(heading + turn_angle), 0.0);
-  const double ramp_length = 0.5 * speed * ramp_time;        // symmetric speed ramp
-  const double cut = corner_radius * std::tan(0.5 * angle);  // vertex to corner ends
-  const double straight_in = leg_in - ramp_length - cut;
-  const double straight_out = leg_out - ramp_length - cut;
-  const double tol = 1e-9 * (1.0 + leg_in + leg_out);
+  const Real ramp_length = 0.5 * speed * ramp_time;        // symmetric speed ramp
+  const Real cut = corner_radius * std::tan(0.5 * angle);  // vertex to corner ends
+  const Real straight_in = leg_in - ramp_length - cut;
+  const Real straight_out = leg_out - ramp_length - cut;
+  const Real tol = by_scalar(1e-9, 1e-5f) * (1.0 + leg_in + leg_out);
   if (straight_in < -tol)
     fail(w, "leg_in = " + num(leg_in) + " is shorter than the ramp (" + num(ramp_length) +
                 ") plus the corner cut (" + num(cut) + ")");
@@ -325,14 +325,14 @@ Trajectory Trajectory::turn(const Vec3& start, double heading, double turn_angle
   const Vec3 corner_out = vertex + cut * d2;
   const Vec3 corner_start[5] = {corner_in, speed * d1, zero, zero, zero};
   const Vec3 corner_end[5] = {corner_out, speed * d2, zero, zero, zero};
-  double corner_time = corner_radius * angle / speed;
+  Real corner_time = corner_radius * angle / speed;
   {
     PieceList trial;
     for (int iteration = 0; iteration < 60; ++iteration) {
       trial = PieceList{};
       add_hermite_piece(trial, corner_time, corner_start, corner_end, yaw);
-      const double next = piece_length(trial.coefficients.data(), corner_time) / speed;
-      const bool converged = std::abs(next - corner_time) <= 1e-13 * corner_time;
+      const Real next = piece_length(trial.coefficients.data(), corner_time) / speed;
+      const bool converged = std::abs(next - corner_time) <= by_scalar(1e-13, 1e-6f) * corner_time;
       corner_time = next;  // contraction: the length grows slowly with the duration
       if (converged) break;
     }
@@ -348,4 +348,5 @@ Trajectory Trajectory::turn(const Vec3& start, double heading, double turn_angle
   return piecewise_polynomial(list.durations, list.coefficients, false);
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

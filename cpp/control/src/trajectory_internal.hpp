@@ -8,27 +8,30 @@
 #include <string_view>
 #include <vector>
 
+#include "manreg/real.hpp"
 #include "manreg/trajectory.hpp"
 #include "require.hpp"
 
-namespace manreg::trajectory_internal {
+namespace manreg {
+inline namespace MANREG_ABI {
+namespace trajectory_internal {
 
 constexpr int kC = Trajectory::kCoefficients;
 constexpr int kCh = Trajectory::kChannels;
 
 // The trajectory checks (require.hpp) say "Trajectory::<where>: <what>", numbers in their
 // shortest form (1e+200, not 9.9999999999999997e+199).
-inline std::string num(double x) { return detail::shortest(x); }
+inline std::string num(Real x) { return detail::shortest(x); }
 
 [[noreturn]] inline void fail(const std::string& where, const std::string& what) {
   detail::fail("Trajectory::", where, ": ", what);
 }
 
-inline void require_finite(const std::string& where, const char* name, double x) {
+inline void require_finite(const std::string& where, const char* name, Real x) {
   if (!std::isfinite(x)) fail(where, std::string(name) + " must be finite, got " + num(x));
 }
 
-inline void require_positive(const std::string& where, const char* name, double x) {
+inline void require_positive(const std::string& where, const char* name, Real x) {
   if (!(std::isfinite(x) && x > 0.0))
     fail(where, std::string(name) + " must be positive and finite, got " + num(x));
 }
@@ -44,28 +47,28 @@ inline void require_finite(const std::string& where, const char* name, const Vec
 // acc then lives in registers (at -O2 without the pragmas it stays on the stack, and each
 // step waits on a store-to-load forward).
 template <int Order>
-inline void horner_jet(const double* c, double t, double* d) noexcept {
-  double acc[Order + 1] = {};
+inline void horner_jet(const Real* c, Real t, Real* d) noexcept {
+  Real acc[Order + 1] = {};
 #pragma GCC unroll 16
   for (int i = kC - 1; i >= 0; --i) {
 #pragma GCC unroll 8
     for (int k = Order; k >= 1; --k) acc[k] = acc[k] * t + acc[k - 1];
     acc[0] = acc[0] * t + c[i];
   }
-  double factorial = 1.0;
+  Real factorial = 1.0;
 #pragma GCC unroll 8
   for (int k = 0; k <= Order; ++k) {
     d[k] = acc[k] * factorial;
-    factorial *= static_cast<double>(k + 1);
+    factorial *= static_cast<Real>(k + 1);
   }
 }
 
 // Builder for piecewise polynomials: appends pieces in order.
 struct PieceList {
-  std::vector<double> durations;
-  std::vector<double> coefficients;
+  std::vector<Real> durations;
+  std::vector<Real> coefficients;
 
-  double* add(double duration) {
+  Real* add(Real duration) {
     durations.push_back(duration);
     coefficients.resize(coefficients.size() + kCh * kC, 0.0);
     return coefficients.data() + coefficients.size() - kCh * kC;
@@ -73,7 +76,7 @@ struct PieceList {
 };
 
 // The ConfigError "Trajectory::<where>: <text>" naming `field` and its value.
-inline ConfigError error(std::string_view where, std::string_view field, double value,
+inline ConfigError error(std::string_view where, std::string_view field, Real value,
                          const detail::Message& text) noexcept {
   detail::Message m;
   m << "Trajectory::" << where << ": " << text.view();
@@ -82,8 +85,10 @@ inline ConfigError error(std::string_view where, std::string_view field, double 
 
 // One polynomial piece: its duration within the bounds and each channel's jet within
 // kMaxMagnitude. `what` names the piece in the message ("piece 3", "file.csv:7").
-ConfigError piece_error(std::string_view where, std::string_view what, const double* piece,
-                        double T) noexcept;
-void check_piece(const std::string& where, const std::string& what, const double* piece, double T);
+ConfigError piece_error(std::string_view where, std::string_view what, const Real* piece,
+                        Real T) noexcept;
+void check_piece(const std::string& where, const std::string& what, const Real* piece, Real T);
 
-}  // namespace manreg::trajectory_internal
+}  // namespace trajectory_internal
+}  // namespace MANREG_ABI
+}  // namespace manreg

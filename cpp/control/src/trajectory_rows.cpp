@@ -4,17 +4,19 @@
 #include <optional>
 #include <vector>
 
+#include "manreg/real.hpp"
 #include "manreg/trajectory.hpp"
 #include "trajectory_internal.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 using namespace trajectory_internal;
 
 std::optional<Trajectory> Trajectory::try_from_crazyswarm_rows(const double* rows,
                                                                std::size_t row_count,
-                                                               const Vec3& offset_ned,
-                                                               double max_gap, ConfigError& e) {
+                                                               const Vec3& offset_ned, Real max_gap,
+                                                               ConfigError& e) {
   using detail::Digits;
   constexpr int kRow = kCrazyswarmRow;
   detail::Message m;
@@ -38,13 +40,13 @@ std::optional<Trajectory> Trajectory::try_from_crazyswarm_rows(const double* row
     e = detail::error("max_gap", max_gap, "must be non-negative");
     return std::nullopt;
   }
-  std::vector<double> durations(row_count);
-  std::vector<double> coefficients(row_count * kCh * kC, 0.0);
-  const double sign[kCh] = {1.0, -1.0, -1.0, -1.0};  // z-up to NED: x, -y, -z, -yaw
+  std::vector<Real> durations(row_count);
+  std::vector<Real> coefficients(row_count * kCh * kC, 0.0);
+  const Real sign[kCh] = {1.0, -1.0, -1.0, -1.0};  // z-up to NED: x, -y, -z, -yaw
   for (std::size_t i = 0; i < row_count; ++i) {
     const double* row = rows + i * kRow;
-    for (int k = 0; k < kRow; ++k)
-      if (!std::isfinite(row[k])) {
+    for (int k = 0; k < kRow; ++k)  // finite as a Real too (1e300 is not a float)
+      if (!std::isfinite(static_cast<Real>(row[k]))) {
         m << "rows[" << i << "][" << k << ']';
         e = detail::error(m.view(), row[k], "must be finite");
         return std::nullopt;
@@ -54,23 +56,24 @@ std::optional<Trajectory> Trajectory::try_from_crazyswarm_rows(const double* row
       e = detail::error_text("duration", row[0], m);
       return std::nullopt;
     }
-    durations[i] = row[0];
-    double* c = coefficients.data() + i * kCh * kC;
+    durations[i] = static_cast<Real>(row[0]);
+    Real* c = coefficients.data() + i * kCh * kC;
     for (int ch = 0; ch < kCh; ++ch)
-      for (int k = 0; k < 8; ++k) c[ch * kC + k] = sign[ch] * row[1 + ch * 8 + k];
+      for (int k = 0; k < 8; ++k)
+        c[ch * kC + k] = sign[ch] * static_cast<Real>(row[1 + ch * 8 + k]);
     for (int ch = 0; ch < 3; ++ch) c[ch * kC] += offset_ned[ch];
   }
   // Each piece must start where the previous one ended (across a jump no controller can follow).
   for (std::size_t i = 0; i + 1 < row_count; ++i) {
-    double gap2 = 0.0;
+    Real gap2 = 0.0;
     for (int ch = 0; ch < 3; ++ch) {
-      const double* c = coefficients.data() + i * kCh * kC + ch * kC;
-      double end = 0.0;
+      const Real* c = coefficients.data() + i * kCh * kC + ch * kC;
+      Real end = 0.0;
       for (int k = kC - 1; k >= 0; --k) end = end * durations[i] + c[k];
-      const double d = coefficients[(i + 1) * kCh * kC + ch * kC] - end;
+      const Real d = coefficients[(i + 1) * kCh * kC + ch * kC] - end;
       gap2 += d * d;
     }
-    const double gap = std::sqrt(gap2);
+    const Real gap = std::sqrt(gap2);
     if (gap > max_gap) {
       m << "rows[" << i + 1 << "] starts " << Digits{gap, 3} << " m from where rows[" << i
         << "] ends: above max_gap = " << max_gap << " m";
@@ -82,11 +85,12 @@ std::optional<Trajectory> Trajectory::try_from_crazyswarm_rows(const double* row
 }
 
 Trajectory Trajectory::from_crazyswarm_rows(const double* rows, std::size_t row_count,
-                                            const Vec3& offset_ned, double max_gap) {
+                                            const Vec3& offset_ned, Real max_gap) {
   ConfigError e;
   std::optional<Trajectory> t = try_from_crazyswarm_rows(rows, row_count, offset_ned, max_gap, e);
   detail::raise_if(e);
   return std::move(*t);
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

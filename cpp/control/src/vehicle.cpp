@@ -2,18 +2,20 @@
 #include "require.hpp"
 
 #include <cmath>
+#include "manreg/real.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 namespace {
-bool positive(double x) { return std::isfinite(x) && x > 0.0; }
+bool positive(Real x) { return std::isfinite(x) && x > 0.0; }
 }  // namespace
 
 void VehicleParams::validate() const { detail::raise_if(check()); }
 
 ConfigError VehicleParams::check() const noexcept {
   detail::Checker c("VehicleParams.");
-  auto require = [&c](bool ok, const char* field, double value, const char* what) {
+  auto require = [&c](bool ok, const char* field, Real value, const char* what) {
     c.require(ok, field, value, what);
   };
   require(positive(mass), "mass", mass, "must be positive and finite");
@@ -49,4 +51,5 @@ ConfigError VehicleParams::check() const noexcept {
   return c.result();
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

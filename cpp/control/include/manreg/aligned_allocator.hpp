@@ -7,8 +7,10 @@
 #include <cstddef>
 #include <cstdint>
 #include <new>
+#include "manreg/real.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 template <class T, std::size_t Align>
 struct AlignedAllocator {
@@ -46,4 +48,5 @@ struct AlignedAllocator {
   }
 };
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

@@ -5,8 +5,10 @@
 
 #include <cstddef>
 #include <cstdint>
+#include "manreg/real.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 enum class ErrorCode : std::uint8_t {
   ok = 0,
@@ -27,4 +29,5 @@ struct ConfigError {
   const char* what() const noexcept { return message; }
 };
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

@@ -4,9 +4,11 @@
 #include <Eigen/Core>
 
 #include "manreg/config_error.hpp"
+#include "manreg/real.hpp"
 #include "manreg/types.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 // mu_p = a_d - kp (p - p_d) - kd (v - v_d) - ki eta,  mu_psi = psi_d' - kpsi wrap(psi - psi_d).
 // Per-axis position gains (NED x, y, z). ki = 0 on every axis means no integral action.
@@ -17,7 +19,7 @@ struct Gains {
   Vec3 kp{12.5, 12.5, 39.0625};
   Vec3 kd{6.25, 6.25, 12.5};
   Vec3 ki{1.5625, 1.5625, 1.5625};
-  double kpsi = 3.0;
+  Real kpsi = 3.0;
 
   static Gains crazyflie() { return Gains{}; }
   // The same loop without integral action.
@@ -35,24 +37,24 @@ struct Gains {
 };
 
 // Per-axis closed forms of P solving A_c^T P + P A_c = -I (design notes).
-Eigen::Matrix2d pd_axis_metric(double kp, double kd);              // state [e, e']
-Eigen::Matrix3d pid_axis_metric(double kp, double kd, double ki);  // state [int e, e, e']
+Eigen::Matrix<Real, 2, 2> pd_axis_metric(Real kp, Real kd);            // state [e, e']
+Eigen::Matrix<Real, 3, 3> pid_axis_metric(Real kp, Real kd, Real ki);  // state [int e, e, e']
 
 // The metric used by the projection and its relation to the integrator state.
 struct LyapunovMetric {
   // Full P of the error dynamics. PD: over [e_p(3); e_v(3); e_psi]  (7x7).
   // PID: over [eta(3); e_p(3); e_v(3); e_psi] (10x10).
-  Eigen::MatrixXd P_full;
+  Eigen::Matrix<Real, Eigen::Dynamic, Eigen::Dynamic> P_full;
   // The block of P on z = [p; v; psi]: the projection minimizes ||z - z_d(tau)||_{P_z}.
   Mat7 P_z = Mat7::Identity();
   // Upper-triangular W with W^T W = P_z (whitening).
   Mat7 W = Mat7::Identity();
   // With integral action the full cost adds 2 eta^T P_eta,z e, which is linear in e:
   // minimizing it over tau is minimizing ||z + S eta - z_d(tau)||_{P_z}.  S = P_z^-1 P_z,eta.
-  Eigen::Matrix<double, 7, 3> integral_shift = Eigen::Matrix<double, 7, 3>::Zero();
+  Eigen::Matrix<Real, 7, 3> integral_shift = Eigen::Matrix<Real, 7, 3>::Zero();
   // Fixed-size blocks of P_full for the integrator (zero without integral action).
   Mat3 P_eta = Mat3::Zero();
-  Eigen::Matrix<double, 3, 7> P_eta_z = Eigen::Matrix<double, 3, 7>::Zero();
+  Eigen::Matrix<Real, 3, 7> P_eta_z = Eigen::Matrix<Real, 3, 7>::Zero();
 };
 
 // Closed forms; throws std::invalid_argument for non-Hurwitz gains.
@@ -61,4 +63,5 @@ LyapunovMetric lyapunov_metric(const Gains& gains);
 // (gains.check() first, then the metric of gains that are Hurwitz but too extreme).
 ConfigError metric_error(const Gains& gains) noexcept;
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

@@ -16,11 +16,13 @@
 #include "manreg/gains.hpp"
 #include "manreg/memory.hpp"
 #include "manreg/projection.hpp"
+#include "manreg/real.hpp"
 #include "manreg/trajectory.hpp"
 #include "manreg/types.hpp"
 #include "manreg/vehicle.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 // Path length along a finite maneuver, tabulated at `samples` even steps of tau (the arrival
 // rule and remaining_length read it). Empty for a periodic maneuver.
@@ -33,16 +35,16 @@ class ArcLengthTable {
   static MemoryUse memory(const Trajectory& trajectory, int samples) noexcept;
 
   // Path length from tau to the end of a finite maneuver (0 for a periodic one), m.
-  double remaining_length(double tau) const noexcept;
+  Real remaining_length(Real tau) const noexcept;
   const Vec3& end_position() const noexcept { return end_position_; }  // p_d(T), finite only
-  double duration() const noexcept { return duration_; }
+  Real duration() const noexcept { return duration_; }
   bool periodic() const noexcept { return periodic_; }
 
  private:
-  std::vector<double> arc_length_;  // from tau = 0, samples_ + 1 entries (finite only)
+  std::vector<Real> arc_length_;  // from tau = 0, samples_ + 1 entries (finite only)
   int samples_ = 0;
   Vec3 end_position_ = Vec3::Zero();
-  double duration_ = 0.0;
+  Real duration_ = 0.0;
   bool periodic_ = false;
 };
 
@@ -50,11 +52,11 @@ class ArcLengthTable {
 struct MemoryPlan {
   bool fits = false;   // false: even the smallest tables exceed the budget (sizes: smallest)
   int table_size = 0;  // ProjectorOptions::table_size
-  int arc_length_samples = 0;       // ControllerConfig::arc_length_samples
-  double table_spacing = 0.0;       // s between projection samples: the warm window's unit and the
-                                    // branch-and-bound's cells (answers stay certified at any size)
-  double arc_length_spacing = 0.0;  // s between arc-length samples (0: periodic, no table)
-  MemoryUse use;                    // the model's heap at these sizes (ManeuverModel::memory)
+  int arc_length_samples = 0;     // ControllerConfig::arc_length_samples
+  Real table_spacing = 0.0;       // s between projection samples: the warm window's unit and the
+                                  // branch-and-bound's cells (answers stay certified at any size)
+  Real arc_length_spacing = 0.0;  // s between arc-length samples (0: periodic, no table)
+  MemoryUse use;                  // the model's heap at these sizes (ManeuverModel::memory)
   // config with these sizes.
   ControllerConfig applied(ControllerConfig config) const noexcept {
     config.projector.table_size = table_size;
@@ -86,7 +88,7 @@ class ManeuverModel {
   // memory(): no allocation.
   static MemoryPlan plan_memory(const Trajectory& trajectory, const ControllerConfig& config,
                                 std::size_t bytes, std::size_t overhead = 16) noexcept;
-  // Shared, never copied: a copy would build nothing new but double the tables.
+  // Shared, never copied: a copy would build nothing new but Real the tables.
   ManeuverModel(const ManeuverModel&) = delete;
   ManeuverModel& operator=(const ManeuverModel&) = delete;
 
@@ -100,7 +102,7 @@ class ManeuverModel {
   const VehicleParams& command_vehicle() const noexcept { return command_vehicle_; }
   const CommandLimits& command_limits() const noexcept { return command_limits_; }
   // Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
-  double remaining_length(double tau) const noexcept { return arc_length_.remaining_length(tau); }
+  Real remaining_length(Real tau) const noexcept { return arc_length_.remaining_length(tau); }
 
  private:
   ControllerConfig config_;
@@ -111,4 +113,5 @@ class ManeuverModel {
   ArcLengthTable arc_length_;
 };
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

@@ -2,8 +2,10 @@
 #pragma once
 
 #include <cstddef>
+#include "manreg/real.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 struct MemoryUse {
   std::size_t bytes = 0;   // asked from the allocator (operator new, and Eigen's malloc)
@@ -24,4 +26,5 @@ constexpr MemoryUse memory_block(std::size_t n, std::size_t size) noexcept {
   return n == 0 ? MemoryUse{} : MemoryUse{n * size, 1};
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

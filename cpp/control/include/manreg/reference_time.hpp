@@ -16,10 +16,12 @@
 
 #include "manreg/gains.hpp"
 #include "manreg/projection.hpp"
+#include "manreg/real.hpp"
 #include "manreg/status.hpp"
 #include "manreg/trajectory.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 class ArcLengthTable;
 class ManeuverModel;
@@ -39,21 +41,21 @@ struct ReferenceTimeRules {
   TimeSource source = TimeSource::projection;
   bool project_with_integral = true;  // with integral gains, project z + S eta
   bool integral = false;              // the gains have integral action
-  double rest_speed = 0.02;           // m/s
-  double branch_hysteresis = 0.05;    // m (applied by the projector: with_branch_hysteresis)
-  double max_rewind = 1.0;            // s
-  double arrival_radius = 0.05;       // m
-  double stretch_xy_error_max = 2.0;  // m, 0 = no horizontal stretch
-  double stretch_z_error_max = 1.0;   // m, 0 = no vertical stretch
-  double leash_time = 0.5;            // s
-  double update_gain = 10.0;          // mu, s per unit of V
-  double update_rate_max = 2.0;       // tau' in [0, update_rate_max]
+  Real rest_speed = 0.02;             // m/s
+  Real branch_hysteresis = 0.05;      // m (applied by the projector: with_branch_hysteresis)
+  Real max_rewind = 1.0;              // s
+  Real arrival_radius = 0.05;         // m
+  Real stretch_xy_error_max = 2.0;    // m, 0 = no horizontal stretch
+  Real stretch_z_error_max = 1.0;     // m, 0 = no vertical stretch
+  Real leash_time = 0.5;              // s
+  Real update_gain = 10.0;            // mu, s per unit of V
+  Real update_rate_max = 2.0;         // tau' in [0, update_rate_max]
 };
 
 // The branch-hysteresis rule: the projector keeps the part of the curve it is on until
 // another is closer by the Lyapunov cost of a `branch_hysteresis` position error along the
 // axis P weighs least (options.hysteresis_cost is raised to it when lower).
-ProjectorOptions with_branch_hysteresis(const ProjectorOptions& options, double branch_hysteresis,
+ProjectorOptions with_branch_hysteresis(const ProjectorOptions& options, Real branch_hysteresis,
                                         const LyapunovMetric& metric) noexcept;
 
 // One flight's reference time: the rules and the state they advance. What it reads of the
@@ -66,7 +68,7 @@ class ReferenceTime {
       const Trajectory& trajectory, const ReferenceTimeRules& rules, const LyapunovMetric& metric);
 
   // Restarts at t_start: the clock starts there, the projection searches globally next.
-  void reset(double t_start) noexcept;
+  void reset(Real t_start) noexcept;
   // Changing the law re-initializes it on the next step (a global projection, the clock).
   void set_source(TimeSource source) noexcept;
   TimeSource source() const noexcept { return rules_.source; }
@@ -75,19 +77,19 @@ class ReferenceTime {
   // (a finite maneuver's end at rest once past it) and projection (pi(z) where a law uses it;
   // else tau and the cost there). Sets the progress bits of `status`. Allocation-free.
   // t and z must be finite (the controller checks them).
-  double next(const Projector& projector, double t, const Vec7& z, const Vec3& eta, FlatOutput& ref,
-              ProjectionResult& projection, Status& status) noexcept;
+  Real next(const Projector& projector, Real t, const Vec7& z, const Vec3& eta, FlatOutput& ref,
+            ProjectionResult& projection, Status& status) noexcept;
 
-  double tau() const noexcept { return tau_prev_; }  // the last tau given (0 after reset)
-  double rate() const noexcept;                      // d tau / dt of the last step
+  Real tau() const noexcept { return tau_prev_; }  // the last tau given (0 after reset)
+  Real rate() const noexcept;                      // d tau / dt of the last step
   bool arrived() const noexcept { return arrived_; }
   // Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
-  double remaining_length(double tau) const noexcept;
+  Real remaining_length(Real tau) const noexcept;
   const ReferenceTimeRules& rules() const noexcept { return rules_; }
 
   // The state a step changes, so that a step whose output is refused can be undone.
   struct Progress {
-    double t_start, t_prev, tau_prev, tau_reached, rate, step_dt, step_dtau;
+    Real t_start, t_prev, tau_prev, tau_reached, rate, step_dt, step_dtau;
     FlatOutput prev_ref;
     bool arrived, warm;
   };
@@ -103,30 +105,30 @@ class ReferenceTime {
 
  private:
   // pi(z): warm from tau_prev_ (global at start-up), held after the rewind floor.
-  void project(const Projector& projector, double t, const Vec7& z, const Vec3& eta,
+  void project(const Projector& projector, Real t, const Vec7& z, const Vec3& eta,
                ProjectionResult& projection, Status& status) noexcept;
   // d tau / dt of time_stretch (from the last reference, as PX4) and of update_law (at tau).
-  double stretch_rate(const Vec7& z) const noexcept;
-  double update_rate(const Trajectory& trajectory, const Vec7& z, const Vec3& eta,
-                     double tau) noexcept;
+  Real stretch_rate(const Vec7& z) const noexcept;
+  Real update_rate(const Trajectory& trajectory, const Vec7& z, const Vec3& eta, Real tau) noexcept;
 
   ReferenceTimeRules rules_;
   std::shared_ptr<const LyapunovMetric> metric_;  // P_z, P_eta_z, integral_shift
   std::shared_ptr<const ArcLengthTable> path_;    // arrival, remaining_length
-  double duration_ = 0.0;  // T, and whether periodic: read every step, kept here
+  Real duration_ = 0.0;  // T, and whether periodic: read every step, kept here
   bool periodic_ = false;
 
-  double t_start_ = 0.0;
-  double t_prev_ = 0.0;
-  double tau_prev_ = 0.0;
-  double tau_reached_ = 0.0;  // the furthest tau pi gave so far (max_rewind)
-  double rate_ = 1.0;         // time_stretch, update_law: the law's d tau / dt
-  double step_dt_ = 0.0;      // the other laws: the last step's dt and d tau
-  double step_dtau_ = 0.0;
+  Real t_start_ = 0.0;
+  Real t_prev_ = 0.0;
+  Real tau_prev_ = 0.0;
+  Real tau_reached_ = 0.0;  // the furthest tau pi gave so far (max_rewind)
+  Real rate_ = 1.0;         // time_stretch, update_law: the law's d tau / dt
+  Real step_dt_ = 0.0;      // the other laws: the last step's dt and d tau
+  Real step_dtau_ = 0.0;
   FlatOutput prev_ref_{};   // z_d(tau_prev_): time_stretch reads the last reference
   FlatOutput predicted_{};  // update_law's workspace
   bool arrived_ = false;    // arrival_radius reached: tau keeps up with the clock
   bool warm_ = false;       // tau_prev_, t_prev_, prev_ref_ valid
 };
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

@@ -2,8 +2,10 @@
 #pragma once
 
 #include <cstdint>
+#include "manreg/real.hpp"
 
 namespace manreg {
+inline namespace MANREG_ABI {
 
 enum class Status : std::uint32_t {
   ok = 0,
@@ -39,4 +41,5 @@ constexpr bool has(Status s, Status flag) noexcept { return any(s & flag); }
 constexpr Status kFailureStatus = Status::invalid_input | Status::non_finite_output;
 constexpr bool failed(Status s) noexcept { return has(s, kFailureStatus); }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg

@@ -5,15 +5,18 @@
 #include <Eigen/Geometry>
 #include <cmath>
 
-namespace manreg {
+#include "manreg/real.hpp"
 
-using Vec2 = Eigen::Vector2d;
-using Vec3 = Eigen::Vector3d;
-using Vec4 = Eigen::Vector4d;
-using Mat3 = Eigen::Matrix3d;
+namespace manreg {
+inline namespace MANREG_ABI {
+
+using Vec2 = Eigen::Matrix<Real, 2, 1>;
+using Vec3 = Eigen::Matrix<Real, 3, 1>;
+using Vec4 = Eigen::Matrix<Real, 4, 1>;
+using Mat3 = Eigen::Matrix<Real, 3, 3>;
 // The paper's linear state z = [p; v; psi] (NED, SI).
-using Vec7 = Eigen::Matrix<double, 7, 1>;
-using Mat7 = Eigen::Matrix<double, 7, 7>;
+using Vec7 = Eigen::Matrix<Real, 7, 1>;
+using Mat7 = Eigen::Matrix<Real, 7, 7>;
 
 // Offsets into z = [p; v; psi].
 namespace zi {
@@ -22,14 +25,14 @@ constexpr int v = 3;
 constexpr int psi = 6;
 }  // namespace zi
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr Real kPi = Real(3.14159265358979323846);
 
 // Wraps an angle to (-pi, pi]. Non-finite input gives 0 so that it never spreads NaN.
-inline double wrap_angle(double a) noexcept {
-  if (!std::isfinite(a)) return 0.0;
+inline Real wrap_angle(Real a) noexcept {
+  if (!std::isfinite(a)) return Real(0);
   if (a > -kPi && a <= kPi) return a;
-  double w = std::remainder(a, 2.0 * kPi);  // in [-pi, pi]
-  if (w <= -kPi) w += 2.0 * kPi;
+  Real w = std::remainder(a, Real(2) * kPi);  // in [-pi, pi]
+  if (w <= -kPi) w += Real(2) * kPi;
   return w;
 }
 
@@ -38,4 +41,5 @@ inline bool all_finite(const Eigen::MatrixBase<Derived>& m) noexcept {
   return m.allFinite();
 }
 
+}  // namespace MANREG_ABI
 }  // namespace manreg
