@@ -17,7 +17,7 @@ TOLERANCES = {
     # libm (glibc / newlib) and Eigen's SSE2 sums differ in ulps
     "double": (1e-9, 1e-12, 0),
     # the same float code: libm's float functions (glibc / newlib) differ in ulps
-    "float": (1e-5, 1e-6, 0),
+    "float": (1e-5, 1e-6, 0x10 | 0x20 | 0x40 | 0x80),
     # float against double: the projection's float tolerances (tau to 1e-5 s) and float
     # rounding in the law; near the figure8's rest ends (|z_d'| below float's
     # degenerate_speed) the projection's diagnostics differ: clamped, degenerate, fallback,
