@@ -4,7 +4,9 @@
  * configuration; creation validates everything and reports a bad value as an error code and
  * a message naming it (no C++ exception crosses this boundary). manreg_controller_step is the
  * real-time call: it does not allocate, and a non-finite time or state writes a level hover
- * command with MANREG_STATUS_INVALID_INPUT set. */
+ * command with MANREG_STATUS_INVALID_INPUT set. The interface is double whatever the
+ * library's scalar (MANREG_CONTROL_SCALAR): a float library converts at this boundary, and
+ * keeps t as a float inside (pass the time since take-off, not since boot). */
 #ifndef MANREG_MANREG_H
 #define MANREG_MANREG_H
 
