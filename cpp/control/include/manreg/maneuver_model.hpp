@@ -88,7 +88,7 @@ class ManeuverModel {
   // memory(): no allocation.
   static MemoryPlan plan_memory(const Trajectory& trajectory, const ControllerConfig& config,
                                 std::size_t bytes, std::size_t overhead = 16) noexcept;
-  // Shared, never copied: a copy would build nothing new but Real the tables.
+  // Shared, never copied: a copy would build nothing new but double the tables.
   ManeuverModel(const ManeuverModel&) = delete;
   ManeuverModel& operator=(const ManeuverModel&) = delete;
 
