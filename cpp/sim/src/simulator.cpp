@@ -94,7 +94,7 @@ void rk_weights(double h, Packed& half, Packed& full, Packed& sixth) noexcept {
   fill(sixth, h / 6.0);
 }
 
-using detail::RateConstants;
+using sim_detail::RateConstants;
 
 // Derivative of the packed state: p' = v, v' = g e3 + (F - f R e3) / m (R e3 of q / |q|: the
 // stages carry slightly non-unit quaternions), 2 q' = q (0, omega), omega' = I^-1 (tau - omega x

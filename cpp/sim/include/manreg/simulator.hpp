@@ -139,7 +139,7 @@ struct SimLog {
   static std::vector<std::string> csv_columns();
 };
 
-namespace detail {
+namespace sim_detail {
 // The rigid body's constants as the RK4 stages use them: reciprocals, so that a stage
 // multiplies instead of dividing (divisions are most of a stage's latency).
 struct RateConstants {
@@ -152,7 +152,7 @@ struct RateConstants {
         inertia(vehicle.inertia),
         inv_inertia(vehicle.inertia.cwiseInverse()) {}
 };
-}  // namespace detail
+}  // namespace sim_detail
 
 class Simulator {
  public:
@@ -233,9 +233,9 @@ class Simulator {
   int log_every_ = 1;
   double motor_decay_half_ = 0.0;  // exp(-dt / (2 T)), 0 without lag
   double motor_decay_full_ = 0.0;
-  double cos_max_tilt_ = 0.0;  // cos(config_.max_tilt_crash)
-  Vec4 bias_trig_ = Vec4(0.0, 1.0, 0.0, 1.0);
-  detail::RateConstants rate_;  // of true_vehicle_  // sin, cos of the roll bias, of the pitch bias
+  double cos_max_tilt_ = 0.0;                      // cos(config_.max_tilt_crash)
+  Vec4 bias_trig_ = Vec4(0.0, 1.0, 0.0, 1.0);      // sin, cos of the roll bias, of the pitch bias
+  sim_detail::RateConstants rate_;                 // of true_vehicle_
   double max_distance2_ = 0.0, max_speed2_ = 0.0;  // squared limits, just inside
   bool has_disturbance_state_ = false;  // any hold, payload or wind (begin_step / end_step)
   bool has_step_state_ = false;         // any hold or payload (begin_step)
