@@ -1057,3 +1057,76 @@ TEST_CASE(
     coarse.end_step(boxes);
   }
 }
+
+namespace {
+
+// The hook's reference: an ordinary double Controller behind the OuterController interface,
+// counting its calls.
+class WrappedController final : public OuterController {
+ public:
+  explicit WrappedController(Controller controller) : controller_(std::move(controller)) {}
+  void reset(double t) noexcept override {
+    controller_.reset(t);
+    ++resets;
+    last_reset = t;
+  }
+  Status step(double t, const Vec7& z, ControlOutput& out) noexcept override {
+    ++steps;
+    return controller_.step(t, z, out);
+  }
+  int resets = 0, steps = 0;
+  double last_reset = -1.0;
+
+ private:
+  Controller controller_;
+};
+
+}  // namespace
+
+TEST_CASE("an outer controller wrapping the same Controller flies the simulator's own log") {
+  // The hold-circle: hover 1 s, the hand from 0 to 6 s, the circle from 1 s, capped thrust.
+  Hold hold;
+  hold.start = 0.0;
+  hold.end = 6.0;
+  SimulatorConfig config;
+  config.rotor_drag = false;
+  config.controller_start = 1.0;
+  const Trajectory circle = Trajectory::circle(Vec3(0, 0, -1), 0.25, 0.1);
+  for (TimeSource source : {TimeSource::clock, TimeSource::projection}) {
+    CAPTURE(static_cast<int>(source));
+    ControllerConfig cc = controller_config(source, Gains());
+    cc.max_thrust = 0.31;
+    cc.disturbance_rejection = DisturbanceRejection::paper;
+    Simulator own(circle, cc, config, {hold});
+    const SimLog expected = own.run(8.0);
+
+    Simulator hooked(circle, cc, config, {hold});
+    WrappedController outer(Controller(circle, cc));
+    hooked.set_outer_controller(&outer);
+    hooked.reset();
+    const SimLog log = hooked.run(8.0);
+    CHECK(!log.crashed);
+    CHECK(same_log(log, expected));
+    CHECK(same_bits(log.p_ref, expected.p_ref));
+    CHECK(same_bits(log.v_ref, expected.v_ref));
+    CHECK(same_bits(log.pitch_cmd, expected.pitch_cmd));
+    CHECK(same_bits(log.yaw_rate_cmd, expected.yaw_rate_cmd));
+    CHECK(same_bits(log.lyapunov, expected.lyapunov));
+    CHECK(same_bits(log.projection_status, expected.projection_status));
+    // 7 s after the switch at 100 Hz: 700 control steps, the first at t = 1 s.
+    CHECK(outer.steps == 700);
+    CHECK(outer.resets == 2);  // reset() and the switch
+    CHECK(outer.last_reset == 1.0);
+
+    // It is the outer controller that flies: other gains, another log; nullptr: the own again.
+    ControllerConfig other = cc;
+    other.gains.kp *= 0.5;
+    WrappedController softer(Controller(circle, other));
+    hooked.set_outer_controller(&softer);
+    hooked.reset();
+    CHECK(!same_bits(hooked.run(8.0).p, expected.p));
+    hooked.set_outer_controller(nullptr);
+    hooked.reset();
+    CHECK(same_log(hooked.run(8.0), expected));
+  }
+}

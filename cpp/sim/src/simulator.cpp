@@ -332,7 +332,10 @@ void Simulator::reset(const RigidBodyState& initial) {
   motor_saturated_ = false;
 
   attitude_.reset();
-  controller_.reset(config_.controller_start);
+  if (outer_ != nullptr)
+    outer_->reset(config_.controller_start);
+  else
+    controller_.reset(config_.controller_start);
   maneuver_started_ = false;
   hover_.reset(0.0);
   control_ = ControlOutput{};
@@ -388,11 +391,19 @@ void Simulator::measure_and_control(bool log_now) noexcept {
       control_.tau = control_.projection.tau =
           0.0;  // the maneuver's tau starts at controller_start
     } else {
-      if (!maneuver_started_) {
-        controller_.reset(config_.controller_start);
-        maneuver_started_ = true;
+      if (outer_ != nullptr) {
+        if (!maneuver_started_) {
+          outer_->reset(config_.controller_start);
+          maneuver_started_ = true;
+        }
+        outer_->step(t, z, control_);
+      } else {
+        if (!maneuver_started_) {
+          controller_.reset(config_.controller_start);
+          maneuver_started_ = true;
+        }
+        controller_.step(t, z, control_);
       }
-      controller_.step(t, z, control_);
     }
   }
 

@@ -154,6 +154,18 @@ struct RateConstants {
 };
 }  // namespace sim_detail
 
+// An outer loop in place of the simulator's maneuver Controller (another build of the control
+// library, such as the float one, behind a double interface): reset at controller_start, then
+// stepped every control period from it on; the hover phase before it stays the simulator's.
+// Like Controller::step, step must be allocation-free and fill every field the log reads
+// (command, tau, z_ref, lyapunov, projection.status, status).
+class OuterController {
+ public:
+  virtual ~OuterController() = default;
+  virtual void reset(double t) noexcept = 0;
+  virtual Status step(double t, const Vec7& z, ControlOutput& out) noexcept = 0;
+};
+
 class Simulator {
  public:
   // The outer controller is built from (trajectory, controller_config); its vehicle is what
@@ -200,6 +212,11 @@ class Simulator {
   CrashReason crash_reason() const noexcept { return crash_reason_; }
   double crash_time() const noexcept { return crash_time_; }
   bool stopped() const noexcept { return stopped_; }
+  // The outer loop after controller_start: `outer` (not owned; it must outlive its use, and a
+  // copy of the simulator shares it), or nullptr for controller(). Set it before a run, or
+  // reset() after: it is reset at the switch to the maneuver, not when set.
+  void set_outer_controller(OuterController* outer) noexcept { outer_ = outer; }
+  OuterController* outer_controller() const noexcept { return outer_; }
   const BoxState& box_state(int payload) const noexcept { return boxes_[payload]; }
 
   const SimulatorConfig& config() const noexcept { return config_; }
@@ -219,9 +236,10 @@ class Simulator {
 
   SimulatorConfig config_;
   Controller controller_;
-  Controller hover_;            // before controller_start: the same law holding p_d(0)
-  VehicleParams nominal_;       // the onboard software's vehicle
-  VehicleParams true_vehicle_;  // the physics (mass scaled)
+  Controller hover_;                  // before controller_start: the same law holding p_d(0)
+  OuterController* outer_ = nullptr;  // after controller_start in place of controller_
+  VehicleParams nominal_;             // the onboard software's vehicle
+  VehicleParams true_vehicle_;        // the physics (mass scaled)
   AttitudeController attitude_;
   Mixer onboard_mixer_;
   Mixer true_mixer_;
