@@ -55,3 +55,12 @@ target_link_libraries(float_safety PRIVATE manreg_control_host_float)
 # Heap bytes by projection table size (the memory budget's data).
 add_executable(table_bytes table_bytes.cpp)
 target_link_libraries(table_bytes PRIVATE manreg_control_host)
+
+# The float controller in the double simulator (float_adapter: the float library behind plain
+# types; float_in_sim: the simulator and the double library): the paper's scenarios' metrics
+# in float against double.
+add_library(float_adapter STATIC float_adapter.cpp)
+target_link_libraries(float_adapter PRIVATE manreg_control_host_float)
+add_executable(float_in_sim float_in_sim.cpp ${MANREG_SIM_SOURCES})
+target_include_directories(float_in_sim PRIVATE ${MANREG_SIM_DIR}/include ${MANREG_CONTROL_DIR}/src)
+target_link_libraries(float_in_sim PRIVATE manreg_control_host float_adapter)
