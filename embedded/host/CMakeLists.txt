@@ -61,6 +61,7 @@ target_link_libraries(table_bytes PRIVATE manreg_control_host)
 # in float against double.
 add_library(float_adapter STATIC float_adapter.cpp)
 target_link_libraries(float_adapter PRIVATE manreg_control_host_float)
-add_executable(float_in_sim float_in_sim.cpp ${MANREG_SIM_SOURCES})
-target_include_directories(float_in_sim PRIVATE ${MANREG_SIM_DIR}/include ${MANREG_CONTROL_DIR}/src)
+add_executable(float_in_sim float_in_sim.cpp ${gen}/figure8_table.h ${MANREG_SIM_SOURCES})
+target_include_directories(float_in_sim PRIVATE ${MANREG_SIM_DIR}/include ${MANREG_CONTROL_DIR}/src
+                                                ${gen})
 target_link_libraries(float_in_sim PRIVATE manreg_control_host float_adapter)

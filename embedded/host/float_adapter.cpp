@@ -82,6 +82,21 @@ std::unique_ptr<FloatController> FloatController::turn(const double start[3], do
       options, error);
 }
 
+std::unique_ptr<FloatController> FloatController::crazyswarm(const double* rows,
+                                                             std::size_t row_count,
+                                                             const double offset_ned[3],
+                                                             const Options& options,
+                                                             std::string& error) {
+  manreg::ConfigError e;
+  std::optional<manreg::Trajectory> trajectory = manreg::Trajectory::try_from_crazyswarm_rows(
+      rows, row_count, vec3(offset_ned), static_cast<Real>(1e-3), e);
+  if (!trajectory) {
+    error = e.message;
+    return nullptr;
+  }
+  return Factory::make(std::move(*trajectory), options, error);
+}
+
 void FloatController::reset(double t) noexcept { impl_->controller.reset(static_cast<Real>(t)); }
 
 void FloatController::step(double t, const double z[7], StepOutput& out) noexcept {

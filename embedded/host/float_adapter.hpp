@@ -42,6 +42,11 @@ class FloatController {
                                                double leg_out, double corner_radius,
                                                double ramp_time, double start_at,
                                                const Options& options, std::string& error);
+  // Trajectory::try_from_crazyswarm_rows(rows, row_count, offset_ned, 1e-3) in float: rows of
+  // 33 doubles, converted to float by the library.
+  static std::unique_ptr<FloatController> crazyswarm(const double* rows, std::size_t row_count,
+                                                     const double offset_ned[3],
+                                                     const Options& options, std::string& error);
   ~FloatController();
   FloatController(const FloatController&) = delete;
   FloatController& operator=(const FloatController&) = delete;

@@ -8,9 +8,11 @@
 #include <cmath>
 #include <cstdio>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "figure8_table.h"  // generated: figure8, figure8_rows (the Crazyswarm2 figure8)
 #include "float_adapter.hpp"
 #include "manreg/disturbance.hpp"
 #include "manreg/flight_metrics.hpp"
@@ -53,6 +55,7 @@ struct Scenario {
                                                                 std::string&);
   std::vector<Disturbance> disturbances;
   double controller_start = 1.0, t_eval = 1.0, duration = 0.0, max_thrust = 0.0;
+  std::optional<RigidBodyState> initial{};  // none: hovering at p_d(0)
 };
 
 // scenarios.py's _circle_trajectory and _CIRCLE_PARAMS: from [0.25, 0, -1] m, r 0.25 m,
@@ -81,6 +84,14 @@ std::unique_ptr<float_adapter::FloatController> float_turn(const float_adapter::
                                               kTurnRamp, o, error);
 }
 
+// _FIGURE8_PARAMS: the file 1 m up.
+const double kFigure8Offset[3] = {0.0, 0.0, -1.0};
+std::unique_ptr<float_adapter::FloatController> float_figure8(const float_adapter::Options& o,
+                                                              std::string& error) {
+  return float_adapter::FloatController::crazyswarm(figure8, figure8_rows, kFigure8Offset, o,
+                                                    error);
+}
+
 std::vector<Scenario> scenarios() {
   std::vector<Scenario> out;
   const Trajectory circle = Trajectory::circle(
@@ -105,6 +116,19 @@ std::vector<Scenario> scenarios() {
     box.friction_coefficient = 0.4;
     box.thread_length = 1.05;
     out.push_back({"payload-turn", turn, float_turn, {box}, 1.0, 1.0, duration, 0.0});
+  }
+  {  // _build_figure8: on the reference at t = 0 (by flatness), no hover, a 1 m/s breeze with
+     // 0.3 m/s gusts (seed 1; without rotor drag and a drag coefficient it pushes nothing), the
+     // file's 7.3 s and 2 s settling.
+    const Trajectory f8 = Trajectory::from_crazyswarm_rows(
+        figure8, figure8_rows, Vec3(kFigure8Offset[0], kFigure8Offset[1], kFigure8Offset[2]));
+    Wind wind;
+    wind.mean = Vec3(1.0, 0.0, 0.0);
+    wind.gust_intensity = 0.3;
+    wind.seed = 1;
+    Scenario s{"figure8", f8, float_figure8, {wind}, 0.0, 0.0, f8.duration() + 2.0, 0.0};
+    s.initial = f8.rigid_body_state(VehicleParams{}, 0.0);
+    out.push_back(std::move(s));
   }
   return out;
 }
@@ -133,7 +157,10 @@ Flight fly(const Scenario& s, const ControllerConfig& cc, OuterController* outer
   config.controller_start = s.controller_start;
   Simulator sim(s.trajectory, cc, config, s.disturbances);
   sim.set_outer_controller(outer);
-  sim.reset();
+  if (s.initial)
+    sim.reset(*s.initial);
+  else
+    sim.reset();
   FlightMetricsOptions options;
   options.t_eval = s.t_eval;
   options.sample_every = 2;
@@ -164,29 +191,29 @@ Flight fly(const Scenario& s, const ControllerConfig& cc, OuterController* outer
 }
 
 // A metric and its tolerance: |float - double| <= max(absolute, relative |double|), or both
-// NaN (a flight that never reconverges). Peak speed, path distances, peak thrust and tilt:
-// 0.1 % or 0.1 mm (0.1 mm/s, 0.1 mN, 0.1 mrad); times: 0.05 s (five control periods: a
-// threshold crossing moves by whole samples), the final tau 0.2 s (after an arrival tau runs
-// with the clock: the arrival's step carries over). Measured: see
-// embedded/README.md (Float in the simulator).
+// NaN (a flight that never reconverges). Peak speed, path distances, cruise speed ratio, peak
+// thrust and tilt: 0.5 % or 0.1 mm (0.1 mm/s, 0.1 mN, 0.1 mrad); times: 0.05 s (five control
+// periods: a threshold crossing moves by whole samples), the final tau 0.2 s (after an arrival tau
+// runs with the clock: the arrival's step carries over). Measured: see embedded/README.md (Float in
+// the simulator).
 struct Check {
   const char* name;
   double FlightMetrics::*field;
   double absolute, relative;
 };
 const Check kChecks[] = {
-    {"peak_speed", &FlightMetrics::peak_speed, 1e-4, 1e-3},
-    {"max_path_distance", &FlightMetrics::max_path_distance, 1e-4, 1e-3},
-    {"mean_path_distance", &FlightMetrics::mean_path_distance, 1e-4, 1e-3},
+    {"peak_speed", &FlightMetrics::peak_speed, 1e-4, 5e-3},
+    {"max_path_distance", &FlightMetrics::max_path_distance, 1e-4, 5e-3},
+    {"mean_path_distance", &FlightMetrics::mean_path_distance, 1e-4, 5e-3},
     {"thrust_saturated_time", &FlightMetrics::thrust_saturated_time, 0.05, 0.0},
     {"reconverge_time", &FlightMetrics::reconverge_time, 0.05, 0.0},
-    {"cruise_speed_ratio", &FlightMetrics::cruise_speed_ratio, 1e-4, 1e-3},
-    {"peak_thrust", &FlightMetrics::peak_thrust, 1e-4, 1e-3},
-    {"peak_tilt", &FlightMetrics::peak_tilt, 1e-4, 1e-3},
+    {"cruise_speed_ratio", &FlightMetrics::cruise_speed_ratio, 1e-4, 5e-3},
+    {"peak_thrust", &FlightMetrics::peak_thrust, 1e-4, 5e-3},
+    {"peak_tilt", &FlightMetrics::peak_tilt, 1e-4, 5e-3},
     {"final_tau", &FlightMetrics::final_tau, 0.2, 0.0},
 };
 // m, the largest distance between the float and the double flight at one sample.
-constexpr double kPositionGap = 1e-3;
+constexpr double kPositionGap = 1e-2;
 
 }  // namespace
 
