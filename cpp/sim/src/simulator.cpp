@@ -315,6 +315,14 @@ void Simulator::reset() {
   reset(x);
 }
 
+// The maneuver's outer loop (set_outer_controller's, else the simulator's own) at its start.
+void Simulator::reset_maneuver_controller() noexcept {
+  if (outer_ != nullptr)
+    outer_->reset(config_.controller_start);
+  else
+    controller_.reset(config_.controller_start);
+}
+
 void Simulator::reset(const RigidBodyState& initial) {
   check_state(initial);
   disturbances_.reset(initial.p, boxes_);  // may throw; changes nothing then
@@ -332,10 +340,7 @@ void Simulator::reset(const RigidBodyState& initial) {
   motor_saturated_ = false;
 
   attitude_.reset();
-  if (outer_ != nullptr)
-    outer_->reset(config_.controller_start);
-  else
-    controller_.reset(config_.controller_start);
+  reset_maneuver_controller();
   maneuver_started_ = false;
   hover_.reset(0.0);
   control_ = ControlOutput{};
@@ -391,19 +396,14 @@ void Simulator::measure_and_control(bool log_now) noexcept {
       control_.tau = control_.projection.tau =
           0.0;  // the maneuver's tau starts at controller_start
     } else {
-      if (outer_ != nullptr) {
-        if (!maneuver_started_) {
-          outer_->reset(config_.controller_start);
-          maneuver_started_ = true;
-        }
-        outer_->step(t, z, control_);
-      } else {
-        if (!maneuver_started_) {
-          controller_.reset(config_.controller_start);
-          maneuver_started_ = true;
-        }
-        controller_.step(t, z, control_);
+      if (!maneuver_started_) {
+        reset_maneuver_controller();
+        maneuver_started_ = true;
       }
+      if (outer_ != nullptr)
+        outer_->step(t, z, control_);
+      else
+        controller_.step(t, z, control_);
     }
   }
 

@@ -225,6 +225,7 @@ class Simulator {
   const DisturbanceSet& disturbances() const noexcept { return disturbances_; }
 
  private:
+  void reset_maneuver_controller() noexcept;
   bool advance(SimLog* log) noexcept;
   void measure_and_control(bool log_now) noexcept;
   void write_sample(SimLog& log, const Vec3& rpy) noexcept;
