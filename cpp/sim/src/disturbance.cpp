@@ -137,6 +137,7 @@ const NormalRng::Ziggurat& NormalRng::ziggurat() noexcept {
     }
     t.x[n] = 0.0;
     t.f[n] = 1.0;
+    for (int i = 0; i <= n; ++i) t.x_u[i] = t.x[i] * 0x1.0p-52;
     return t;
   }();
   return table;
@@ -213,7 +214,7 @@ DisturbanceSet::DisturbanceSet(const std::vector<Disturbance>& list, const Vehic
     } else if (const auto* w = std::get_if<Wind>(&list[i])) {
       WindRuntime r;
       r.config = *w;
-      r.path.fill(Vec3::Zero());  // Eigen leaves them uninitialized; reset() draws them
+      r.ahead.fill(Vec3::Zero());  // Eigen leaves them uninitialized; reset() draws them
       const double correlation_time = w->length_scale / std::max(w->mean.norm(), 1.0);
       // Sub-steps of at most 1 ms (1 us of slack for a rounded dt); h = dt at 1 kHz and above.
       r.substeps =
@@ -265,13 +266,23 @@ void DisturbanceSet::reset(const Vec3& vehicle_position, Boxes& boxes) {
   for (auto& w : winds_) {
     w.rng.reseed(w.config.seed);
     w.gust.setZero();
-    for (auto& g : w.path) g.setZero();
+    w.last.setZero();
+    w.next = 0;
     if (w.config.gust_intensity > 0.0) {
-      for (int a = 0; a < 3; ++a) w.path[0][a] = w.config.gust_intensity * w.rng.normal();
-      if (w.innovation > 0.0)
-        advance_gust(w, w.path[0], 1);
-      else
-        w.gust = w.path[0];
+      // The first sub-step from the stationary law, the first step's others by the OU step.
+      Vec3 g;
+      for (int a = 0; a < 3; ++a) g[a] = w.config.gust_intensity * w.rng.normal();
+      w.gust = g;
+      if (w.innovation > 0.0) {
+        Vec3 sum = g;
+        for (int j = 1; j < w.substeps; ++j) {
+          for (int a = 0; a < 3; ++a) g[a] = w.decay * g[a] + w.innovation * w.rng.normal();
+          sum += g;
+        }
+        if (w.substeps > 1) w.gust = sum / static_cast<double>(w.substeps);
+        w.last = g;
+        fill_gusts(w);
+      }
     }
   }
 }
@@ -398,27 +409,50 @@ void DisturbanceSet::end_step(Boxes& boxes) noexcept {
     }
   }
   for (auto& w : winds_) {
-    if (w.innovation > 0.0) advance_gust(w, w.path[static_cast<std::size_t>(w.substeps - 1)], 0);
+    if (w.innovation > 0.0) {
+      w.gust = w.ahead[static_cast<std::size_t>(w.next)];
+      if (++w.next == kGustBlock) fill_gusts(w);
+    }
   }
 }
 
-void DisturbanceSet::advance_gust(WindRuntime& w, const Vec3& from, int first) noexcept {
-  Vec3 g = first == 0 ? from : w.path[static_cast<std::size_t>(first - 1)];
-  // Locals: the stores into path cannot alias them, so the draws stay in registers.
-  NormalRng rng = w.rng;
-  const double decay = w.decay, innovation = w.innovation;
-  for (int j = first; j < w.substeps; ++j) {
+namespace {
+// One step's gust: n sub-steps of the OU process from g (left at the last), their mean. The
+// sum and the division as the mean of n sub-steps always was: in order, then / n.
+template <int kSubsteps>  // 0: n at run time
+inline Vec3 step_gust(int n_runtime, double decay, double innovation, NormalRng& rng,
+                      Vec3& g) noexcept {
+  const int n = kSubsteps > 0 ? kSubsteps : n_runtime;
+  for (int a = 0; a < 3; ++a) g[a] = decay * g[a] + innovation * rng.normal();
+  if (n == 1) return g;
+  Vec3 sum = g;
+  for (int j = 1; j < n; ++j) {
     for (int a = 0; a < 3; ++a) g[a] = decay * g[a] + innovation * rng.normal();
-    w.path[static_cast<std::size_t>(j)] = g;
+    sum += g;
   }
+  return sum / static_cast<double>(n);
+}
+
+template <int kSubsteps, class Block>
+inline void fill_block(Block& ahead, int n, double decay, double innovation, NormalRng& rng,
+                       Vec3& g) noexcept {
+  for (auto& gust : ahead) gust = step_gust<kSubsteps>(n, decay, innovation, rng, g);
+}
+}  // namespace
+
+void DisturbanceSet::fill_gusts(WindRuntime& w) noexcept {
+  // Locals: the stores into ahead cannot alias them, so the draws stay in registers.
+  NormalRng rng = w.rng;
+  Vec3 g = w.last;
+  if (w.substeps == 1)
+    fill_block<1>(w.ahead, 1, w.decay, w.innovation, rng, g);
+  else if (w.substeps == 2)
+    fill_block<2>(w.ahead, 2, w.decay, w.innovation, rng, g);
+  else
+    fill_block<0>(w.ahead, w.substeps, w.decay, w.innovation, rng, g);
   w.rng = rng;
-  if (w.substeps == 1) {
-    w.gust = w.path[0];
-    return;
-  }
-  Vec3 sum = w.path[0];
-  for (int j = 1; j < w.substeps; ++j) sum += w.path[static_cast<std::size_t>(j)];
-  w.gust = sum / static_cast<double>(w.substeps);
+  w.last = g;
+  w.next = 0;
 }
 
 }  // namespace manreg

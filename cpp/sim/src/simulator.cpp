@@ -101,8 +101,10 @@ using sim_detail::RateConstants;
 // I omega). kForce = false is the same with F = 0, without its arithmetic.
 #if defined(__GNUC__)
 #define MANREG_HOT_INLINE inline __attribute__((always_inline))
+#define MANREG_LAMBDA_INLINE __attribute__((always_inline))
 #else
 #define MANREG_HOT_INLINE inline
+#define MANREG_LAMBDA_INLINE
 #endif
 
 template <bool kForce>
@@ -472,28 +474,31 @@ void Simulator::integrate(bool with_disturbances) noexcept {
       air_velocity_ += disturbances_.air_velocity(i);
   }
   if (!with_disturbances && !drag) {
-    rk4_step(x, rk_half_, rk_full_, rk_sixth_, [&](const Packed& y, int stage, Packed& k) {
-      const Vec4& w = *wrench[stage];
-      packed_rate<false>(rate_, y, w[0], w.tail<3>(), Vec3::Zero(), k);
-    });
+    rk4_step(x, rk_half_, rk_full_, rk_sixth_,
+             [&](const Packed& y, int stage, Packed& k) MANREG_LAMBDA_INLINE {
+               const Vec4& w = *wrench[stage];
+               packed_rate<false>(rate_, y, w[0], w.tail<3>(), Vec3::Zero(), k);
+             });
   } else if (!with_disturbances) {
-    rk4_step(x, rk_half_, rk_full_, rk_sixth_, [&](const Packed& y, int stage, Packed& k) {
-      Vec3 force = Vec3::Zero();
-      add_rotor_drag(y, force);
-      const Vec4& w = *wrench[stage];
-      packed_rate<true>(rate_, y, w[0], w.tail<3>(), force, k);
-    });
+    rk4_step(x, rk_half_, rk_full_, rk_sixth_,
+             [&](const Packed& y, int stage, Packed& k) MANREG_LAMBDA_INLINE {
+               Vec3 force = Vec3::Zero();
+               add_rotor_drag(y, force);
+               const Vec4& w = *wrench[stage];
+               packed_rate<true>(rate_, y, w[0], w.tail<3>(), force, k);
+             });
   } else if (disturbances_.payload_count() == 0 && !disturbances_.any_hold_active()) {
     // Winds alone: their drag is push - c v with push and c fixed over the step.
     Vec3 push;
     double wind_drag;
     disturbances_.wind_force_terms(push, wind_drag);
-    rk4_step(x, rk_half_, rk_full_, rk_sixth_, [&](const Packed& y, int stage, Packed& k) {
-      Vec3 force = push - wind_drag * y.segment<3>(pk::v);
-      if (drag) add_rotor_drag(y, force);
-      const Vec4& w = *wrench[stage];
-      packed_rate<true>(rate_, y, w[0], w.tail<3>(), force, k);
-    });
+    rk4_step(x, rk_half_, rk_full_, rk_sixth_,
+             [&](const Packed& y, int stage, Packed& k) MANREG_LAMBDA_INLINE {
+               Vec3 force = push - wind_drag * y.segment<3>(pk::v);
+               if (drag) add_rotor_drag(y, force);
+               const Vec4& w = *wrench[stage];
+               packed_rate<true>(rate_, y, w[0], w.tail<3>(), force, k);
+             });
   } else {
     // The boxes ride along: stage point boxes_ + c k_{stage-1}, rates into box_stages_[stage].
     const int boxes = disturbances_.payload_count();

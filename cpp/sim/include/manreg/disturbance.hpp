@@ -105,9 +105,10 @@ class NormalRng {
   static constexpr int kZigguratLayers = 256;
   static constexpr double kZigguratR = 3.6541528853610088;  // x[1]: where the tail starts
   struct Ziggurat {
-    double area = 0.0;                          // v: of each strip, under f = exp(-x^2 / 2)
-    std::array<double, kZigguratLayers + 1> x;  // strip i spans [0, x[i]]; x[N] = 0
-    std::array<double, kZigguratLayers + 1> f;  // f(x[i]); f[N] = 1
+    double area = 0.0;                            // v: of each strip, under f = exp(-x^2 / 2)
+    std::array<double, kZigguratLayers + 1> x;    // strip i spans [0, x[i]]; x[N] = 0
+    std::array<double, kZigguratLayers + 1> f;    // f(x[i]); f[N] = 1
+    std::array<double, kZigguratLayers + 1> x_u;  // x[i] 2^-52 (exact): u x[i] in one product
   };
   static const Ziggurat& ziggurat() noexcept;  // built once, on first use
 
@@ -126,10 +127,11 @@ class NormalRng {
     const std::uint64_t bits = next_u64();
     const auto i = static_cast<std::size_t>(bits & (kZigguratLayers - 1));
     // The top 53 bits as a signed integer: u in (-1, 1), symmetric, independent of i.
-    const double u = (static_cast<double>(static_cast<std::int64_t>(bits) >> 11) + 0.5) * 0x1.0p-52;
-    const double x = u * table_->x[i];
+    // u = n 2^-52, so u x[i] = n x_u[i] exactly (scaling by 2^-52 is exact).
+    const double n = static_cast<double>(static_cast<std::int64_t>(bits) >> 11) + 0.5;
+    const double x = n * table_->x_u[i];
     if (std::abs(x) < table_->x[i + 1]) return x;
-    return normal_edge(static_cast<int>(i), u, x);
+    return normal_edge(static_cast<int>(i), n * 0x1.0p-52, x);
   }
 
  private:
@@ -238,18 +240,22 @@ class DisturbanceSet {
     Vec3 slide_direction = Vec3::Zero();  // horizontal unit vector while sliding
   };
   static constexpr int kMaxGustSubsteps = 16;
+  // The gusts do not depend on the flight: they are drawn kGustBlock steps ahead, in one
+  // tight loop, in the order the steps would draw them.
+  static constexpr int kGustBlock = 32;
   struct WindRuntime {
     Wind config;
     double decay = 0.0;       // exp(-h / correlation time), h = dt / substeps
     double innovation = 0.0;  // gust_intensity sqrt(1 - decay^2)
     int substeps = 1;
-    std::array<Vec3, kMaxGustSubsteps> path{};  // the gust at t + j h, j < substeps
-    Vec3 gust = Vec3::Zero();  // what acts over this step: the mean of path (path[0] when 1)
+    Vec3 last = Vec3::Zero();  // the gust at the last sub-step drawn
+    Vec3 gust = Vec3::Zero();  // what acts over this step: the mean of its sub-steps' gusts
+    std::array<Vec3, kGustBlock> ahead{};  // the next steps' gusts; ahead[next] is the next one
+    int next = 0;
     NormalRng rng;
   };
-  // Fills path[first..substeps) by the exact OU step from path[first - 1] (from `from` when
-  // first = 0), then gust.
-  static void advance_gust(WindRuntime& w, const Vec3& from, int first) noexcept;
+  // Fills ahead[0..kGustBlock) with the next steps' gusts (the exact OU step from last).
+  static void fill_gusts(WindRuntime& w) noexcept;
 
   // Force of the thread on the box (the vehicle gets its opposite).
   Vec3 thread_force_on_box(const PayloadRuntime& payload, const Vec3& p, const Vec3& v,
