@@ -157,6 +157,25 @@ TEST_CASE("mixer: forces -> wrench matches cross products, the firmware formula 
   }
 }
 
+TEST_CASE("mixer: mix_forces gives mix's forces and status, and leaves the wrench alone") {
+  const VehicleParams vehicle;
+  const Mixer mixer(vehicle);
+  const Vec4 marker = Vec4::Constant(-7.0);
+  for (int trial = 0; trial < 500; ++trial) {
+    const double thrust =
+        trial == 0 ? std::numeric_limits<double>::quiet_NaN() : manreg_test::uniform(-0.1, 0.6);
+    const Vec3 torque(manreg_test::uniform(-6e-3, 6e-3), manreg_test::uniform(-6e-3, 6e-3),
+                      manreg_test::uniform(-1.5e-3, 1.5e-3));
+    MixerOutput full, forces;
+    forces.wrench = marker;
+    const MixerStatus s = mixer.mix(thrust, torque, full);
+    CHECK(mixer.mix_forces(thrust, torque, forces) == s);
+    CHECK(forces.status == s);
+    CHECK(forces.forces == full.forces);
+    CHECK(forces.wrench == marker);
+  }
+}
+
 TEST_CASE("mixer: clipping keeps roll/pitch first, then yaw, then moves thrust") {
   const VehicleParams vehicle;
   const Mixer mixer(vehicle);

@@ -243,8 +243,9 @@ void FlightRecorder::begin(const FlightMetricsOptions& options, const PathDistan
   t_.reserve(n);
   speed_.reserve(n);
   ref_speed_.reserve(n);
-  peak_speed_ = max_distance_ = peak_thrust_ = peak_tilt_ =
+  peak_speed_ = max_distance_ = peak_thrust_ = peak_tilt_ = top_ref_speed_ =
       -std::numeric_limits<double>::infinity();
+  ordered_ = true;
   min_tilt_cos_ = 2.0;
   any_after_ = false;
   distance_sum_ = weight_sum_ = 0.0;
@@ -279,6 +280,7 @@ bool FlightRecorder::add_common(double t, const Vec3& p, const Vec3& v, const Ve
                                 double thrust, double tau) noexcept {
   if (!t_.empty()) {  // the previous sample's weight is the step to this one
     const double w = t - t_.back();
+    ordered_ = ordered_ && t >= t_.back();
     if (last_flags_ & 1) command_time_ += w;
     if (last_flags_ & 2) tilt_time_ += w;
     if (last_flags_ & 4) motor_time_ += w;
@@ -303,6 +305,7 @@ bool FlightRecorder::add_common(double t, const Vec3& p, const Vec3& v, const Ve
   if (after) {
     any_after_ = true;
     peak_speed_ = std::max(peak_speed_, speed);
+    top_ref_speed_ = std::max(top_ref_speed_, ref_speed);
     max_distance_ = std::max(max_distance_, d);
     peak_thrust_ = std::max(peak_thrust_, thrust);
     if (!last_ok_) {
@@ -370,10 +373,8 @@ FlightMetrics FlightRecorder::finish(bool crashed, double crash_time, CrashReaso
         std::isnan(reconverge_from_) && !bad_pending_ ? 0.0 : reconverge_from_ - options_.t_eval;
   }
   // Cruise: after t_eval where the reference speed is at least 90 % of its largest value.
-  double top = -std::numeric_limits<double>::infinity();
-  for (std::size_t i = 0; i < n; ++i)
-    if (t_[i] >= options_.t_eval) top = std::max(top, ref_speed_[i]);
-  if (!any_after_) top = std::numeric_limits<double>::infinity();
+  // (top: the running maximum add_common kept, over the same samples in the same order.)
+  const double top = any_after_ ? top_ref_speed_ : std::numeric_limits<double>::infinity();
   double ratio_sum = 0.0;
   int cruise = 0;
   for (std::size_t i = 0; i < n; ++i) {
@@ -388,7 +389,13 @@ FlightMetrics FlightRecorder::finish(bool crashed, double crash_time, CrashReaso
   } else {
     double s = 0.0, r = 0.0;
     int count = 0;
-    for (std::size_t i = 0; i < n; ++i) {
+    // In time order the window is a suffix: start where it starts (the same sums).
+    std::size_t first = 0;
+    if (ordered_) {
+      first = n - 1;
+      while (first > 0 && t_[first - 1] >= t_[n - 1] - options_.final_window) --first;
+    }
+    for (std::size_t i = first; i < n; ++i) {
       if (t_[i] >= t_[n - 1] - options_.final_window) {
         s += speed_[i];
         r += ref_speed_[i];

@@ -36,6 +36,16 @@ Vec4 Mixer::forces_from_wrench(const Vec4& w) const noexcept {
 }
 
 MixerStatus Mixer::mix(double thrust, const Vec3& torque, MixerOutput& out) const noexcept {
+  return mix_impl<true>(thrust, torque, out);
+}
+
+MixerStatus Mixer::mix_forces(double thrust, const Vec3& torque, MixerOutput& out) const noexcept {
+  return mix_impl<false>(thrust, torque, out);
+}
+
+template <bool kWrench>
+inline MixerStatus Mixer::mix_impl(double thrust, const Vec3& torque,
+                                   MixerOutput& out) const noexcept {
   const double f_min = vehicle_.motor_thrust_min;
   const double f_max = vehicle_.motor_thrust_max;
   const double range = f_max - f_min;
@@ -43,7 +53,7 @@ MixerStatus Mixer::mix(double thrust, const Vec3& torque, MixerOutput& out) cons
 
   if (!std::isfinite(thrust) || !torque.allFinite()) {
     out.forces.setConstant(f_min);
-    out.wrench = wrench_from_forces(out.forces);
+    if (kWrench) out.wrench = wrench_from_forces(out.forces);
     out.status = MixerStatus::invalid_input;
     return out.status;
   }
@@ -97,7 +107,7 @@ MixerStatus Mixer::mix(double thrust, const Vec3& torque, MixerOutput& out) cons
   }
   // The clamp only removes rounding (range - spread >= 0 up to one ulp).
   out.forces = (Vec4::Constant(per_motor) + differential).cwiseMax(f_min).cwiseMin(f_max);
-  out.wrench = wrench_from_forces(out.forces);
+  if (kWrench) out.wrench = wrench_from_forces(out.forces);
   out.status = status;
   return status;
 }

@@ -419,7 +419,8 @@ void Simulator::measure_and_control(bool log_now) noexcept {
                       trig[2] * b[3] + trig[3] * b[2], trig[3] * b[3] - trig[2] * b[2]);
     }
     attitude_.step(rpy_ + bias, measured, body_.omega, control_.command, attitude_out_);
-    onboard_mixer_.mix(attitude_out_.thrust, attitude_out_.torque, mixer_out_);
+    // mixer_out_.wrench is never read: the true wrench comes from the clipped targets.
+    onboard_mixer_.mix_forces(attitude_out_.thrust, attitude_out_.torque, mixer_out_);
     motor_target_ = mixer_out_.forces.cwiseMax(true_vehicle_.motor_thrust_min)
                         .cwiseMin(true_vehicle_.motor_thrust_max);
     motor_saturated_ = mixer_out_.saturated() || motor_target_ != mixer_out_.forces;
@@ -430,7 +431,7 @@ void Simulator::measure_and_control(bool log_now) noexcept {
   }
 }
 
-bool Simulator::disturbed() const noexcept {
+inline bool Simulator::disturbed() const noexcept {
   if (!has_disturbance_state_) return false;
   if (disturbances_.payload_count() > 0 || disturbances_.wind_count() > 0) return true;
   for (int i = 0; i < disturbances_.hold_count(); ++i)

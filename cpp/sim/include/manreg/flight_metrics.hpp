@@ -162,8 +162,10 @@ class FlightRecorder {
   std::vector<double> t_, speed_, ref_speed_, steps_;  // steps_: finish()'s workspace
   // Running sums and extrema over t >= t_eval, weights from the previous sample's dt.
   double peak_speed_ = 0.0, max_distance_ = 0.0, peak_thrust_ = 0.0, peak_tilt_ = 0.0;
-  double min_tilt_cos_ = 2.0;  // of add_tilt_cos samples; 2: none
+  double min_tilt_cos_ = 2.0;   // of add_tilt_cos samples; 2: none
+  double top_ref_speed_ = 0.0;  // the largest reference speed after t_eval
   bool any_after_ = false;
+  bool ordered_ = true;                           // t never decreased: the final window is a suffix
   double distance_sum_ = 0.0, weight_sum_ = 0.0;  // all but the last sample after t_eval
   double last_distance_ = 0.0;                    // the last sample's (weight: the median dt)
   bool last_after_ = false;

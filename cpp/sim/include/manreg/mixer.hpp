@@ -68,11 +68,16 @@ class Mixer {
   // The result is exact: out.wrench is the wrench of out.forces. Non-finite input gives all
   // motors at idle and MixerStatus::invalid_input.
   MixerStatus mix(double thrust, const Vec3& torque, MixerOutput& out) const noexcept;
+  // mix() without out.wrench (left as it was): for a caller that needs the forces alone.
+  MixerStatus mix_forces(double thrust, const Vec3& torque, MixerOutput& out) const noexcept;
 
   const VehicleParams& vehicle() const noexcept { return vehicle_; }
   double diagonal() const noexcept { return d_; }
 
  private:
+  template <bool kWrench>
+  MixerStatus mix_impl(double thrust, const Vec3& torque, MixerOutput& out) const noexcept;
+
   VehicleParams vehicle_;
   double d_ = 0.0;                                      // arm_length / sqrt(2)
   double c_ = 0.0;                                      // thrust_to_torque
