@@ -261,23 +261,13 @@ void FlightRecorder::begin(const FlightMetricsOptions& options, const PathDistan
   last_tau_ = 0.0;
 }
 
-void FlightRecorder::add(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref,
-                         const Vec3& v_ref, std::uint32_t status, bool motor_saturated,
-                         double thrust, double tilt, double tau) noexcept {
-  if (add_common(t, p, v, p_ref, v_ref, status, motor_saturated, thrust, tau))
-    peak_tilt_ = std::max(peak_tilt_, tilt);
-}
-
-void FlightRecorder::add_tilt_cos(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref,
-                                  const Vec3& v_ref, std::uint32_t status, bool motor_saturated,
-                                  double thrust, double tilt_cos, double tau) noexcept {
-  if (add_common(t, p, v, p_ref, v_ref, status, motor_saturated, thrust, tau))
-    min_tilt_cos_ = std::min(min_tilt_cos_, std::min(std::max(tilt_cos, -1.0), 1.0));
-}
-
-bool FlightRecorder::add_common(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref,
-                                const Vec3& v_ref, std::uint32_t status, bool motor_saturated,
-                                double thrust, double tau) noexcept {
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+inline bool
+FlightRecorder::add_common(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref,
+                           const Vec3& v_ref, std::uint32_t status, bool motor_saturated,
+                           double thrust, double tau) noexcept {
   if (!t_.empty()) {  // the previous sample's weight is the step to this one
     const double w = t - t_.back();
     ordered_ = ordered_ && t >= t_.back();
@@ -328,6 +318,20 @@ bool FlightRecorder::add_common(double t, const Vec3& p, const Vec3& v, const Ve
   }
   last_tau_ = tau;
   return after;
+}
+
+void FlightRecorder::add(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref,
+                         const Vec3& v_ref, std::uint32_t status, bool motor_saturated,
+                         double thrust, double tilt, double tau) noexcept {
+  if (add_common(t, p, v, p_ref, v_ref, status, motor_saturated, thrust, tau))
+    peak_tilt_ = std::max(peak_tilt_, tilt);
+}
+
+void FlightRecorder::add_tilt_cos(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref,
+                                  const Vec3& v_ref, std::uint32_t status, bool motor_saturated,
+                                  double thrust, double tilt_cos, double tau) noexcept {
+  if (add_common(t, p, v, p_ref, v_ref, status, motor_saturated, thrust, tau))
+    min_tilt_cos_ = std::min(min_tilt_cos_, std::min(std::max(tilt_cos, -1.0), 1.0));
 }
 
 FlightMetrics FlightRecorder::finish(bool crashed, double crash_time, CrashReason reason) {
