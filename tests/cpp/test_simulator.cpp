@@ -849,6 +849,42 @@ TEST_CASE("wind gusts: stationary standard deviation and correlation time") {
   CHECK(lag_product / (n - 1) / var == doctest::Approx(std::exp(-0.02)).epsilon(2e-3));
 }
 
+TEST_CASE("wind gusts: each step's gust is the mean of its 1 ms OU sub-steps, over many steps") {
+  // The reference: the OU recurrence on the 1 ms grid written out from the same draws (the
+  // same seed's NormalRng), one step at a time, against what the set's steps see.
+  for (const double dt : {1e-3, 2e-3, 5e-3}) {
+    INFO("dt = " << dt);
+    Wind wind;
+    wind.mean = Vec3(1.5, -0.5, 0.0);
+    wind.gust_intensity = 0.3;
+    wind.seed = 21;
+    const std::vector<Disturbance> list{wind};
+    DisturbanceSet set(list, VehicleParams{}, dt);
+    DisturbanceSet::Boxes boxes{};
+    set.reset(Vec3::Zero(), boxes);
+    const int substeps = static_cast<int>(std::lround(dt / 1e-3));
+    const double decay = std::exp(-(dt / substeps) / (wind.length_scale / wind.mean.norm()));
+    const double innovation = wind.gust_intensity * std::sqrt(1.0 - decay * decay);
+    NormalRng rng(wind.seed);
+    Vec3 g;
+    for (int a = 0; a < 3; ++a) g[a] = wind.gust_intensity * rng.normal();
+    double worst = 0.0;
+    for (int k = 0; k < 300; ++k) {  // several blocks of steps drawn ahead
+      Vec3 sum = g;
+      for (int j = 1; j < substeps; ++j) {
+        for (int a = 0; a < 3; ++a) g[a] = decay * g[a] + innovation * rng.normal();
+        sum += g;
+      }
+      const Vec3 expected = wind.mean + sum / substeps;
+      worst = std::max(worst, (set.air_velocity(0) - expected).cwiseAbs().maxCoeff());
+      set.begin_step(k * dt, Vec3::Zero(), Vec3::Zero(), boxes);
+      set.end_step(boxes);
+      for (int a = 0; a < 3; ++a) g[a] = decay * g[a] + innovation * rng.normal();
+    }
+    CHECK(worst < 1e-15);
+  }
+}
+
 TEST_CASE("model mismatch: attitude bias is compensated by the integral loop, thrust scale too") {
   ModelMismatch mismatch;
   mismatch.attitude_bias = Vec3(0.03, -0.02, 0.0);
