@@ -119,6 +119,25 @@ def test_parse_disturbance_specs():
     assert isinstance(built, mc.Wind) and built.gust_intensity == 0.3 and built.seed == 1
 
 
+def assert_close(want, got, where="$"):
+    """Equal structure and text; numbers (also numeric csv text) to 1e-9 relative: libm's last digit."""
+    assert type(want) is type(got), where
+    if isinstance(want, dict):
+        assert want.keys() == got.keys(), where
+        for k in want:
+            assert_close(want[k], got[k], f"{where}.{k}")
+    elif isinstance(want, list):
+        assert len(want) == len(got), where
+        for i, (w, g) in enumerate(zip(want, got)):
+            assert_close(w, g, f"{where}[{i}]")
+    elif isinstance(want, (int, float)) and not isinstance(want, bool):
+        assert got == pytest.approx(want, rel=1e-9, abs=1e-12, nan_ok=True), where
+    elif isinstance(want, str) and want != got:
+        assert float(got) == pytest.approx(float(want), rel=1e-9, abs=1e-12, nan_ok=True), where
+    else:
+        assert want == got, where
+
+
 def read_rows(path):
     with open(path, newline="") as f:
         return list(csv.DictReader(f))
@@ -143,6 +162,10 @@ def test_paper_writes_metrics_and_figures(capsys, tmp_path):
     for name in ("hold-circle.png", "payload-turn.png", "payload-turn_maneuver-regulation.png",
                  "payload-turn_tracking.png"):
         assert (tmp_path / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", name
+    # docs/paper holds this command's output (`manreg paper --out docs/paper`): it must not lag.
+    docs = Path(__file__).resolve().parents[2] / "docs" / "paper"
+    assert_close(read_rows(docs / "metrics.csv"), rows)
+    assert_close(json.loads((docs / "metrics.json").read_text()), data)
 
 
 def test_paper_hold_time_option(capsys, tmp_path):
