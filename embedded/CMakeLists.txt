@@ -34,6 +34,27 @@ target_include_directories(manreg_control_m4f SYSTEM PUBLIC ${EIGEN3_INCLUDE_DIR
 target_compile_definitions(manreg_control_m4f PUBLIC EIGEN_NO_DEBUG EIGEN_DONT_VECTORIZE)
 # Error messages' numbers without libstdc++'s floating std::to_chars (130 KB of flash).
 target_compile_definitions(manreg_control_m4f PRIVATE MANREG_COMPACT_NUMBERS)
+# Flash: the step's sources at -O2, construction's at -Os (Release), then link-time
+# optimisation of the library (embedded/README.md, Flash). MANREG_M4F_SPLIT=OFF compiles all
+# at the build type's level; MANREG_M4F_LTO=OFF keeps one object per source in the map.
+set(MANREG_M4F_SPEED_SOURCES controller.cpp reference_time.cpp trajectory.cpp
+  feedback_linearization.cpp projection.cpp projection_refine.cpp
+  CACHE STRING "control sources (cpp/control/src) kept at -O2 when MANREG_M4F_SPLIT is on")
+option(MANREG_M4F_SPLIT "Release: compile the control sources outside MANREG_M4F_SPEED_SOURCES at -Os" ON)
+option(MANREG_M4F_LTO "link-time optimisation of the control library" ON)
+if(MANREG_M4F_SPLIT AND CMAKE_BUILD_TYPE STREQUAL "Release")
+  foreach(source ${MANREG_CONTROL_EMBEDDED_SOURCES})
+    get_filename_component(name ${source} NAME)
+    if(NOT name IN_LIST MANREG_M4F_SPEED_SOURCES)
+      set_property(SOURCE ${source} APPEND PROPERTY COMPILE_OPTIONS -Os)
+    endif()
+  endforeach()
+endif()
+if(MANREG_M4F_LTO)
+  # Only the library is LTO (the map's ltrans objects are its code); -ffat-lto-objects
+  # keeps plain objects in the archive for non-LTO links.
+  target_compile_options(manreg_control_m4f PRIVATE -flto -ffat-lto-objects)
+endif()
 
 set(figure8_csv
   ${repo}/tests/data/crazyswarm/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv)
@@ -52,6 +73,9 @@ target_include_directories(manreg_test_image PRIVATE ${gen} ${MANREG_SCRIPTED_ST
 target_link_libraries(manreg_test_image PRIVATE manreg_control_m4f)
 target_link_options(manreg_test_image PRIVATE -T${CMAKE_CURRENT_SOURCE_DIR}/stm32f405.ld
   -Wl,-Map=${CMAKE_CURRENT_BINARY_DIR}/manreg_test_image.map -Wl,--print-memory-usage)
+if(MANREG_M4F_LTO)
+  target_link_options(manreg_test_image PRIVATE -flto -flto-partition=one)
+endif()
 set_target_properties(manreg_test_image PROPERTIES LINK_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/stm32f405.ld)
 add_custom_command(TARGET manreg_test_image POST_BUILD

@@ -21,6 +21,8 @@ def group(path: str) -> str:
     m = re.search(r"lib(manreg_control_m4f)\.a\((\w+)\.cpp\.obj\)", name)
     if m:
         return "manreg " + m.group(2)
+    if ".ltrans" in name:  # MANREG_M4F_LTO: only the control library is compiled with -flto
+        return "manreg (LTO)"
     for lib in ("libstdc++", "libsupc++", "libm", "libc", "libgcc", "libnosys"):
         if f"/{lib}.a(" in name or f"/{lib}_nano.a(" in name:
             return lib

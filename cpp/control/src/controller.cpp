@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <optional>
 #include <utility>
 
@@ -94,13 +95,17 @@ void Controller::reset(Real t_start) noexcept {
 }
 
 bool Controller::output_finite(const ControlOutput& out) noexcept {
-  return std::isfinite(out.command.thrust) && std::isfinite(out.command.roll) &&
-         std::isfinite(out.command.pitch) && std::isfinite(out.command.yaw_rate) &&
-         std::isfinite(out.tau) && out.z_ref.allFinite() && out.mu.allFinite() &&
-         out.mu_applied.allFinite() && out.integral.allFinite() && out.feedforward.allFinite() &&
-         std::isfinite(out.yaw_setpoint) && std::isfinite(out.lyapunov) &&
-         std::isfinite(out.projection.tau) && std::isfinite(out.projection.cost) &&
-         std::isfinite(out.projection.gradient);
+  // x * 0 is (+-)0 for a finite x and NaN for an infinite or NaN one: a sum of those is 0
+  // exactly when every value is finite, one multiply and add a value instead of a compare
+  // and a branch.
+  const auto zero = [](const auto& v) { return (v.array() * Real(0)).sum(); };
+  Real sum = zero(out.z_ref) + zero(out.mu) + zero(out.mu_applied) + zero(out.integral) +
+             zero(out.feedforward);
+  for (const Real x : {out.command.thrust, out.command.roll, out.command.pitch,
+                       out.command.yaw_rate, out.tau, out.yaw_setpoint, out.lyapunov,
+                       out.projection.tau, out.projection.cost, out.projection.gradient})
+    sum += x * Real(0);
+  return sum == Real(0);
 }
 
 void Controller::write_safe_hover(ControlOutput& out, Status status) const noexcept {
@@ -193,9 +198,21 @@ MANREG_STEP_PART void Controller::update_integrators(const Vec7& z, const Vec3& 
 }
 
 MANREG_STEP_PART Real Controller::lyapunov(const Vec7& e, bool integral) const noexcept {
+  // e^T P_z e (+ eta^T P_eta eta + 2 eta^T P_eta,z e) by axis: lyapunov_metric's P couples
+  // only an axis's [eta_i, e_p,i, e_v,i] (and psi alone), 22 of the dense form's 91 products.
   const LyapunovMetric& metric = model_->metric();
-  Real V = e.dot(metric.P_z * e);
-  if (integral) V += law_.eta.dot(metric.P_eta * law_.eta) + 2.0 * law_.eta.dot(metric.P_eta_z * e);
+  const Mat7& P = metric.P_z;
+  Real V = P(zi::psi, zi::psi) * e[zi::psi] * e[zi::psi];
+  for (int i = 0; i < 3; ++i) {
+    const Real p = e[zi::p + i], v = e[zi::v + i];
+    V += P(zi::p + i, zi::p + i) * p * p + 2.0 * P(zi::p + i, zi::v + i) * p * v +
+         P(zi::v + i, zi::v + i) * v * v;
+    if (integral) {
+      const Real eta = law_.eta[i];
+      V += metric.P_eta(i, i) * eta * eta +
+           2.0 * eta * (metric.P_eta_z(i, zi::p + i) * p + metric.P_eta_z(i, zi::v + i) * v);
+    }
+  }
   return V;
 }
 

@@ -139,9 +139,11 @@ LyapunovMetric lyapunov_metric(const Gains& gains) {
       m.P_z(pi, pi) = Pee(0, 0);
       m.P_z(pi, vi) = m.P_z(vi, pi) = Pee(0, 1);
       m.P_z(vi, vi) = Pee(1, 1);
-      const Eigen::Matrix<Real, 2, 1> shift = Pee.ldlt().solve(A.block<2, 1>(1, 0));
-      m.integral_shift(pi, i) = shift[0];
-      m.integral_shift(vi, i) = shift[1];
+      // S = Pee^-1 P_e,eta by Cramer's rule (Pee is positive definite: det > 0).
+      const Real det = Pee(0, 0) * Pee(1, 1) - Pee(0, 1) * Pee(0, 1);
+      const Real b0 = A(1, 0), b1 = A(2, 0);
+      m.integral_shift(pi, i) = (Pee(1, 1) * b0 - Pee(0, 1) * b1) / det;
+      m.integral_shift(vi, i) = (Pee(0, 0) * b1 - Pee(0, 1) * b0) / det;
     } else {
       const Eigen::Matrix<Real, 2, 2> A = pd_axis_closed_form(gains.kp[i], gains.kd[i]);
       m.P_z(pi, pi) = A(0, 0);

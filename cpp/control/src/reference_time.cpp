@@ -148,7 +148,7 @@ Real ReferenceTime::update_rate(const Trajectory& trajectory, const Vec7& z, con
   // V = e^T P_z e (+ eta^T P_eta eta + 2 eta^T P_eta,z e), e = z - z_d(tau):
   // dV/dtau = -2 (P_z e + P_eta,z^T eta)^T z_d'(tau), z_d' = [v_d; a_d; yaw_rate_d],
   // at the clock's prediction of tau (z is measured now, not a step ago).
-  trajectory.evaluate(!periodic_ && tau > duration_ ? duration_ + 1.0 : tau, predicted_);
+  trajectory.evaluate_law(!periodic_ && tau > duration_ ? duration_ + 1.0 : tau, predicted_);
   const FlatOutput& r = predicted_;
   Vec7 e;
   e << z.segment<3>(zi::p) - r.p, z.segment<3>(zi::v) - r.v, wrap_angle(z[zi::psi] - r.yaw);
@@ -203,7 +203,7 @@ Real ReferenceTime::next(const Projector& projector, Real t, const Vec7& z, cons
     const bool past_end =
         !periodic_ &&
         (s > duration_ || (projected && projection.status == ProjectionStatus::clamped_end));
-    trajectory.evaluate(past_end ? duration_ + 1.0 : s, ref);
+    trajectory.evaluate_law(past_end ? duration_ + 1.0 : s, ref);
   };
   reference_at(tau);
   if (projected && warm_ && (arrived_ || ref.v.norm() < rules_.rest_speed) && t > t_prev_) {

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <string>
 
+#include "cold.hpp"
 #include "manreg/real.hpp"
 #include "trajectory_internal.hpp"
 
@@ -36,9 +37,26 @@ inline void sin_cos(Real x, Real& s, Real& c) noexcept {
   constexpr Real kHalfPiHigh = 1.57079632673412561417e+00;  // pi/2 to 33 bits
   constexpr Real kHalfPiLow = 6.07710050650619224932e-11;   // pi/2 - kHalfPiHigh
 #endif
-  const Real k = std::nearbyint(x * kTwoOverPi);
+  // The nearest quarter turn: |x * 2/pi| < 7e4, so an int holds it (a long long would cost
+  // float a soft conversion on the M4F); ties may go either way, r stays within pi/4 + ulps.
+  const Real q = x * kTwoOverPi;
+  const int quadrant = static_cast<int>(q + (q < 0.0 ? -0.5 : 0.5));
+  const Real k = static_cast<Real>(quadrant);
   const Real r = (x - k * kHalfPiHigh) - k * kHalfPiLow;
   const Real r2 = r * r;
+#if defined(MANREG_CONTROL_FLOAT)
+  // 1/n! up to r^11 and r^12: the truncation (r^13 / 13!, r^14 / 14!) is below 2e-11, far
+  // under float's 6e-8.
+  const Real sp =
+      r + r * r2 *
+              (-1.0 / 6 + r2 * (1.0 / 120 +
+                                r2 * (-1.0 / 5040 + r2 * (1.0 / 362880 + r2 * (-1.0 / 39916800)))));
+  const Real cp =
+      1.0 +
+      r2 * (-0.5 + r2 * (1.0 / 24 +
+                         r2 * (-1.0 / 720 + r2 * (1.0 / 40320 + r2 * (-1.0 / 3628800 +
+                                                                      r2 * (1.0 / 479001600))))));
+#else
   // 1/n! for the odd (sin) and even (cos) powers.
   const Real sp =
       r +
@@ -59,7 +77,8 @@ inline void sin_cos(Real x, Real& s, Real& c) noexcept {
                                                   r2 * (1.0 / 479001600 +
                                                         r2 * (-1.0 / 87178291200.0 +
                                                               r2 * (1.0 / 20922789888000.0))))))));
-  switch (static_cast<long long>(k) & 3) {
+#endif
+  switch (quadrant & 3) {
     case 0:
       s = sp;
       c = cp;
@@ -119,7 +138,7 @@ inline void lemniscate_jet(const Vec3& c, Real ax, Real ay, Real w, Real tau, Ve
 // The largest |d^k/dt^k| of sum_i c[i] t^i over t in [0, T], k = 0..4, can be at most
 // sum_{i>=k} |c_i| i!/(i-k)! T^(i-k). Returns the largest of those bounds over k (inf when
 // it overflows) and the order k where it is reached.
-Real channel_bound(const Real* c, Real T, int& order) {
+MANREG_COLD Real channel_bound(const Real* c, Real T, int& order) {
   Real worst = 0.0;
   order = 0;
   for (int k = 0; k <= 4; ++k) {
@@ -143,8 +162,9 @@ const char* kOrderNames[5] = {"value", "first derivative", "second derivative", 
 
 }  // namespace
 
-ConfigError trajectory_internal::piece_error(std::string_view where, std::string_view what,
-                                             const Real* piece, Real T) noexcept {
+MANREG_COLD ConfigError trajectory_internal::piece_error(std::string_view where,
+                                                         std::string_view what, const Real* piece,
+                                                         Real T) noexcept {
   using detail::Shortest;
   if (!(T <= Trajectory::kMaxDuration)) {
     detail::Message m;
@@ -169,16 +189,16 @@ ConfigError trajectory_internal::piece_error(std::string_view where, std::string
   return {};
 }
 
-void trajectory_internal::check_piece(const std::string& where, const std::string& what,
-                                      const Real* piece, Real T) {
+MANREG_COLD void trajectory_internal::check_piece(const std::string& where, const std::string& what,
+                                                  const Real* piece, Real T) {
   detail::raise_if(piece_error(where, what, piece, T));
 }
 
-void Trajectory::check_evaluable(const std::string& where) const {
+MANREG_COLD void Trajectory::check_evaluable(const std::string& where) const {
   detail::raise_if(evaluable_error(where));
 }
 
-ConfigError Trajectory::evaluable_error(std::string_view where) const noexcept {
+MANREG_COLD ConfigError Trajectory::evaluable_error(std::string_view where) const noexcept {
   using detail::Shortest;
   if (!(duration_ >= kMinDuration && duration_ <= kMaxDuration)) {
     detail::Message m;
@@ -231,12 +251,50 @@ int Trajectory::find_piece(Real tau) const noexcept {
   return static_cast<int>(std::upper_bound(first, last, tau) - first);
 }
 
-// d[k] = k-th derivative of the position, k <= Order; y = yaw and its first two
-// derivatives; tau already mapped into [0, T]. One body for every jet order.
-template <int Order>
+namespace {
+
+// The jets of the three position channels (orders 0..Order) and of yaw (0..YawOrder) of one
+// piece, c laid out [channel][power], over its first `terms` powers: the synthetic division
+// of horner_jet, the four channels in one loop over the powers (their accumulators in
+// registers) so that a piece of degree 7 costs 8 rounds, not kC. Leading zero coefficients
+// would leave every accumulator at zero: skipping them gives the same bits.
+template <int Order, int YawOrder>
+inline void piece_jet(const Real* c, int terms, Real t, Vec3* d, Real* y) noexcept {
+  Real ax[Order + 1] = {}, ay[Order + 1] = {}, az[Order + 1] = {}, aw[YawOrder + 1] = {};
+  // Two powers a round: unrolled, the accumulators alternate registers instead of a copy
+  // before each fused multiply-add.
+#pragma GCC unroll 2
+  for (int i = terms - 1; i >= 0; --i) {
+#pragma GCC unroll 8
+    for (int k = Order; k >= 1; --k) {
+      ax[k] = ax[k] * t + ax[k - 1];
+      ay[k] = ay[k] * t + ay[k - 1];
+      az[k] = az[k] * t + az[k - 1];
+    }
+#pragma GCC unroll 8
+    for (int k = YawOrder; k >= 1; --k) aw[k] = aw[k] * t + aw[k - 1];
+    ax[0] = ax[0] * t + c[i];
+    ay[0] = ay[0] * t + c[kC + i];
+    az[0] = az[0] * t + c[2 * kC + i];
+    aw[0] = aw[0] * t + c[3 * kC + i];
+  }
+  Real factorial = 1.0;
+#pragma GCC unroll 8
+  for (int k = 0; k <= Order; ++k) {
+    d[k] = Vec3(ax[k] * factorial, ay[k] * factorial, az[k] * factorial);
+    if (k <= YawOrder) y[k] = aw[k] * factorial;
+    factorial *= static_cast<Real>(k + 1);
+  }
+}
+
+}  // namespace
+
+// d[k] = k-th derivative of the position, k <= Order; y = yaw and its derivatives up to
+// YawOrder (at most 2); tau already mapped into [0, T]. One body for every jet order.
+template <int Order, int YawOrder>
 inline void Trajectory::position_jet(Real tau, Vec3* d, Real* y) const noexcept {
   y[0] = yaw_;
-  y[1] = y[2] = 0.0;
+  for (int k = 1; k <= YawOrder; ++k) y[k] = 0.0;
   switch (kind_) {
     case Kind::circle:
       circle_jet<Order>(origin_, radius_, rate_, phase_, tau, d);
@@ -254,12 +312,7 @@ inline void Trajectory::position_jet(Real tau, Vec3* d, Real* y) const noexcept 
       const int i = find_piece(tau);
       const Real local = tau - breaks_[i];
       const Real* c = coefficients_.data() + static_cast<std::size_t>(i) * kCh * kC;
-      Real ch[Order + 1];
-      for (int axis = 0; axis < 3; ++axis) {
-        horner_jet<Order>(c + axis * kC, local, ch);
-        for (int k = 0; k <= Order; ++k) d[k](axis) = ch[k];
-      }
-      horner_jet<2>(c + 3 * kC, local, y);
+      piece_jet<Order, YawOrder>(c, terms_, local, d, y);
       break;
     }
   }
@@ -268,7 +321,7 @@ inline void Trajectory::position_jet(Real tau, Vec3* d, Real* y) const noexcept 
 void Trajectory::evaluate_inside(Real tau, FlatOutput& out) const noexcept {
   Vec3 d[5];
   Real y[3];
-  position_jet<4>(tau, d, y);
+  position_jet<4, 2>(tau, d, y);
   out.p = d[0];
   out.v = d[1];
   out.a = d[2];
@@ -325,11 +378,26 @@ void Trajectory::evaluate(Real tau, FlatOutput& out) const noexcept {
   }
 }
 
+void Trajectory::evaluate_law(Real tau, FlatOutput& out) const noexcept {
+  const bool inside = map_tau(tau, duration_, periodic_);
+  Vec3 d[3];
+  Real y[2];
+  position_jet<2, 1>(tau, d, y);
+  out.p = d[0];
+  out.v = inside ? d[1] : Vec3::Zero();
+  out.a = inside ? d[2] : Vec3::Zero();
+  out.j.setZero();
+  out.s.setZero();
+  out.yaw = y[0];
+  out.yaw_rate = inside ? y[1] : 0.0;
+  out.yaw_accel = 0.0;
+}
+
 void Trajectory::evaluate_state(Real tau, StateJet& out) const noexcept {
   const bool inside = map_tau(tau, duration_, periodic_);
   Vec3 d[4];
   Real y[3];
-  position_jet<3>(tau, d, y);
+  position_jet<3, 2>(tau, d, y);
   if (!inside) {
     d[1] = d[2] = d[3] = Vec3::Zero();
     y[1] = y[2] = 0.0;
@@ -374,7 +442,7 @@ void shift_polynomial(const Real* c, Real s0, Real* out) noexcept {
 
 }  // namespace
 
-Trajectory Trajectory::starting_at(Real tau0) const {
+MANREG_COLD Trajectory Trajectory::starting_at(Real tau0) const {
   const std::string where = "Trajectory::starting_at: tau0";
   detail::require(std::isfinite(tau0), where, tau0, "must be finite");
   if (!periodic_)

@@ -231,6 +231,9 @@ std::optional<Trajectory> Trajectory::try_piecewise_polynomial(
   t.periodic_ = periodic;
   t.durations_ = durations;
   t.coefficients_ = coefficients;
+  t.terms_ = 1;
+  for (std::size_t i = 0; i < coefficients.size(); ++i)
+    if (coefficients[i] != 0.0) t.terms_ = std::max(t.terms_, static_cast<int>(i % kC) + 1);
   t.breaks_.resize(durations.size() + 1);
   t.breaks_[0] = 0.0;
   for (std::size_t i = 0; i < durations.size(); ++i) t.breaks_[i + 1] = t.breaks_[i] + durations[i];

@@ -74,9 +74,10 @@ class ReferenceTime {
   TimeSource source() const noexcept { return rules_.source; }
 
   // The reference time at t for the measured z (integrator state eta), with ref = z_d(tau)
-  // (a finite maneuver's end at rest once past it) and projection (pi(z) where a law uses it;
-  // else tau and the cost there). Sets the progress bits of `status`. Allocation-free.
-  // t and z must be finite (the controller checks them).
+  // (a finite maneuver's end at rest once past it; Trajectory::evaluate_law: up to the
+  // acceleration and the yaw rate, jerk, snap and yaw acceleration zero) and projection (pi(z)
+  // where a law uses it; else tau and the cost there). Sets the progress bits of `status`.
+  // Allocation-free. t and z must be finite (the controller checks them).
   Real next(const Projector& projector, Real t, const Vec7& z, const Vec3& eta, FlatOutput& ref,
             ProjectionResult& projection, Status& status) noexcept;
 

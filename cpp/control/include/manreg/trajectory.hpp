@@ -120,6 +120,9 @@ class Trajectory {
   // Periodic: tau modulo the period. Finite: tau outside [0, T] holds the end point at
   // rest (all derivatives zero), what a vehicle does when a maneuver is over.
   void evaluate(Real tau, FlatOutput& out) const noexcept;
+  // The same up to the acceleration and the yaw rate, what a control law reads (jerk, snap
+  // and yaw acceleration are zero): fewer derivatives to evaluate.
+  void evaluate_law(Real tau, FlatOutput& out) const noexcept;
   void evaluate_state(Real tau, StateJet& out) const noexcept;
   Vec7 state(Real tau) const noexcept;
   // u_d(tau) = [f; roll; pitch; yaw_rate] by differential flatness (exact, no limits).
@@ -147,7 +150,7 @@ class Trajectory {
   ConfigError evaluable_error(std::string_view where) const noexcept;  // the same, as a value
   // Position and yaw jets at tau already mapped into [0, T].
   void evaluate_inside(Real tau, FlatOutput& out) const noexcept;
-  template <int Order>
+  template <int Order, int YawOrder>
   void position_jet(Real tau, Vec3* d, Real* y) const noexcept;  // trajectory.cpp
   int find_piece(Real tau) const noexcept;
 
@@ -166,6 +169,9 @@ class Trajectory {
   std::vector<Real> durations_;
   std::vector<Real> breaks_;  // size pieces + 1, breaks_[0] = 0
   std::vector<Real> coefficients_;
+  // Coefficients evaluated per channel: one more than the highest power with a nonzero
+  // coefficient in any piece (leading zeros add nothing to Horner's sums).
+  int terms_ = kCoefficients;
 };
 
 }  // namespace MANREG_ABI
