@@ -400,3 +400,33 @@ TEST_CASE("a ManeuverModel is immutable: one controller's time source and state 
   CHECK_THROWS_WITH_AS(ManeuverModel::make(paper_circle(), bad),
                        doctest::Contains("max_thrust = -1"), std::invalid_argument);
 }
+
+TEST_CASE("the step's Lyapunov value is the dense quadratic form of P_full on the error") {
+  // Independent of the step's by-axis sum: the full matrix of lyapunov_metric on
+  // [eta; e] (PID) or e (PD), with e = z - z_d(tau) and eta the integrator before the step.
+  for (const Gains& gains : {Gains::crazyflie(), Gains::crazyflie_pd()}) {
+    const Trajectory traj = Trajectory::turn(Vec3(0, 0, -1), 0.0, 1.2, 0.5, 0.8, 0.8, 0.2, 0.5);
+    Controller c(traj, config_for(TimeSource::clock, gains));
+    const LyapunovMetric metric = lyapunov_metric(gains);
+    std::mt19937 rng(7);
+    std::uniform_real_distribution<double> u(-0.3, 0.3);
+    Vec3 eta = Vec3::Zero();
+    for (int k = 0; k < 50; ++k) {
+      const double t = 0.02 * k;
+      Vec7 z = traj.state(t);
+      for (int i = 0; i < 7; ++i) z[i] += u(rng);
+      ControlOutput out;
+      c.step(t, z, out);
+      Vec7 e = z - out.z_ref;
+      e[zi::psi] = wrap_angle(e[zi::psi]);
+      Eigen::VectorXd x(metric.P_full.rows());
+      if (gains.has_integral())
+        x << eta, e;
+      else
+        x << e;
+      const double dense = x.dot(metric.P_full * x);
+      CHECK(out.lyapunov == doctest::Approx(dense).epsilon(1e-12));
+      eta = out.integral;
+    }
+  }
+}
