@@ -255,16 +255,16 @@ namespace {
 
 // The jets of the three position channels (orders 0..Order) and of yaw (0..YawOrder) of one
 // piece, c laid out [channel][power], over its first `terms` powers: the synthetic division
-// of horner_jet, the four channels in one loop over the powers (their accumulators in
-// registers) so that a piece of degree 7 costs 8 rounds, not kC. Leading zero coefficients
+// of horner_jet, the four channels in one loop over the powers, unrolled (the accumulators
+// rotate through registers, no copy before a fused multiply-add), the powers at or above
+// `terms` skipped: a piece of degree 7 costs 8 rounds, not kC. Leading zero coefficients
 // would leave every accumulator at zero: skipping them gives the same bits.
 template <int Order, int YawOrder>
 inline void piece_jet(const Real* c, int terms, Real t, Vec3* d, Real* y) noexcept {
   Real ax[Order + 1] = {}, ay[Order + 1] = {}, az[Order + 1] = {}, aw[YawOrder + 1] = {};
-  // Two powers a round: unrolled, the accumulators alternate registers instead of a copy
-  // before each fused multiply-add.
-#pragma GCC unroll 2
-  for (int i = terms - 1; i >= 0; --i) {
+#pragma GCC unroll 16
+  for (int i = kC - 1; i >= 0; --i) {
+    if (i >= terms) continue;
 #pragma GCC unroll 8
     for (int k = Order; k >= 1; --k) {
       ax[k] = ax[k] * t + ax[k - 1];
