@@ -45,7 +45,7 @@ struct BranchAndBound::Search {
     ++evaluations;
     ++used;
     offer(p, ProjectionStatus::converged);
-    return End{tau, p.cost, s.yaw_scale_ * p.ey, p.cp};
+    return End{tau, p.cost, s.yaw_scale_ * p.ey, p.cp, p.g, p.H, true};
   }
 
   // Every point of the knot-free [a, b] (table interval k) that may beat the threshold.
@@ -57,10 +57,25 @@ struct BranchAndBound::Search {
     int top = 0;
     stack[top++] = Pair{a0, b0};
     const Real Y = s.interval_yaw_rate_[static_cast<std::size_t>(k)];
+    const std::size_t blk = static_cast<std::size_t>(k / kPruneBlock);
+    const Real L = s.interval_speed_[static_cast<std::size_t>(k)];
+    const Real A = s.interval_accel_[static_cast<std::size_t>(k)];
+    const Real J = s.bound_block_jerk_[blk], jumps = s.bound_block_accel_jump_[blk];
+    // The Taylor bound from an evaluated end over width w (no yaw kink inside).
+    auto taylor = [&](const End& e, Real dir, Real w) {
+      return e.jet ? taylor_bound(e, dir, w, L, A, J, jumps) : -kInf;
+    };
     while (top > 0) {
       const Pair n = stack[--top];
       const Kink kk = kink(s, n.a, n.b, Y);
-      if (!(node_bound(s, n.a, n.b, k, kk) < threshold)) continue;
+      Real bound = node_bound(s, n.a, n.b, k, kk);
+      if (bound < threshold && kk == Kink::none && (n.a.jet || n.b.jet)) {
+        // Each end over the whole node, or both over their halves.
+        const Real w = n.b.tau - n.a.tau;
+        bound = std::max({bound, taylor(n.a, 1.0, w), taylor(n.b, -1.0, w),
+                          std::min(taylor(n.a, 1.0, 0.5 * w), taylor(n.b, -1.0, 0.5 * w))});
+      }
+      if (!(bound < threshold)) continue;
       if (used >= cap) {
         capped = true;
         return;
@@ -117,9 +132,42 @@ struct BranchAndBound::Search {
     node(start, eb, k);
   }
 
+  // Which intervals of block b may hold a point below the threshold, from m = min(ca, cb)
+  // (P without yaw coupling): none where m >= lip (the Lipschitz bound), nor, where m is
+  // below kinkless (then no yaw kink can be inside: |dy| <= sqrt(m)), where m >= quad (the
+  // curvature bound, increasing in m: root of x^2 - B x - C = threshold). Both take the
+  // knot jumps only in a block that holds a knot.
+  struct Filter {
+    Real lip, quad, kinkless;
+    bool near(Real m) const noexcept { return m < lip && !(m < kinkless && m >= quad); }
+  };
+  Filter filter(int b) const noexcept {
+    const int N = s.table_size_;
+    const bool periodic = s.trajectory_.periodic();
+    const int intervals = periodic ? N : N - 1;
+    const int b0 = b * kPruneBlock, b1 = std::min(b0 + kPruneBlock, intervals);
+    const Real h = s.spacing_, sq = std::sqrt(threshold);
+    const Real L = s.bound_block_speed_[static_cast<std::size_t>(b)];
+    const Real A = s.bound_block_accel_[static_cast<std::size_t>(b)];
+    const Real Y = s.bound_block_yaw_rate_[static_cast<std::size_t>(b)];
+    // Knots in (tau_b0, tau_b1]: those interval() cuts at.
+    const bool knotted =
+        s.max_interval_jump_ > 0.0 &&
+        std::upper_bound(s.knots_.begin(), s.knots_.end(), Table::sample_tau(s, b0)) !=
+            std::upper_bound(s.knots_.begin(), s.knots_.end(),
+                             b1 >= N ? s.trajectory_.duration() : Table::sample_tau(s, b1));
+    const Real reach = sq + L * h + (knotted ? s.max_interval_jump_ : 0.0);
+    const Real B = 0.25 * A * h * h, C = 0.25 * (L * L + L * h * A) * h * h;
+    const Real root = 0.5 * (B + std::sqrt(B * B + 4.0 * (C + threshold)));
+    const Real open = std::max<Real>(0.0, kPi * s.yaw_scale_ - Y * h);
+    return Filter{reach * reach, knotted ? kInf : root * root * (1.0 + by_scalar(1e-12, 1e-4f)),
+                  open * open};
+  }
+
   // The intervals of the blocks the pruned scan kept (its cutoff is above the threshold,
   // its radii the same), whose smallest sample is near enough: an interval is skipped when
-  // min(ca, cb) >= (sqrt(threshold) + L h + jumps)^2 (the Lipschitz bound).
+  // min(ca, cb) >= (sqrt(threshold) + L h + jumps)^2 (the Lipschitz bound), or filter()'s
+  // curvature bound says so.
   void run_kept(const Table::Query& q, const Table::Scan& scan) noexcept {
     const int N = s.table_size_;
     const bool periodic = s.trajectory_.periodic();
@@ -130,26 +178,11 @@ struct BranchAndBound::Search {
       if (!(threshold > 0.0)) return;
       const int b = scan.kept[j];
       const int b0 = b * kPruneBlock, b1 = std::min(b0 + kPruneBlock, intervals);
-      // With m = min(ca, cb): skipped when m >= lip (the Lipschitz bound), or, where m is
-      // below kinkless (then no yaw kink can be inside: |dy| <= sqrt(m)), when m >= quad
-      // (the curvature bound, increasing in m: root of x^2 - B x - C = threshold).
-      const Real h = s.spacing_, sq = std::sqrt(threshold);
-      const Real L = s.bound_block_speed_[static_cast<std::size_t>(b)];
-      const Real A = s.bound_block_accel_[static_cast<std::size_t>(b)];
-      const Real Y = s.bound_block_yaw_rate_[static_cast<std::size_t>(b)];
-      const Real reach = sq + L * h + s.max_interval_jump_;
-      const Real lip = reach * reach;
-      const Real B = 0.25 * A * h * h, C = 0.25 * (L * L + L * h * A) * h * h;
-      const Real root = 0.5 * (B + std::sqrt(B * B + 4.0 * (C + threshold)));
-      const Real quad =
-          s.max_interval_jump_ > 0.0 ? kInf : root * root * (1.0 + by_scalar(1e-12, 1e-4f));
-      const Real open = std::max<Real>(0.0, kPi * s.yaw_scale_ - Y * h);
-      const Real kinkless = open * open;
-      auto near = [&](Real m) { return m < lip && !(m < kinkless && m >= quad); };
+      const Filter f = filter(b);
       // Every interval's min(ca, cb) is at least the smallest sample of the block and the
       // next block's first (the last interval's right end).
       const Real lowest = std::min(scan.kept_min[j], Table::sample_cost(s, q, b1 >= N ? 0 : b1));
-      if (!(lowest < lip) || (lowest >= quad && lip <= kinkless)) continue;
+      if (!(lowest < f.lip) || (lowest >= f.quad && f.lip <= f.kinkless)) continue;
       // The costs of samples b0 .. b1 (b1 = N: sample 0) with the scan's kernel, which gives
       // sample_cost's values bit for bit without yaw coupling (the only case here).
       Real cost[kPruneBlock + 1];
@@ -157,7 +190,7 @@ struct BranchAndBound::Search {
       Table::block_costs<false>(s, q, b0, last - b0 + 1, cost);
       if (b1 >= N) cost[b1 - b0] = Table::sample_cost(s, q, 0);
       for (int k = b0; k < b1 && !capped; ++k) {
-        if (!near(std::min(cost[k - b0], cost[k + 1 - b0]))) continue;
+        if (!f.near(std::min(cost[k - b0], cost[k + 1 - b0]))) continue;
         if (k == done - 1 || k == done) continue;  // certified by the polish
         const End ea = sample_end(s, q, k, tau_of(k)), eb = sample_end(s, q, k + 1, tau_of(k + 1));
         interval(k, ea, eb, -kInf);
@@ -208,8 +241,21 @@ struct BranchAndBound::Search {
                                              tau_of(Table::anchor(s, b0, kPruneBlock))))) -
         s.bound_block_radius_[static_cast<std::size_t>(b)];
     if (!(d <= 0.0 || d * d < threshold)) return;
+    // Without yaw coupling: the block's sample costs by the scan's kernel and filter() first
+    // (no square root per interval).
+    Real cost[kPruneBlock + 1];
+    const bool filtered = !s.yaw_coupled_;
+    Filter f{kInf, kInf, 0.0};
+    if (filtered) {
+      f = filter(b);
+      const int last = std::min(b1, N - 1);
+      Table::block_costs<false>(s, q, b0, last - b0 + 1, cost);
+      if (b1 >= N) cost[b1 - b0] = Table::sample_cost(s, q, 0);
+    }
     End ea = sample_end(s, q, b0, tau_of(b0));
     for (int k = b0; k < b1 && !capped; ++k) {
+      if (filtered && !f.near(std::min(cost[k - b0], cost[k + 1 - b0]))) continue;
+      if (filtered && k > b0) ea = sample_end(s, q, k, tau_of(k));
       const End eb = sample_end(s, q, k + 1, tau_of(k + 1));
       // Quick Lipschitz test before the full bound.
       const Real L = s.interval_speed_[static_cast<std::size_t>(k)];

@@ -20,8 +20,12 @@ struct BranchAndBound {
   // A point of the curve as the bounds see it: cost = pv + (dy + cp)^2 with dy = s wrap(e_psi)
   // and cp = s b.e_pv, so that the cost on another 2 pi branch m of the yaw error is
   // pv + (dy + cp + m 2 pi s)^2.
+  // An evaluated end also carries the cost's half-derivatives g and H (jet; a table sample
+  // has none). No member initializers: node()'s stack of them stays uninitialized.
   struct End {
     Real tau, cost, dy, cp;
+    Real g, H;
+    bool jet;
   };
 
   static End sample_end(const Projector& s, const Table::Query& q, int i, Real tau) noexcept {
@@ -35,7 +39,28 @@ struct BranchAndBound {
     const Real dy = Table::wrap_scaled(q.psi - Table::row(s, 7)[i], kPi * s.yaw_scale_,
                                        2.0 * kPi * s.yaw_scale_);
     const Real cp = q.qa - Table::row(s, 6)[i];
-    return End{tau, c + (dy + cp) * (dy + cp), dy, cp};
+    return End{tau, c + (dy + cp) * (dy + cp), dy, cp, 0.0, 0.0, false};
+  }
+
+  // Lower bound over u in [0, w] of the cost at e.tau + dir u (dir = +-1) on a smooth piece
+  // without a yaw kink: cost = c + 2 dir g u + H u^2 + r with |r| <= D u^3 / 3, D bounding
+  // |dH / dtau| = |3 z_d'.z_d'' - e.z_d'''| <= 3 L A + (|e| + L u) J, |e| = sqrt(c) at the
+  // end. Tight where the curve stands still (g, H and D small: a rest plateau), where the
+  // smooth bound's slack (the whole interval's L and A times w^2) is not.
+  // A jump of z_d'' (sum `jumps`, no state jump) moves H by at most |e| times it.
+  static Real taylor_bound(const End& e, Real dir, Real w, Real L, Real A, Real J,
+                           Real jumps) noexcept {
+    const Real reach = std::sqrt(e.cost) + L * w;  // bounds |e| across the node
+    const Real D = (3.0 * L * A + reach * J) * (1.0 + by_scalar(1e-9, 1e-4f));
+    const Real beta = 2.0 * dir * e.g;
+    const Real alpha = e.H - D * w / 3.0 - reach * jumps;  // u^3 <= w u^2
+    // The quadratic's minimum over [0, w], less the rounding of its terms.
+    Real low = std::min<Real>(0.0, (beta + alpha * w) * w);
+    if (alpha > 0.0) {
+      const Real u = -beta / (2.0 * alpha);
+      if (u > 0.0 && u < w) low = std::min(low, -beta * beta / (4.0 * alpha));
+    }
+    return e.cost + low - by_scalar(1e-12, 1e-4f) * (std::abs(beta) * w + std::abs(e.H) * w * w);
   }
 
   // The squared lattice distance (yaw modulo a turn of the whitened yaw axis): at most the

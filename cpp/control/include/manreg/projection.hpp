@@ -187,6 +187,9 @@ class Projector {
   // block.
   std::vector<Real> bound_block_speed_, bound_block_accel_, bound_block_yaw_rate_,
       bound_block_jerk_;
+  // The sum of the jumps of ||z_d''||_P at piece boundaries in each block (where the state is
+  // continuous, so not knots; 0 for a smooth curve): the branch-and-bound's Taylor bound.
+  std::vector<Real> bound_block_accel_jump_;
   // Local tube: at tau near k * far_spacing_, a warm answer with cost below far_cost_[k] is
   // the unique minimizer (no far part as close: local bottleneck / 2; no second critical
   // point on the near part: where normal hyperplanes meet).
