@@ -59,16 +59,17 @@ struct BranchAndBound::Search {
     const Real Y = s.interval_yaw_rate_[static_cast<std::size_t>(k)];
     const Real L = s.interval_speed_[static_cast<std::size_t>(k)];
     const Real A = s.interval_accel_[static_cast<std::size_t>(k)];
-    const Real J = s.interval_jerk_[static_cast<std::size_t>(k)];  // inf: no Taylor bound
+    const Real J = s.interval_jerk_[static_cast<std::size_t>(k)];
+    const Real jumps = s.bound_block_accel_jump_[static_cast<std::size_t>(k / kPruneBlock)];
     // The Taylor bound from an evaluated end over width w (no yaw kink inside).
     auto taylor = [&](const End& e, Real dir, Real w) {
-      return e.jet ? taylor_bound(e, dir, w, L, A, J) : -kInf;
+      return e.jet ? taylor_bound(e, dir, w, L, A, J, jumps) : -kInf;
     };
     while (top > 0) {
       const Pair n = stack[--top];
       const Kink kk = kink(s, n.a, n.b, Y);
       Real bound = node_bound(s, n.a, n.b, k, kk);
-      if (bound < threshold && kk == Kink::none && J < kInf && (n.a.jet || n.b.jet)) {
+      if (bound < threshold && kk == Kink::none && (n.a.jet || n.b.jet)) {
         // Each end over the whole node, or both over their halves.
         const Real w = n.b.tau - n.a.tau;
         bound = std::max({bound, taylor(n.a, 1.0, w), taylor(n.b, -1.0, w),

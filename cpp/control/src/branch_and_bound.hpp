@@ -47,11 +47,13 @@ struct BranchAndBound {
   // |dH / dtau| = |3 z_d'.z_d'' - e.z_d'''| <= 3 L A + (|e| + L u) J, |e| = sqrt(c) at the
   // end. Tight where the curve stands still (g, H and D small: a rest plateau), where the
   // smooth bound's slack (the whole interval's L and A times w^2) is not.
-  static Real taylor_bound(const End& e, Real dir, Real w, Real L, Real A, Real J) noexcept {
+  // A jump of z_d'' (their sum `jumps`; the state continuous) moves H by at most |e| times it.
+  static Real taylor_bound(const End& e, Real dir, Real w, Real L, Real A, Real J,
+                           Real jumps) noexcept {
     const Real reach = std::sqrt(e.cost) + L * w;  // bounds |e| across the node
     const Real D = (3.0 * L * A + reach * J) * (1.0 + by_scalar(1e-9, 1e-4f));
     const Real beta = 2.0 * dir * e.g;
-    const Real alpha = e.H - D * w / 3.0;  // u^3 <= w u^2
+    const Real alpha = e.H - D * w / 3.0 - reach * jumps;  // u^3 <= w u^2
     // The quadratic's minimum over [0, w], less the rounding of its terms.
     Real low = std::min<Real>(0.0, (beta + alpha * w) * w);
     if (alpha > 0.0) {

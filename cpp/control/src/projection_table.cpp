@@ -289,12 +289,12 @@ MemoryUse Projector::memory(const Trajectory& trajectory, int table_size) noexce
   // bound_intervals: speed, acceleration, minimum speed, yaw rate, third derivative per
   // interval.
   for (int k = 0; k < 5; ++k) use += memory_block(static_cast<std::size_t>(N), d);
-  // bound_blocks: radius, speed, acceleration, yaw rate, third derivative per block; radius
-  // per group.
+  // bound_blocks: radius, speed, acceleration, yaw rate, third derivative, z_d'' jumps per
+  // block; radius per group.
   const std::size_t blocks = static_cast<std::size_t>((N + kPruneBlock - 1) / kPruneBlock);
   const std::size_t groups =
       static_cast<std::size_t>((N + kPruneBlock * kPruneGroup - 1) / (kPruneBlock * kPruneGroup));
-  for (int k = 0; k < 5; ++k) use += memory_block(blocks, d);
+  for (int k = 0; k < 6; ++k) use += memory_block(blocks, d);
   use += memory_block(groups, d);
   // build_tube: far_cost_, competitor_cost_ and competitor_blocks_ on the tube grid.
   const int far_stride = (N + projection::kMaxFarSamples - 1) / projection::kMaxFarSamples;
@@ -475,17 +475,24 @@ void Projector::bound_blocks() {
     bound_block_yaw_rate_[b] = std::max(bound_block_yaw_rate_[b], interval_yaw_rate_[kk]);
     bound_block_jerk_[b] = std::max(bound_block_jerk_[b], interval_jerk_[kk]);
   }
-  // z_d'' may jump at a piece boundary (not a knot where the state is continuous): no
-  // third-derivative bound in an interval that holds one, its ends included.
+  // The jumps of z_d'' at piece boundaries (where the state is continuous: not knots), summed
+  // per block (a boundary on a block's edge in both blocks).
+  bound_block_accel_jump_.assign(static_cast<std::size_t>(blocks), 0.0);
   if (trajectory_.kind() == Trajectory::Kind::piecewise_polynomial) {
+    StateJet after, before;
     Real b = 0.0;  // summed like the trajectory's own breaks
     const auto& durations = trajectory_.piece_durations();
     for (std::size_t i = 0; i + 1 < durations.size(); ++i) {
       b += durations[i];
+      trajectory_.evaluate_state(b, after);
+      trajectory_.evaluate_state(std::nextafter(b, -kInf), before);
+      const Vec7 wa = whiten(after.ddz);
+      const Real jump = (wa - whiten(before.ddz)).norm() * (1.0 + by_scalar(1e-9, 1e-4f)) +
+                        by_scalar(1e-12, 1e-5f) * wa.norm();
       const int k = std::min(std::max(static_cast<int>(b / spacing_), 0), intervals - 1);
       for (int kk = std::max(k - 1, 0); kk <= std::min(k + 1, intervals - 1); ++kk)
         if (Table::sample_tau(*this, kk) <= b && b <= Table::sample_tau(*this, kk + 1))
-          interval_jerk_[static_cast<std::size_t>(kk)] = kInf;
+          bound_block_accel_jump_[static_cast<std::size_t>(kk / kPruneBlock)] += jump;
     }
   }
   bound_group_radius_.resize(static_cast<std::size_t>(groups));
