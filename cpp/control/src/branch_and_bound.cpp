@@ -59,8 +59,8 @@ struct BranchAndBound::Search {
     const Real Y = s.interval_yaw_rate_[static_cast<std::size_t>(k)];
     const Real L = s.interval_speed_[static_cast<std::size_t>(k)];
     const Real A = s.interval_accel_[static_cast<std::size_t>(k)];
-    const Real J = s.interval_jerk_[static_cast<std::size_t>(k)];
-    const Real jumps = s.bound_block_accel_jump_[static_cast<std::size_t>(k / kPruneBlock)];
+    const std::size_t block = static_cast<std::size_t>(k / kPruneBlock);
+    const Real J = s.bound_block_jerk_[block], jumps = s.bound_block_accel_jump_[block];
     // The Taylor bound from an evaluated end over width w (no yaw kink inside).
     auto taylor = [&](const End& e, Real dir, Real w) {
       return e.jet ? taylor_bound(e, dir, w, L, A, J, jumps) : -kInf;

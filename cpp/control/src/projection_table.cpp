@@ -286,9 +286,8 @@ MemoryUse Projector::memory(const Trajectory& trajectory, int table_size) noexce
   // size_table: 8 rows of the stride, and AlignedAllocator's room to align them.
   const std::size_t stride = static_cast<std::size_t>(N + 7) / 8 * 8;
   use += MemoryUse{8 * stride * d + 15 + sizeof(void*), 1};
-  // bound_intervals: speed, acceleration, minimum speed, yaw rate, third derivative per
-  // interval.
-  for (int k = 0; k < 5; ++k) use += memory_block(static_cast<std::size_t>(N), d);
+  // bound_intervals: speed, acceleration, minimum speed, yaw rate per interval.
+  for (int k = 0; k < 4; ++k) use += memory_block(static_cast<std::size_t>(N), d);
   // bound_blocks: radius, speed, acceleration, yaw rate, third derivative, z_d'' jumps per
   // block; radius per group.
   const std::size_t blocks = static_cast<std::size_t>((N + kPruneBlock - 1) / kPruneBlock);
@@ -475,6 +474,7 @@ void Projector::bound_blocks() {
     bound_block_yaw_rate_[b] = std::max(bound_block_yaw_rate_[b], interval_yaw_rate_[kk]);
     bound_block_jerk_[b] = std::max(bound_block_jerk_[b], interval_jerk_[kk]);
   }
+  std::vector<Real>().swap(interval_jerk_);  // only the block maxima are used
   // The jumps of z_d'' at piece boundaries (where the state is continuous: not knots), summed
   // per block (a boundary on a block's edge in both blocks).
   bound_block_accel_jump_.assign(static_cast<std::size_t>(blocks), 0.0);

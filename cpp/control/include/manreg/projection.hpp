@@ -175,8 +175,8 @@ class Projector {
   // ... and a lower bound on ||z_d'||_P and an upper bound on s |psi_d'| (the whitened yaw
   // rate alone) across it: the branch-and-bound's convexity and yaw-kink tests.
   std::vector<Real> interval_min_speed_, interval_yaw_rate_;
-  // ... and a bound on ||z_d'''||_P where z_d'' is continuous (the branch-and-bound's
-  // Taylor bound; the jumps at piece boundaries are bound_block_accel_jump_).
+  // ... and a bound on ||z_d'''||_P where z_d'' is continuous (construction only: kept per
+  // block below).
   std::vector<Real> interval_jerk_;
   Real max_yaw_rate_ = 0.0;  // rad/s, bound on |psi_d'|
   // Branch-and-bound blocks (kPruneBlock intervals) and groups (kPruneGroup blocks): every
@@ -189,7 +189,7 @@ class Projector {
   std::vector<Real> bound_block_speed_, bound_block_accel_, bound_block_yaw_rate_,
       bound_block_jerk_;
   // The sum of the jumps of ||z_d''||_P at piece boundaries in each block (0 for a smooth
-  // curve): the Taylor bound's.
+  // curve): with bound_block_jerk_, the branch-and-bound's Taylor bound.
   std::vector<Real> bound_block_accel_jump_;
   // Local tube: at tau near k * far_spacing_, a warm answer with cost below far_cost_[k] is
   // the unique minimizer (no far part as close: local bottleneck / 2; no second critical
