@@ -50,12 +50,12 @@ struct BranchAndBound::Search {
 
   // Every point of the knot-free [a, b] (table interval k) that may beat the threshold.
   void node(const End& a0, const End& b0, int k) noexcept {
-    struct Pair {
-      End a, b;
-    };
-    Pair stack[96];
-    int top = 0;
-    stack[top++] = Pair{a0, b0};
+    // The pending nodes' ends, right to left: node i is [ends[i + 1], ends[i]] (one End a node:
+    // the stack of a 32-bit target stays small), the last is the current one.
+    End ends[97];
+    int n = 2;
+    ends[0] = b0;
+    ends[1] = a0;
     const Real Y = s.interval_yaw_rate_[static_cast<std::size_t>(k)];
     const Real L = s.interval_speed_[static_cast<std::size_t>(k)];
     const Real A = s.interval_accel_[static_cast<std::size_t>(k)];
@@ -65,26 +65,25 @@ struct BranchAndBound::Search {
     auto taylor = [&](const End& e, Real dir, Real w) {
       return e.jet ? taylor_bound(e, dir, w, L, A, J, jumps) : -kInf;
     };
-    while (top > 0) {
-      const Pair n = stack[--top];
-      const Kink kk = kink(s, n.a, n.b, Y);
-      Real bound = node_bound(s, n.a, n.b, k, kk);
-      if (bound < threshold && kk == Kink::none && (n.a.jet || n.b.jet)) {
+    while (n > 1) {
+      const End na = ends[--n], nb = ends[n - 1];  // popped [na, nb]
+      const Kink kk = kink(s, na, nb, Y);
+      Real bound = node_bound(s, na, nb, k, kk);
+      if (bound < threshold && kk == Kink::none && (na.jet || nb.jet)) {
         // Each end over the whole node, or both over their halves.
-        const Real w = n.b.tau - n.a.tau;
-        bound = std::max({bound, taylor(n.a, 1.0, w), taylor(n.b, -1.0, w),
-                          std::min(taylor(n.a, 1.0, 0.5 * w), taylor(n.b, -1.0, 0.5 * w))});
+        const Real w = nb.tau - na.tau;
+        bound = std::max({bound, taylor(na, 1.0, w), taylor(nb, -1.0, w),
+                          std::min(taylor(na, 1.0, 0.5 * w), taylor(nb, -1.0, 0.5 * w))});
       }
       if (!(bound < threshold)) continue;
       if (used >= cap) {
         capped = true;
         return;
       }
-      if (kk == Kink::none && convex(s, n.a, n.b, k)) {
+      if (kk == Kink::none && convex(s, na, nb, k)) {
         // One minimum here: Newton with both edges as clamps finds it.
-        const Solve r =
-            Refine::newton(s, z, 0.5 * (n.a.tau + n.b.tau), n.a.tau, n.b.tau, true, true,
-                           std::max(s.options_.max_iterations, kPolishIterations));
+        const Solve r = Refine::newton(s, z, 0.5 * (na.tau + nb.tau), na.tau, nb.tau, true, true,
+                                       std::max(s.options_.max_iterations, kPolishIterations));
         evaluations += r.evaluations;
         used += r.evaluations;
         if (r.status != ProjectionStatus::not_converged) {
@@ -92,11 +91,10 @@ struct BranchAndBound::Search {
           continue;
         }
       }
-      const Real mid = 0.5 * (n.a.tau + n.b.tau);
-      if (!(mid > n.a.tau && mid < n.b.tau) || top + 2 > 96) continue;  // resolved to an ulp
-      const End m = eval(mid);
-      stack[top++] = Pair{m, n.b};
-      stack[top++] = Pair{n.a, m};
+      const Real mid = 0.5 * (na.tau + nb.tau);
+      if (!(mid > na.tau && mid < nb.tau) || n + 1 > 96) continue;  // resolved to an ulp
+      ends[n++] = eval(mid);                                        // [mid, nb] after [na, mid]
+      ends[n++] = na;
     }
   }
 
