@@ -236,7 +236,8 @@ TEST_CASE("mixer: clipping keeps roll/pitch first, then yaw, then moves thrust")
         // Yaw kept when it fits; when reduced, a little more would not fit (brute force).
         const double k = out.wrench[3] / torque.z();
         if (spread(rp + yw) <= hi - lo) {
-          CHECK(k == doctest::Approx(1.0).epsilon(1e-12));
+          // Absolute: the forces' rounding (~1e-19 N m) is a large share of a yaw torque near 0.
+          CHECK(std::abs(out.wrench[3] - torque.z()) <= 1e-12 * std::abs(torque.z()) + 1e-17);
         } else {
           CHECK(spread(rp + (k + 1e-9) * yw) > hi - lo);
           CHECK(spread(rp + k * yw) <= hi - lo + 1e-15);
