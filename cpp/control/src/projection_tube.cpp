@@ -376,21 +376,26 @@ void Tube::window(const Projector& s, const Solve& r, Real& a, Real& b) noexcept
   const int own = k / kPruneBlock;
   // Bounds over the answer's block and its two neighbours, which the window stays inside.
   const int b0 = std::max(own - 1, 0), b1 = std::min(own + 1, blocks - 1);
-  Real L = 0.0, A = 0.0, J = 0.0;
+  Real L = 0.0, A = 0.0, J = 0.0, jumps = 0.0;
   for (int i = b0; i <= b1; ++i) {
     L = std::max(L, s.bound_block_speed_[static_cast<std::size_t>(i)]);
     A = std::max(A, s.bound_block_accel_[static_cast<std::size_t>(i)]);
     J = std::max(J, s.bound_block_jerk_[static_cast<std::size_t>(i)]);
+    jumps += s.bound_block_accel_jump_[static_cast<std::size_t>(i)];
   }
   const Real lo = Table::sample_tau(s, b0 * kPruneBlock);
   const Real hi = std::min(Table::sample_tau(s, std::min((b1 + 1) * kPruneBlock, intervals)), T);
+  // A jump of z_d'' at a piece boundary moves H by at most |e| times the jump, |e| <= sqrt(cost)
+  // + L (hi - lo) inside: the curvature left for the bound below (as in taylor_bound).
+  const Real H = p.H - (std::sqrt(p.cost) + L * (hi - lo)) * jumps;
+  if (!(H > 0.0)) return;
   // g' = H = |z_d'|^2 - e.z_d'' (P inner products) moves at |dH/dt| = |3 z_d'.z_d'' -
   // e.z_d^(3)| <= D(u) = 3 L A + (sqrt(cost) + L u) J at u = |t - tau| (|e| grows at most
   // by L u). From g(tau) = 0 (or of the sign that falls into an end), the cost at t is at
   // least cost + H u^2 - D u^3 / 3: no lower while D(u) u <= 3 H.
   const Real B = 3.0 * L * A + std::sqrt(p.cost) * J;
-  const Real disc = B * B + 12.0 * L * J * p.H;
-  Real w = B > 0.0 ? 6.0 * p.H / (B + std::sqrt(disc)) : kInf;
+  const Real disc = B * B + 12.0 * L * J * H;
+  Real w = B > 0.0 ? 6.0 * H / (B + std::sqrt(disc)) : kInf;
   w *= 1.0 - by_scalar(1e-6, 1e-4f);
   // No yaw wrap inside: the wrapped yaw error stays below pi.
   if (s.max_yaw_rate_ > 0.0) w = std::min<Real>(w, 0.99 * (kPi - std::abs(p.ey)) / s.max_yaw_rate_);
