@@ -158,8 +158,8 @@ struct BranchAndBound::Search {
     const Real B = 0.25 * A * h * h, C = 0.25 * (L * L + L * h * A) * h * h;
     const Real root = 0.5 * (B + std::sqrt(B * B + 4.0 * (C + threshold)));
     const Real open = std::max<Real>(0.0, kPi * s.yaw_scale_ - Y * h);
-    return Filter{reach * reach, knotted ? kInf : root * root * (1.0 + by_scalar(1e-12, 1e-4f)),
-                  open * open};
+    const Real inner = knotted ? kInf : root * root * (1.0 + by_scalar(1e-12, 1e-4f));
+    return Filter{reach * reach, inner, open * open};
   }
 
   // The intervals of the blocks the pruned scan kept (its cutoff is above the threshold,

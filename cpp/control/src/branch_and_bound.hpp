@@ -58,7 +58,7 @@ struct BranchAndBound {
     Real low = std::min<Real>(0.0, (beta + alpha * w) * w);
     if (alpha > 0.0) {
       const Real u = -beta / (2.0 * alpha);
-      if (u > 0.0 && u < w) low = std::min(low, -beta * beta / (4.0 * alpha));
+      if (u > 0.0 && u < w) low = std::min<Real>(low, -beta * beta / (4.0 * alpha));
     }
     return e.cost + low - by_scalar(1e-12, 1e-4f) * (std::abs(beta) * w + std::abs(e.H) * w * w);
   }
