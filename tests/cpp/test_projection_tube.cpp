@@ -16,6 +16,7 @@
 #include "manreg/gains.hpp"
 #include "manreg/projection.hpp"
 #include "projection_families.hpp"
+#include "projection_refine.hpp"
 #include "projection_tube.hpp"
 #include "test_support.hpp"
 
@@ -247,4 +248,54 @@ TEST_CASE(
                    << " by the second certificate");
     CHECK(checked >= 50);
   }
+}
+
+TEST_CASE(
+    "projection_tube: the window at an end where the cost rises into the maneuver holds no "
+    "lower point (dense search), also where the cost's curvature there is negative") {
+  // The figure8 and a take-off end nearly at rest: at T the slope g is small and H can be
+  // below 0, so the window comes from the slope alone.
+  std::vector<Trajectory> curves;
+  curves.push_back(Trajectory::from_crazyswarm_csv(
+      manreg_test::data_dir() +
+      "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv"));
+  curves.push_back(manreg_test::take_off(1.0, 2.0, 2.0, 1e-6));
+  const Mat7 P = manreg::lyapunov_metric(manreg::Gains{}).P_z;
+  int windows = 0, concave = 0;
+  for (const Trajectory& t : curves) {
+    const Projector p(t, P);
+    const double T = t.duration();
+    for (int draw = 0; draw < 300; ++draw) {
+      const bool at_end = draw % 2 == 0;
+      const double tau = at_end ? T : 0.0;
+      Vec7 z = t.state(tau);
+      z.head<3>() += manreg_test::uniform3(-0.1, 0.1);
+      z.segment<3>(3) += manreg_test::uniform3(-0.05, 0.05);
+      z(6) += manreg_test::uniform(-0.3, 0.3);
+      manreg::projection::Solve r;
+      manreg::projection::Refine::evaluate(p, z, tau, r.p);
+      // Only an end the cost falls into is a KKT point.
+      if (at_end ? !(r.p.g < 0.0) : !(r.p.g > 0.0)) continue;
+      r.status = at_end ? ProjectionStatus::clamped_end : ProjectionStatus::clamped_start;
+      double a = 0.0, b = 0.0;
+      Tube::window(p, r, a, b);
+      if (!(b > a)) continue;
+      ++windows;
+      if (!(r.p.H > 0.0)) ++concave;
+      CHECK(a >= 0.0);
+      CHECK(b <= T);
+      CHECK((at_end ? b == T : a == 0.0));
+      const double floor = r.p.cost - 1e-12 * r.p.cost - 1e-15 * (1.0 + z.dot(P * z));
+      double lowest_cost = r.p.cost;
+      for (int i = 0; i <= 4000; ++i)
+        lowest_cost = std::min(lowest_cost, dense_cost(t, P, z, a + (b - a) * i / 4000.0));
+      CAPTURE(draw);
+      CAPTURE(a);
+      CAPTURE(b);
+      CHECK(lowest_cost >= floor);
+    }
+  }
+  MESSAGE(windows << " end windows, " << concave << " with H <= 0 at the end");
+  CHECK(windows >= 100);
+  CHECK(concave >= 10);  // the slope alone gives them (none before)
 }

@@ -362,10 +362,12 @@ void Tube::window(const Projector& s, const Solve& r, Real& a, Real& b) noexcept
   const bool periodic = s.trajectory_.periodic();
   const Real T = s.trajectory_.duration();
   // A critical point, or an end with the cost falling into it.
-  const bool minimum = r.status == ProjectionStatus::converged ||
-                       (r.status == ProjectionStatus::clamped_start && p.g >= 0.0) ||
+  const bool interior = r.status == ProjectionStatus::converged;
+  const bool minimum = interior || (r.status == ProjectionStatus::clamped_start && p.g >= 0.0) ||
                        (r.status == ProjectionStatus::clamped_end && p.g <= 0.0);
-  if (!minimum || !(p.H > 0.0) || !(p.cost >= 0.0)) return;
+  // At an end, the slope into the domain: the cost rises by at least 2 slope u there.
+  const Real slope = interior ? 0.0 : std::abs(p.g);
+  if (!minimum || !(p.H > 0.0 || slope > 0.0) || !(p.cost >= 0.0)) return;
   Real tau = p.tau;
   if (periodic) tau -= T * std::floor(tau * s.inverse_duration_);
   if (!(tau >= 0.0 && tau <= T)) return;
@@ -388,15 +390,45 @@ void Tube::window(const Projector& s, const Solve& r, Real& a, Real& b) noexcept
   // A jump of z_d'' at a piece boundary moves H by at most |e| times the jump, |e| <= sqrt(cost)
   // + L (hi - lo) inside: the curvature left for the bound below (as in taylor_bound).
   const Real H = p.H - (std::sqrt(p.cost) + L * (hi - lo)) * jumps;
-  if (!(H > 0.0)) return;
+  if (!(H > 0.0 || slope > 0.0)) return;
   // g' = H = |z_d'|^2 - e.z_d'' (P inner products) moves at |dH/dt| = |3 z_d'.z_d'' -
   // e.z_d^(3)| <= D(u) = 3 L A + (sqrt(cost) + L u) J at u = |t - tau| (|e| grows at most
   // by L u). From g(tau) = 0 (or of the sign that falls into an end), the cost at t is at
-  // least cost + H u^2 - D u^3 / 3: no lower while D(u) u <= 3 H.
+  // least cost + u phi(u), phi(u) = 2 slope + H u - D(u) u^2 / 3: no lower while phi >= 0.
   const Real B = 3.0 * L * A + std::sqrt(p.cost) * J;
-  const Real disc = B * B + 12.0 * L * J * H;
-  Real w = B > 0.0 ? 6.0 * H / (B + std::sqrt(disc)) : kInf;
+  Real w = 0.0;
+  if (H > 0.0) {  // phi(u) >= 2 slope where D(u) u <= 3 H
+    const Real disc = B * B + 12.0 * L * J * H;
+    w = B > 0.0 ? 6.0 * H / (B + std::sqrt(disc)) : kInf;
+  }
+  if (slope > 0.0 && std::isfinite(w)) {
+    // phi is concave with phi(0) = 2 slope > 0: phi >= 0 on [0, u] once phi(u) >= 0, and
+    // the chord's zero between a point where phi >= 0 and one where phi < 0 is such a u.
+    const auto phi = [&](Real u) { return 2.0 * slope + H * u - (B + L * J * u) * u * u / 3.0; };
+    // Past phi's root: the root of phi without its cubic term (which is <= 0).
+    Real out = B > 0.0 ? 1.5 * (H + std::sqrt(H * H + 8.0 * slope * B / 3.0)) / B
+                       : (H < 0.0 ? -2.0 * slope / H : kInf);
+    if (std::isfinite(out) && out > w) {
+      Real in = w, f_in = phi(w), f_out = phi(out);
+      for (int step = 0; step < 3 && f_out < 0.0; ++step) {
+        const Real u = in + (out - in) * f_in / (f_in - f_out);
+        const Real f = phi(u);
+        if (!(u > in && u < out)) break;
+        if (f >= 0.0) {
+          in = u;
+          f_in = f;
+        } else {
+          out = u;
+          f_out = f;
+        }
+      }
+      w = f_out >= 0.0 ? out : in;
+    }
+  }
   w *= 1.0 - by_scalar(1e-6, 1e-4f);
+  // A slope-only window narrower than a tenth of a table spacing would cost the search an
+  // evaluation at its edge for nothing (an end at rest, where the slope is rounding).
+  if (!(H > 0.0) && !(w >= 0.1 * s.spacing_)) return;
   // No yaw wrap inside: the wrapped yaw error stays below pi.
   if (s.max_yaw_rate_ > 0.0) w = std::min<Real>(w, 0.99 * (kPi - std::abs(p.ey)) / s.max_yaw_rate_);
   // No knot inside (the cost may jump there).
