@@ -505,4 +505,40 @@ TEST_SUITE("projection certified") {
     }
   }
 
+  TEST_CASE("a warm start at a rest start, where the cost is flat, searches its bracket") {
+    // At a take-off's first instant z_d' = 0: g = 0 there whatever z is, and Newton from
+    // tau_prev = 0 stops at once (clamped_start). The minimum a few milliseconds in is found
+    // from the bracket's best table sample instead of by the global search.
+    const Mat7 P = default_metric();
+    manreg_test::rng().seed(11);
+    std::vector<Trajectory> curves;
+    curves.push_back(Trajectory::from_crazyswarm_csv(
+        manreg_test::data_dir() +
+        "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv"));
+    curves.push_back(manreg_test::take_off(1.0, 2.0, 2.0, 0.0));
+    for (const Trajectory& t : curves) {
+      const Projector proj(t, P);
+      const CertifiedOracle oracle(t, P, 20000);
+      int warm = 0, interior = 0;
+      for (int k = 0; k < 100; ++k) {
+        Vec7 z = t.state(uniform(0.005, 0.04));
+        z.head<3>() += uniform3(-1e-4, 1e-4);
+        z.segment<3>(3) += uniform3(-1e-3, 1e-3);
+        const ProjectionResult got = proj.project_warm(z, 0.0);
+        const CertifiedMin want = oracle.solve(z);
+        CAPTURE(k);
+        CAPTURE(got.tau);
+        CAPTURE(want.tau);
+        CHECK(success(got.status));
+        CHECK(got.cost <= want.cost + tolerance(P, z, want.cost));
+        check_reported(proj, oracle, z, got);
+        if (got.status != ProjectionStatus::fell_back_to_global) ++warm;
+        if (got.status == ProjectionStatus::converged && got.tau > 0.0) ++interior;
+      }
+      MESSAGE(warm << " of 100 answered warm, " << interior << " inside");
+      // Before the search from the best sample: 34 and 41 warm, none inside.
+      CHECK(warm >= 50);
+      CHECK(interior >= 10);
+    }
+  }
 }  // TEST_SUITE

@@ -380,6 +380,46 @@ ProjectionResult Projector::project_warm(const Vec7& z, Real tau_prev) const noe
     }
   }
   Solve s = Refine::newton(*this, z, tau0, lo, hi, lo_end, hi_end, options_.max_iterations, true);
+  // A clamp where the cost is flat at the end (g = 0: the maneuver at rest there, a take-off)
+  // says nothing of the bracket's inside: Newton again from the bracket's best table sample
+  // (a finite maneuver's bracket is a range of samples). Certified below like any other.
+  const bool flat_clamp =
+      (s.status == ProjectionStatus::clamped_start || s.status == ProjectionStatus::clamped_end) &&
+      !(std::abs(s.p.g) > options_.gradient_tolerance * (1.0 + s.p.speed2));
+  if (!periodic && flat_clamp) {
+    const int first = std::max(static_cast<int>(std::ceil(lo / spacing_)), 0);
+    const int last = hi >= T
+                         ? table_size_ - 1
+                         : std::min(static_cast<int>(std::floor(hi / spacing_)), table_size_ - 2);
+    const Table::Query q = Table::prepare(*this, z);
+    int seed = -1;
+    Real seed_cost = kInf;
+    Real buf[kBlock];
+    for (int begin = first & ~1; begin <= last; begin += kBlock) {  // even: aligned loads
+      const int n = std::min(kBlock, last + 1 - begin);
+      if (yaw_coupled_)
+        Table::block_costs<true>(*this, q, begin, n, buf);
+      else
+        Table::block_costs<false>(*this, q, begin, n, buf);
+      for (int k = std::max(first - begin, 0); k < n; ++k)
+        if (buf[k] < seed_cost) {
+          seed_cost = buf[k];
+          seed = begin + k;
+        }
+    }
+    // A clamp that no sample of the bracket beats, or only the samples beside it (a rest
+    // plateau, where Newton from them slides back into the end), is searched no further.
+    const int clamp_sample = s.status == ProjectionStatus::clamped_start ? 0 : table_size_ - 1;
+    if (seed >= 0 && std::abs(seed - clamp_sample) >= 2 &&
+        seed_cost < s.p.cost * (1.0 - Table::tie_tolerance(*this))) {
+      const Real from = std::min(std::max(Table::sample_tau(*this, seed), lo), hi);
+      Solve again =
+          Refine::newton(*this, z, from, lo, hi, lo_end, hi_end, options_.max_iterations, true);
+      const int evaluations = s.evaluations + again.evaluations;
+      if (again.status != ProjectionStatus::not_converged && again.p.cost < s.p.cost) s = again;
+      s.evaluations = evaluations;
+    }
+  }
   bool accept = s.status != ProjectionStatus::not_converged;
   // A knot in the bracket, or within two table spacings of the answer beyond it: a one-sided
   // limit there is not a critical point, which the tubes do not cover (a jump beside the
