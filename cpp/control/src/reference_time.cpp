@@ -89,6 +89,7 @@ void ReferenceTime::reset(Real t_start) noexcept {
   t_start_ = std::isfinite(t_start) ? t_start : 0.0;
   t_prev_ = t_start_;
   tau_prev_ = 0.0;
+  tau_projected_ = 0.0;
   tau_reached_ = 0.0;
   rate_ = 1.0;
   step_dt_ = step_dtau_ = 0.0;
@@ -107,7 +108,7 @@ void ReferenceTime::project(const Projector& projector, Real t, const Vec7& z, c
   if (rules_.integral && rules_.project_with_integral)
     query.noalias() += metric_->integral_shift * eta;
   // Start-up and recovery search globally, ties broken toward the clock.
-  projection = warm_ ? projector.project_warm(query, tau_prev_)
+  projection = warm_ ? projector.project_warm(query, tau_projected_)
                      : projector.project_global(query, t - t_start_);
   // No rewind past max_rewind behind the furthest point reached (finite maneuvers).
   // (Past the end tau runs on with the clock; the floor stays below the end.)
@@ -126,6 +127,7 @@ void ReferenceTime::project(const Projector& projector, Real t, const Vec7& z, c
       remaining_length(projection.tau) <= rules_.arrival_radius)
     arrived_ = true;
   status |= status_of(projection.status);
+  tau_projected_ = projection.tau;
   // Progress is what pi found, not where the rest rule let the clock take tau: a vehicle
   // held back at a rest point must not be barred from its own position.
   if (!warm_ || projection.tau > tau_reached_) tau_reached_ = projection.tau;
@@ -211,6 +213,7 @@ Real ReferenceTime::next(const Projector& projector, Real t, const Vec7& z, cons
     if (advanced > tau) {
       tau = advanced;
       reference_at(tau);
+      if (!arrived_) tau_projected_ = tau;
     }
     status |= arrived_ ? Status::arrived : Status::reference_at_rest;
   }

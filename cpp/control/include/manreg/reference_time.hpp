@@ -90,22 +90,23 @@ class ReferenceTime {
 
   // The state a step changes, so that a step whose output is refused can be undone.
   struct Progress {
-    Real t_start, t_prev, tau_prev, tau_reached, rate, step_dt, step_dtau;
+    Real t_start, t_prev, tau_prev, tau_projected, tau_reached, rate, step_dt, step_dtau;
     FlatOutput prev_ref;
     bool arrived, warm;
   };
   Progress progress() const noexcept {
-    return {t_start_, t_prev_,    tau_prev_, tau_reached_, rate_,
-            step_dt_, step_dtau_, prev_ref_, arrived_,     warm_};
+    return {t_start_, t_prev_,    tau_prev_, tau_projected_, tau_reached_, rate_,
+            step_dt_, step_dtau_, prev_ref_, arrived_,       warm_};
   }
   void restore(const Progress& p) noexcept {
     t_start_ = p.t_start, t_prev_ = p.t_prev, tau_prev_ = p.tau_prev;
+    tau_projected_ = p.tau_projected;
     tau_reached_ = p.tau_reached, rate_ = p.rate, step_dt_ = p.step_dt, step_dtau_ = p.step_dtau;
     prev_ref_ = p.prev_ref, arrived_ = p.arrived, warm_ = p.warm;
   }
 
  private:
-  // pi(z): warm from tau_prev_ (global at start-up), held after the rewind floor.
+  // pi(z): warm from tau_projected_ (global at start-up), held after the rewind floor.
   void project(const Projector& projector, Real t, const Vec7& z, const Vec3& eta,
                ProjectionResult& projection, Status& status) noexcept;
   // d tau / dt of time_stretch (from the last reference, as PX4) and of update_law (at tau).
@@ -121,6 +122,10 @@ class ReferenceTime {
   Real t_start_ = 0.0;
   Real t_prev_ = 0.0;
   Real tau_prev_ = 0.0;
+  // Where the next projection starts warm: pi's last answer, or tau where the rest rule moved
+  // it on through a rest (the cost is flat there). Not tau after arrival or under the
+  // leash: tau leads pi by more than the warm window there.
+  Real tau_projected_ = 0.0;
   Real tau_reached_ = 0.0;  // the furthest tau pi gave so far (max_rewind)
   Real rate_ = 1.0;         // time_stretch, update_law: the law's d tau / dt
   Real step_dt_ = 0.0;      // the other laws: the last step's dt and d tau
