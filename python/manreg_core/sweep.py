@@ -472,8 +472,11 @@ def connect(scheduler: Optional[str] = None, workers: Optional[int] = None, time
             raise SweepError(f"scheduler {scheduler!r} is unreachable: {e}") from None
     if workers is None or isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise SweepError(f"workers: expected an integer >= 1, got {workers!r}")
+    # No dashboard, and the scheduler's HTTP server on a free port: its default, 8787, may be
+    # taken (another cluster), and the fallback's warning is an error under -W error.
     cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
-                           host="127.0.0.1", dashboard_address=None)
+                           host="127.0.0.1", dashboard_address=None,
+                           scheduler_kwargs={"dashboard_address": "127.0.0.1:0"})
     return Client(cluster)
 
 

@@ -202,6 +202,32 @@ TEST_CASE("where tau leads pi, the projection starts warm from pi's own last ans
   }
 }
 
+TEST_CASE("the laws that do not project report the cost at their own reference") {
+  // (z - z_d(tau))^T P_z (z - z_d(tau)) with the dense P_z, the yaw error wrapped; past the end
+  // of a finite maneuver z_d is its end point at rest.
+  const Trajectory line = Trajectory::line(Vec3(0, 0, -1), Vec3(3, 1, -2), 1.0);
+  for (TimeSource source : {TimeSource::clock, TimeSource::time_stretch, TimeSource::update_law}) {
+    Controller c(line, law(source));
+    const Mat7& P = c.metric().P_z;
+    ControlOutput out;
+    for (int k = 0; k <= 600; ++k) {
+      const double t = 0.01 * k;
+      Vec7 z = line.state(std::min(t, line.duration()));
+      z.head<3>() += Vec3(0.1 * std::sin(t), -0.05, 0.02 * std::cos(3 * t));
+      z.segment<3>(3) += Vec3(0.2, 0.1 * std::sin(2 * t), -0.1);
+      z[6] = 3.0 * std::sin(0.7 * t);
+      c.step(t, z, out);
+      Vec7 zd = line.state(std::min(out.tau, line.duration()));
+      if (out.tau > line.duration()) zd.segment<3>(3).setZero();
+      Vec7 e = z - zd;
+      e[6] = std::remainder(e[6], 2.0 * kPi);
+      REQUIRE(out.projection.tau == out.tau);
+      REQUIRE(out.projection.cost == doctest::Approx(e.dot(P * e)).epsilon(1e-12));
+    }
+    CHECK(out.tau > line.duration());
+  }
+}
+
 TEST_CASE("the update law's rate is 1 - mu dV/dtau, dV/dtau by finite differences") {
   const Trajectory traj = Trajectory::lemniscate(Vec3(0, 0, -1), 1.0, 0.5, 6.0);
   ControllerConfig config = law(TimeSource::update_law, Gains::crazyflie_pd());  // V = cost

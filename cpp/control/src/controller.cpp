@@ -201,17 +201,12 @@ MANREG_STEP_PART Real Controller::lyapunov(const Vec7& e, bool integral) const n
   // e^T P_z e (+ eta^T P_eta eta + 2 eta^T P_eta,z e) by axis: lyapunov_metric's P couples
   // only an axis's [eta_i, e_p,i, e_v,i] (and psi alone), 22 of the dense form's 91 products.
   const LyapunovMetric& metric = model_->metric();
-  const Mat7& P = metric.P_z;
-  Real V = P(zi::psi, zi::psi) * e[zi::psi] * e[zi::psi];
+  Real V = state_cost(metric, e);
+  if (!integral) return V;
   for (int i = 0; i < 3; ++i) {
-    const Real p = e[zi::p + i], v = e[zi::v + i];
-    V += P(zi::p + i, zi::p + i) * p * p + 2.0 * P(zi::p + i, zi::v + i) * p * v +
-         P(zi::v + i, zi::v + i) * v * v;
-    if (integral) {
-      const Real eta = law_.eta[i];
-      V += metric.P_eta(i, i) * eta * eta +
-           2.0 * eta * (metric.P_eta_z(i, zi::p + i) * p + metric.P_eta_z(i, zi::v + i) * v);
-    }
+    const Real p = e[zi::p + i], v = e[zi::v + i], eta = law_.eta[i];
+    V += metric.P_eta(i, i) * eta * eta +
+         2.0 * eta * (metric.P_eta_z(i, zi::p + i) * p + metric.P_eta_z(i, zi::v + i) * v);
   }
   return V;
 }

@@ -193,11 +193,6 @@ Real ReferenceTime::next(const Projector& projector, Real t, const Vec7& z, cons
       tau = t - t_start_;
       break;
   }
-  if (source != TimeSource::projection && source != TimeSource::leash) {
-    projection = ProjectionResult{};
-    projection.tau = tau;
-    projection.cost = projector.cost(z, tau);
-  }
 
   // Past the end of a finite maneuver the reference is its end point at rest.
   const bool projected = source == TimeSource::projection;
@@ -208,6 +203,15 @@ Real ReferenceTime::next(const Projector& projector, Real t, const Vec7& z, cons
     trajectory.evaluate_law(past_end ? duration_ + 1.0 : s, ref);
   };
   reference_at(tau);
+  if (source != TimeSource::projection && source != TimeSource::leash) {
+    // The cost at the reference this law flies to (past the end: its end point at rest),
+    // from the reference just evaluated.
+    Vec7 e;
+    e << z.segment<3>(zi::p) - ref.p, z.segment<3>(zi::v) - ref.v, wrap_angle(z[zi::psi] - ref.yaw);
+    projection = ProjectionResult{};
+    projection.tau = tau;
+    projection.cost = state_cost(*metric_, e);
+  }
   if (projected && warm_ && (arrived_ || ref.v.norm() < rules_.rest_speed) && t > t_prev_) {
     const Real advanced = tau_prev_ + (t - t_prev_);
     if (advanced > tau) {

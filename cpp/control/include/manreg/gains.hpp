@@ -57,6 +57,19 @@ struct LyapunovMetric {
   Eigen::Matrix<Real, 3, 7> P_eta_z = Eigen::Matrix<Real, 3, 7>::Zero();
 };
 
+// e^T P_z e by axis: lyapunov_metric's P_z couples only an axis's e_p,i with its e_v,i (and
+// psi alone), 10 of the dense form's 49 products.
+inline Real state_cost(const LyapunovMetric& metric, const Vec7& e) noexcept {
+  const Mat7& P = metric.P_z;
+  Real V = P(zi::psi, zi::psi) * e[zi::psi] * e[zi::psi];
+  for (int i = 0; i < 3; ++i) {
+    const Real p = e[zi::p + i], v = e[zi::v + i];
+    V += P(zi::p + i, zi::p + i) * p * p + 2.0 * P(zi::p + i, zi::v + i) * p * v +
+         P(zi::v + i, zi::v + i) * v * v;
+  }
+  return V;
+}
+
 // Closed forms; throws std::invalid_argument for non-Hurwitz gains.
 LyapunovMetric lyapunov_metric(const Gains& gains);
 // ok() when lyapunov_metric(gains) is finite and P_z positive definite in floating point
