@@ -19,6 +19,7 @@ struct BranchAndBound::Search {
   Real window_a = 0.0, window_b = 0.0;
   bool capped = false;
   Real rel = 0.0, abs = 0.0, threshold = 0.0;
+  Real slack = 0.0;  // certify_blocks: points within it below best do not count
   // Table intervals done - 1 and done: Newton found a critical point in them and the cost
   // is convex on both, so it is their minimum (-1: none).
   int done = -1;
@@ -27,17 +28,17 @@ struct BranchAndBound::Search {
   void set_tolerance() noexcept {
     rel = std::max(s.options_.hysteresis, kProjectionRelativeTolerance);
     abs = kProjectionAbsoluteTolerance * (1.0 + z.dot(s.P_ * z));
-    threshold = best.p.cost - rel * best.p.cost - abs;
+    threshold = best.p.cost - rel * best.p.cost - abs - slack;
   }
 
   // A point better by rounding alone (a bisection midpoint beside the polished critical
   // point, its tau up to sqrt(eps c / H) away) does not replace the best: kTieFloor <= rel,
   // so the threshold, and with it the certificate, is unchanged.
   void offer(const Point& p, ProjectionStatus status) noexcept {
-    if (!(p.cost < best.p.cost - kTieFloor * best.p.cost)) return;
+    if (!(p.cost < best.p.cost - kTieFloor * best.p.cost - slack)) return;
     best.p = p;
     best.status = status;
-    threshold = best.p.cost - rel * best.p.cost - abs;
+    threshold = best.p.cost - rel * best.p.cost - abs - slack;
   }
   End eval(Real tau) noexcept {
     Point p;
@@ -313,9 +314,10 @@ bool BranchAndBound::certify(const Projector& s, const Vec7& z, const Table::Que
 bool BranchAndBound::certify_blocks(const Projector& s, const Vec7& z, const Table::Query& q,
                                     Solve& best, int& evaluations,
                                     const std::array<std::uint16_t, 2 * kCompetitorRuns>& runs,
-                                    int cap, Real a, Real b) noexcept {
+                                    int cap, Real a, Real b, Real slack) noexcept {
   Search search{s, z, best, evaluations};
   search.cap = cap;
+  search.slack = slack;
   search.window_a = a;
   search.window_b = b;
   search.set_tolerance();

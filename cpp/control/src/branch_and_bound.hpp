@@ -137,11 +137,12 @@ struct BranchAndBound {
   // The same search over the table blocks of the runs [runs[0], runs[1]), [runs[2],
   // runs[3]), ... only, less the window [a, b] (where best is known to be the minimum), with
   // at most cap evaluations: afterwards no point there costs less than best - (rel best +
-  // abs) unless the cap was hit (returns false).
+  // abs) - slack unless the cap was hit (returns false). best changes only to a point below
+  // best - slack (slack >= 0: the branch hysteresis of a warm answer).
   static bool certify_blocks(const Projector& s, const Vec7& z, const Table::Query& q, Solve& best,
                              int& evaluations,
                              const std::array<std::uint16_t, 2 * kCompetitorRuns>& runs, int cap,
-                             Real a, Real b) noexcept;
+                             Real a, Real b, Real slack = 0.0) noexcept;
 
   // The status of a point the branch-and-bound found: at an end of a finite maneuver its
   // clamp (floor: project_after's edge, which is not an end), inside it converged.

@@ -411,9 +411,11 @@ ProjectionResult Projector::project_warm(const Vec7& z, Real tau_prev) const noe
   // curve is as close and no second critical point lies on the near part (a check of the
   // table samples beside the answer adds nothing to it: tests/python/test_projection.py,
   // adversarial warm starts).
-  // Outside it, the few far parts that limit the tube there are checked against z directly.
+  // Outside it, the few far parts that limit the tube there are checked against z directly,
+  // the branch hysteresis allowed (the global search with tau_prev as its hint keeps this
+  // branch too while no other part is closer by hysteresis_cost).
   if (accept && !(p.cost <= Tube::far_cost_at(*this, p.tau)) &&
-      !Tube::certify(*this, z, s, kWarmCompetitorCap, s.evaluations))
+      !Tube::certify(*this, z, s, kWarmCompetitorCap, s.evaluations, options_.hysteresis_cost))
     accept = false;
 
   // A P that couples yaw with p, v makes the wrapped cost jump where the yaw error crosses

@@ -410,8 +410,8 @@ void Tube::window(const Projector& s, const Solve& r, Real& a, Real& b) noexcept
   b = std::min(tau + w, hi);
 }
 
-bool Tube::certify(const Projector& s, const Vec7& z, const Solve& r, int cap,
-                   int& evaluations) noexcept {
+bool Tube::certify(const Projector& s, const Vec7& z, const Solve& r, int cap, int& evaluations,
+                   Real slack) noexcept {
   const Point& p = r.p;
   if (s.far_cost_.empty()) return true;
   const std::size_t k = cell(s, p.tau);
@@ -425,7 +425,7 @@ bool Tube::certify(const Projector& s, const Vec7& z, const Solve& r, int cap,
   Solve best;
   best.p = p;
   const bool searched = BranchAndBound::certify_blocks(s, z, Table::prepare(s, z), best,
-                                                       evaluations, runs, cap, a, b);
+                                                       evaluations, runs, cap, a, b, slack);
   return searched && !(best.p.cost < p.cost);
 }
 

@@ -84,12 +84,15 @@ struct Tube {
     return s.competitor_cost_[cell(s, tau)];
   }
 
-  // Is the strict local minimum r (a warm answer, P without yaw coupling) the global one?
-  // Inside the local tube it is; inside the competitor tube it is when the competitor blocks
-  // hold no point better than it by more than the search's tolerance (their bounds, and at
-  // most `cap` evaluations to refine them; false if the cap is hit or a better point found).
-  static bool certify(const Projector& s, const Vec7& z, const Solve& r, int cap,
-                      int& evaluations) noexcept;
+  // Is the strict local minimum r (a warm answer, P without yaw coupling) the global one,
+  // up to `slack`? Inside the local tube it is; inside the competitor tube it is when the
+  // competitor blocks hold no point better than it by more than the search's tolerance plus
+  // slack (their bounds, and at most `cap` evaluations to refine them; false if the cap is
+  // hit or such a point found). slack: the branch hysteresis (hysteresis_cost), which lets a
+  // warm answer keep its branch beside another part of the curve as close (a maneuver that
+  // ends at rest where it started).
+  static bool certify(const Projector& s, const Vec7& z, const Solve& r, int cap, int& evaluations,
+                      Real slack = 0.0) noexcept;
 
   // [a, b] (table times) around the answer r where no point costs less than r (a == b:
   // none): from r's curvature H and bounds on the speed, acceleration and third derivative
