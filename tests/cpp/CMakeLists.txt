@@ -12,7 +12,7 @@ add_executable(manreg_tests
   test_newton_1d.cpp
   test_projection.cpp
   test_projection_certified.cpp
-  test_projection_hysteresis.cpp
+  test_projection_warm.cpp
   test_projection_random.cpp
   test_projection_table.cpp
   test_projection_tube.cpp

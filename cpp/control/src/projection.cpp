@@ -41,6 +41,8 @@ using projection::Tube;
 
 // Evaluations the warm answer's second certificate may spend before it falls back.
 constexpr int kWarmCompetitorCap = 24;
+// Times the warm bracket may move on when its answer is pressed against an open edge.
+constexpr int kWarmShifts = 4;
 
 // Cyclic or plain distance between two times.
 Real tau_distance(Real a, Real b, Real period, bool periodic) noexcept {
@@ -419,6 +421,28 @@ ProjectionResult Projector::project_warm(const Vec7& z, Real tau_prev) const noe
       if (again.status != ProjectionStatus::not_converged && again.p.cost < s.p.cost) s = again;
       s.evaluations = evaluations;
     }
+  }
+  // Pressed against an open edge of the bracket with the cost falling beyond it (a slow part
+  // of the curve, where mocap noise moves pi by more than the window in one step): the
+  // bracket moves on to the edge, at most kWarmShifts times. [lo, hi] is then the union
+  // searched, which the checks below cover whole.
+  Real at_lo = lo, at_hi = hi;  // the bracket Newton last searched
+  bool at_lo_end = lo_end, at_hi_end = hi_end;
+  for (int shift = 0; shift < kWarmShifts && s.status == ProjectionStatus::not_converged; ++shift) {
+    const Real near = 0.25 * warm_window_;
+    const bool past_lo = !at_lo_end && s.p.g > 0.0 && s.p.tau - at_lo <= near;
+    const bool past_hi = !at_hi_end && s.p.g < 0.0 && at_hi - s.p.tau <= near;
+    if (!past_lo && !past_hi) break;
+    const Real from = s.p.tau;
+    at_lo = from - warm_window_, at_hi = from + warm_window_;
+    at_lo_end = at_hi_end = false;
+    if (!periodic && at_lo <= 0.0) at_lo = 0.0, at_lo_end = true;
+    if (!periodic && at_hi >= T) at_hi = T, at_hi_end = true;
+    const int evaluations = s.evaluations;
+    s = Refine::newton(*this, z, from, at_lo, at_hi, at_lo_end, at_hi_end, options_.max_iterations,
+                       true);
+    s.evaluations += evaluations;
+    lo = std::min(lo, at_lo), hi = std::max(hi, at_hi);
   }
   bool accept = s.status != ProjectionStatus::not_converged;
   // A knot in the bracket, or within two table spacings of the answer beyond it: a one-sided

@@ -1,6 +1,7 @@
-// The branch hysteresis (ProjectorOptions::hysteresis_cost) in the warm certificate: a warm
-// answer keeps its branch beside another part of the curve as close, as the global search
-// with its hint does, and never costs more than the true minimum plus the hysteresis.
+// The warm projection where one step moves pi far: the bracket moves on along a slow curve,
+// and the branch hysteresis (ProjectorOptions::hysteresis_cost) in the warm certificate lets
+// an answer keep its branch beside another part of the curve as close, as the global search
+// with its hint does, never costing more than the true minimum plus the hysteresis.
 #include <doctest/doctest.h>
 
 #include <cmath>
@@ -68,4 +69,30 @@ TEST_CASE("a warm answer at the rest where a maneuver ends and started keeps its
   // 195 of 200 (the others: warm from T itself, where the flat end's Newton fails).
   CHECK(held >= 190);
   CHECK(fell_back_without > 0);
+}
+
+TEST_CASE("on a slow curve the warm bracket moves on to a minimum beyond its edge") {
+  // The paper's circle, 0.25 m at 0.1 m/s: a 2 cm/s velocity error moves pi by up to a few
+  // tenths of a second, past the 0.05 s window. Every answer is the dense minimum's, and
+  // within three windows of tau_prev none falls back to the global search.
+  const Trajectory circle = Trajectory::circle(Vec3(0, 0, -1), 0.25, 0.1);
+  const Mat7 P = lyapunov_metric(Gains::crazyflie()).P_z;
+  const Projector projector(circle, P);
+  const double T = circle.duration();
+  const double window = std::max(4.0 * projector.table_spacing(), 0.05);
+  int fell_back = 0;
+  for (int k = 0; k < 400; ++k) {
+    const double tau = manreg_test::uniform(0.0, T);
+    Vec7 z = circle.state(tau);
+    z.head<3>() += manreg_test::uniform3(-0.002, 0.002);
+    z.segment<3>(3) += manreg_test::uniform3(-0.02, 0.02);
+    double at = 0.0;
+    const double best = dense_min(projector, z, 0.0, &at);
+    // tau_prev 1.2 to 3 windows from the dense minimum, either way round.
+    const double lead = (k % 2 ? 1.0 : -1.0) * window * manreg_test::uniform(1.2, 3.0);
+    const ProjectionResult r = projector.project_warm(z, at + lead);
+    CHECK(r.cost <= best * (1.0 + 1e-9) + 1e-15);
+    fell_back += r.status == ProjectionStatus::fell_back_to_global;
+  }
+  CHECK(fell_back <= 4);
 }
