@@ -98,7 +98,7 @@ using sim_detail::RateConstants;
 
 // Derivative of the packed state: p' = v, v' = g e3 + (F - f R e3) / m (R e3 of q / |q|: the
 // stages carry slightly non-unit quaternions), 2 q' = q (0, omega), omega' = I^-1 (tau - omega x
-// I omega). kForce = false is the same with F = 0, without its arithmetic.
+// I omega).
 #if defined(__GNUC__)
 #define MANREG_HOT_INLINE inline __attribute__((always_inline))
 #define MANREG_LAMBDA_INLINE __attribute__((always_inline))
@@ -107,7 +107,6 @@ using sim_detail::RateConstants;
 #define MANREG_LAMBDA_INLINE
 #endif
 
-template <bool kForce>
 MANREG_HOT_INLINE void packed_rate(const RateConstants& c, const Packed& x, double thrust,
                                    const Vec3& torque, const Vec3& force, Packed& k) noexcept {
   const Vec4 q = x.segment<4>(pk::q);
@@ -116,11 +115,7 @@ MANREG_HOT_INLINE void packed_rate(const RateConstants& c, const Packed& x, doub
   const Vec3 fz(2.0 * a * (qx * qz + qw * qy), 2.0 * a * (qy * qz - qw * qx),
                 a * (qw * qw - qx * qx - qy * qy + qz * qz));
   k.segment<3>(pk::p) = x.segment<3>(pk::v);
-  if constexpr (kForce) {
-    k.segment<3>(pk::v) = c.gravity * Vec3::UnitZ() + c.inv_mass * (force - fz);
-  } else {
-    k.segment<3>(pk::v) = c.gravity * Vec3::UnitZ() - c.inv_mass * fz;
-  }
+  k.segment<3>(pk::v) = c.gravity * Vec3::UnitZ() + c.inv_mass * (force - fz);
   const Vec3 w = x.segment<3>(pk::w);
   k[pk::q] = -qx * w[0] - qy * w[1] - qz * w[2];
   k[pk::q + 1] = qw * w[0] + qy * w[2] - qz * w[1];
@@ -147,6 +142,82 @@ MANREG_HOT_INLINE void rk4_step(Packed& x, const Packed& half, const Packed& ful
   y = x + full.cwiseProduct(k);
   rate(y, 3, k);
   x += sixth.cwiseProduct(sum + k);
+}
+
+// RK4 of the rigid body when the external force is push - drag v (no wind, or winds alone: no
+// term reads p, q or omega). The same arithmetic, operation for operation, as rk4_step over
+// packed_rate, in scalars: no stage position (no rate reads p; p' is the stage's v) and
+// no pad lane, so it stays in registers. wrench_at(stage) is the [f, tau] of stage 0..3.
+struct FreeRate {
+  double a[3], q[4], w[3];  // v', 2 q', omega'
+};
+
+MANREG_HOT_INLINE void free_rate(const RateConstants& c, const double* v, const double* q,
+                                 const double* w, const Vec4& wrench, const Vec3& push, double drag,
+                                 FreeRate& k) noexcept {
+  const double qw = q[0], qx = q[1], qy = q[2], qz = q[3];
+  // |q|^2 summed as Eigen's squaredNorm of a 4-vector of 2-packets: (w^2 + y^2) + (x^2 + z^2).
+  const double n2 = (qw * qw + qy * qy) + (qx * qx + qz * qz);
+  const double a = wrench[0] / n2;
+  const double a2 = 2.0 * a;
+  const double fz[3] = {a2 * (qx * qz + qw * qy), a2 * (qy * qz - qw * qx),
+                        a * (qw * qw - qx * qx - qy * qy + qz * qz)};
+  for (int i = 0; i < 3; ++i) k.a[i] = c.inv_mass * ((push[i] - drag * v[i]) - fz[i]);
+  k.a[2] += c.gravity;
+  k.q[0] = -qx * w[0] - qy * w[1] - qz * w[2];
+  k.q[1] = qw * w[0] + qy * w[2] - qz * w[1];
+  k.q[2] = qw * w[1] + qz * w[0] - qx * w[2];
+  k.q[3] = qw * w[2] + qx * w[1] - qy * w[0];
+  const double u[3] = {c.inertia[0] * w[0], c.inertia[1] * w[1], c.inertia[2] * w[2]};
+  const double cross[3] = {w[1] * u[2] - w[2] * u[1], w[2] * u[0] - w[0] * u[2],
+                           w[0] * u[1] - w[1] * u[0]};
+  for (int i = 0; i < 3; ++i) k.w[i] = (wrench[1 + i] - cross[i]) * c.inv_inertia[i];
+}
+
+template <class WrenchAt>
+MANREG_HOT_INLINE void rk4_free_step(const RateConstants& c, double h, const Vec3& push,
+                                     double drag, BodyState& x, WrenchAt&& wrench_at) noexcept {
+  // rk_weights' h/2, h, h/6, halved for q (its rate is 2 q').
+  const double half = 0.5 * h, half_q = 0.5 * half, full_q = 0.5 * h;
+  const double sixth = h / 6.0, sixth_q = 0.5 * sixth;
+  double x_v[3], x_q[4], x_w[3];
+  for (int i = 0; i < 3; ++i) x_v[i] = x.v[i], x_w[i] = x.omega[i];
+  for (int i = 0; i < 4; ++i) x_q[i] = x.q[i];
+  double s_p[3], s_v[3], s_q[4], s_w[3];  // k1 + 2 k2 + 2 k3, in that order
+  double y_v[3], y_q[4], y_w[3];
+  FreeRate k;
+  free_rate(c, x_v, x_q, x_w, wrench_at(0), push, drag, k);
+  for (int i = 0; i < 3; ++i) s_p[i] = x_v[i], s_v[i] = k.a[i], s_w[i] = k.w[i];
+  for (int i = 0; i < 4; ++i) s_q[i] = k.q[i];
+  auto stage_point = [&](double hv, double hq) MANREG_LAMBDA_INLINE {
+    for (int i = 0; i < 3; ++i) y_v[i] = x_v[i] + hv * k.a[i], y_w[i] = x_w[i] + hv * k.w[i];
+    for (int i = 0; i < 4; ++i) y_q[i] = x_q[i] + hq * k.q[i];
+  };
+  auto accumulate = [&]() MANREG_LAMBDA_INLINE {
+    for (int i = 0; i < 3; ++i) {
+      s_p[i] += 2.0 * y_v[i];
+      s_v[i] += 2.0 * k.a[i];
+      s_w[i] += 2.0 * k.w[i];
+    }
+    for (int i = 0; i < 4; ++i) s_q[i] += 2.0 * k.q[i];
+  };
+  stage_point(half, half_q);
+  free_rate(c, y_v, y_q, y_w, wrench_at(1), push, drag, k);
+  accumulate();
+  stage_point(half, half_q);
+  free_rate(c, y_v, y_q, y_w, wrench_at(2), push, drag, k);
+  accumulate();
+  stage_point(h, full_q);
+  free_rate(c, y_v, y_q, y_w, wrench_at(3), push, drag, k);
+  for (int i = 0; i < 3; ++i) {
+    x.p[i] += sixth * (s_p[i] + y_v[i]);
+    x.v[i] = x_v[i] + sixth * (s_v[i] + k.a[i]);
+    x.omega[i] = x_w[i] + sixth * (s_w[i] + k.w[i]);
+  }
+  for (int i = 0; i < 4; ++i) x_q[i] += sixth_q * (s_q[i] + k.q[i]);
+  const double n2 = (x_q[0] * x_q[0] + x_q[2] * x_q[2]) + (x_q[1] * x_q[1] + x_q[3] * x_q[3]);
+  const double scale = n2 > 0.0 ? 1.0 / std::sqrt(n2) : 1.0;  // as unpack: a zero q stays zero
+  for (int i = 0; i < 4; ++i) x.q[i] = x_q[i] * scale;
 }
 
 inline void unpack(const Packed& s, BodyState& x) noexcept {
@@ -200,13 +271,9 @@ RigidBodyState RigidBody::state() const noexcept { return full_state(x_); }
 
 void RigidBody::step(double dt, double thrust, const Vec3& torque,
                      const Vec3& external_force) noexcept {
-  Packed x = pack(x_), half, full, sixth;
-  rk_weights(dt, half, full, sixth);
   const RateConstants c(vehicle_);
-  rk4_step(x, half, full, sixth, [&](const Packed& y, int, Packed& k) {
-    packed_rate<true>(c, y, thrust, torque, external_force, k);
-  });
-  unpack(x, x_);
+  const Vec4 wrench(thrust, torque[0], torque[1], torque[2]);
+  rk4_free_step(c, dt, external_force, 0.0, x_, [&](int) -> const Vec4& { return wrench; });
 }
 
 Vec3 RigidBody::angular_momentum() const noexcept {
@@ -461,7 +528,6 @@ void Simulator::integrate(bool with_disturbances) noexcept {
   motor_state_ = motors_end;
 
   const Vec4* wrench[4] = {start, mid, mid, end};
-  Packed x = pack(body_);
   const bool drag = config_.rotor_drag;
   if (drag) {
     // D over the step from the rotor speeds at its start (f_i = k_eta w_i^2).
@@ -474,19 +540,26 @@ void Simulator::integrate(bool with_disturbances) noexcept {
     for (int i = 0; i < disturbances_.wind_count(); ++i)
       air_velocity_ += disturbances_.air_velocity(i);
   }
+  auto wrench_at = [&](int stage) MANREG_LAMBDA_INLINE -> const Vec4& { return *wrench[stage]; };
   if (!with_disturbances && !drag) {
-    rk4_step(x, rk_half_, rk_full_, rk_sixth_,
-             [&](const Packed& y, int stage, Packed& k) MANREG_LAMBDA_INLINE {
-               const Vec4& w = *wrench[stage];
-               packed_rate<false>(rate_, y, w[0], w.tail<3>(), Vec3::Zero(), k);
-             });
-  } else if (!with_disturbances) {
+    rk4_free_step(rate_, h, Vec3::Zero(), 0.0, body_, wrench_at);
+    return;
+  }
+  if (!drag && disturbances_.payload_count() == 0 && !disturbances_.any_hold_active()) {
+    Vec3 push;
+    double wind_drag;
+    disturbances_.wind_force_terms(push, wind_drag);
+    rk4_free_step(rate_, h, push, wind_drag, body_, wrench_at);
+    return;
+  }
+  Packed x = pack(body_);
+  if (!with_disturbances) {
     rk4_step(x, rk_half_, rk_full_, rk_sixth_,
              [&](const Packed& y, int stage, Packed& k) MANREG_LAMBDA_INLINE {
                Vec3 force = Vec3::Zero();
                add_rotor_drag(y, force);
                const Vec4& w = *wrench[stage];
-               packed_rate<true>(rate_, y, w[0], w.tail<3>(), force, k);
+               packed_rate(rate_, y, w[0], w.tail<3>(), force, k);
              });
   } else if (disturbances_.payload_count() == 0 && !disturbances_.any_hold_active()) {
     // Winds alone: their drag is push - c v with push and c fixed over the step.
@@ -498,7 +571,7 @@ void Simulator::integrate(bool with_disturbances) noexcept {
                Vec3 force = push - wind_drag * y.segment<3>(pk::v);
                if (drag) add_rotor_drag(y, force);
                const Vec4& w = *wrench[stage];
-               packed_rate<true>(rate_, y, w[0], w.tail<3>(), force, k);
+               packed_rate(rate_, y, w[0], w.tail<3>(), force, k);
              });
   } else {
     // The boxes ride along: stage point boxes_ + c k_{stage-1}, rates into box_stages_[stage].
@@ -520,7 +593,7 @@ void Simulator::integrate(bool with_disturbances) noexcept {
       disturbances_.evaluate(p, v, omega, *at, d, box_stages_[stage]);
       if (drag) add_rotor_drag(y, d.force);
       const Vec4& w = *wrench[stage];
-      packed_rate<true>(rate_, y, w[0], w.tail<3>() + d.torque, d.force, k);
+      packed_rate(rate_, y, w[0], w.tail<3>() + d.torque, d.force, k);
     });
     const double s = h / 6.0;
     const auto& k1 = box_stages_[0];
