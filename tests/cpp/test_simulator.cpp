@@ -423,6 +423,47 @@ TEST_CASE(
   CHECK(motor_changes > 200);
 }
 
+TEST_CASE("the logged and flown attitude is rpy_from_rotation of the state to an ulp or two") {
+  // The simulator reads roll and yaw as atan(y / x) where x > 0 (atan2 elsewhere): checked
+  // against rpy_from_rotation (atan2, asin) on a tumbling flight through every quadrant of
+  // roll and yaw, and on the closed loop's small angles.
+  auto check_run = [](Simulator& sim, int steps, double& worst) {
+    SimLog log;
+    for (int k = 0; k < steps; ++k) {
+      // R of the integrated quaternion as the simulator forms it (unit to rounding, not
+      // normalized again: that would move R's entries by an ulp of its own).
+      const Vec4& q = sim.body_state().q;
+      const Vec3 reference =
+          rpy_from_rotation(Eigen::Quaterniond(q[0], q[1], q[2], q[3]).toRotationMatrix());
+      sim.run(1.0 / sim.config().physics_rate, log);
+      REQUIRE(log.size() >= 1);
+      const Vec3 logged = row3(log.rpy, 0);
+      for (int i = 0; i < 3; ++i) {
+        // In ulps of the reference (an angle near +-pi compared across the wrap).
+        const double r = reference[i];
+        const double ulp = std::nextafter(std::abs(r), 1.0 / 0.0) - std::abs(r);
+        const double ulps = std::abs(wrap_angle(logged[i] - r)) / ulp;
+        worst = std::max(worst, ulps);
+        CHECK(ulps <= 2.0);
+      }
+    }
+  };
+  double worst = 0.0;
+  SimulatorConfig tumbling;
+  tumbling.max_tilt_crash = kPi;
+  tumbling.stop_on_crash = false;
+  Simulator spin(paper_circle(), controller_config(TimeSource::clock), tumbling);
+  RigidBodyState x;
+  x.p = Vec3(0.0, 0.0, -1.0);
+  x.R = rotation_from_rpy(0.3, -0.2, 2.5);
+  x.omega = Vec3(40.0, 3.0, -25.0);
+  spin.reset(x);
+  check_run(spin, 300, worst);
+  Simulator hover(paper_circle(), controller_config(TimeSource::projection));
+  check_run(hover, 300, worst);
+  MESSAGE("worst error in ulps: " << worst);
+}
+
 TEST_CASE("closed loop: mocap latency delays what the outer loop sees by exactly that") {
   SimulatorConfig config;
   config.latency = 0.05;           // 50 physics steps
