@@ -153,10 +153,10 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
   build_metric(P);  // projection_table.cpp
   find_knots();
   size_table();
-  const projection::SampleJets jets = fill_samples();
+  projection::SampleJets jets = fill_samples();
   bound_intervals();
   bound_blocks();
-  build_tube(jets);  // projection_tube.cpp
+  build_tube(std::move(jets));  // projection_tube.cpp: frees the jets once its grid is built
 }
 
 UniquenessTube Projector::uniqueness_tube() const { return tube_; }

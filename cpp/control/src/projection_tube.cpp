@@ -3,6 +3,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 
 #include "branch_and_bound.hpp"
 #include "manreg/real.hpp"
@@ -12,15 +13,16 @@ namespace manreg {
 inline namespace MANREG_ABI {
 namespace projection {
 
-std::vector<Real> far_bottleneck2(const TubeGrid& grid) {
+Real far_bottleneck2(const TubeGrid& grid) {
   const int M = grid.M;
   const bool periodic = grid.periodic;
   const Real yaw_scale = grid.yaw_scale;
   const Real total_turning = grid.total_turning, period_yaw = grid.period_yaw;
-  const std::vector<Real>& coarse = grid.coarse;
+  const int stride = grid.stride;
   const std::vector<Real>& cum = grid.cum;
   const std::vector<Real>& cum_yaw = grid.cum_yaw;
-  std::vector<Real> bottleneck2(static_cast<std::size_t>(M), kInf);
+  // Each pair (m, j) once: the smallest over the grid is the smallest over the pairs.
+  Real bottleneck2 = kInf;
   const Real quarter = 0.5 * kPi;
   const Real lap = 2.0 * kPi * yaw_scale;
   const long period_turns = periodic ? std::lround(period_yaw / (2.0 * kPi)) : 0;
@@ -30,19 +32,19 @@ std::vector<Real> far_bottleneck2(const TubeGrid& grid) {
     const Real* c[8];
     Real a[8];
     for (int r = 0; r < 8; ++r) {
-      c[r] = coarse.data() + static_cast<std::size_t>(r) * M;
-      a[r] = c[r][m];
+      c[r] = grid.row(r);
+      a[r] = c[r][static_cast<std::size_t>(m) * stride];
     }
-    Real best_far = bottleneck2[static_cast<std::size_t>(m)];
     for (int j = m + 1; j < M; ++j) {
+      const std::size_t i = static_cast<std::size_t>(j) * stride;
       Real d2 = 0.0;
       for (int r = 0; r < 6; ++r) {
-        const Real d = c[r][j] - a[r];
+        const Real d = c[r][i] - a[r];
         d2 += d * d;
       }
       // Whitened yaw difference along the forward path; its nearest turn k0 of the yaw circle.
       const Real dyaw = cum_yaw[static_cast<std::size_t>(j)] - base_yaw;
-      const Real y = yaw_scale * dyaw + (c[6][j] - a[6]);
+      const Real y = yaw_scale * dyaw + (c[6][i] - a[6]);
       const Real x = y / lap;
       const long k0 = static_cast<long>(x + (x >= 0.0 ? 0.5 : -0.5));
       const Real rest = y - static_cast<Real>(k0) * lap;  // |rest| <= lap / 2
@@ -57,13 +59,9 @@ std::vector<Real> far_bottleneck2(const TubeGrid& grid) {
       };
       if (!taken(k0) || !taken(k1)) {
         const Real dy = !taken(k0) ? std::abs(rest) : lap - std::abs(rest);
-        const Real far2 = d2 + dy * dy;
-        best_far = std::min(best_far, far2);
-        bottleneck2[static_cast<std::size_t>(j)] =
-            std::min(bottleneck2[static_cast<std::size_t>(j)], far2);
+        bottleneck2 = std::min(bottleneck2, d2 + dy * dy);
       }
     }
-    bottleneck2[static_cast<std::size_t>(m)] = best_far;
   }
   return bottleneck2;
 }
@@ -85,8 +83,8 @@ class TubeRow {
  public:
   TubeRow(const TubeGrid& grid, int m) : g_(grid), m_(m) {
     for (int r = 0; r < 8; ++r) {
-      c_[r] = g_.coarse.data() + static_cast<std::size_t>(r) * g_.M;
-      a_[r] = c_[r][m];
+      c_[r] = g_.row(r);
+      a_[r] = c_[r][static_cast<std::size_t>(m) * g_.stride];
     }
   }
 
@@ -99,13 +97,14 @@ class TubeRow {
     const Vec7& uj = g_.unit[static_cast<std::size_t>(j)];
     Competitor out;
     out.free = g_.free_point[static_cast<std::size_t>(j)] != 0;
+    const std::size_t i = static_cast<std::size_t>(j) * g_.stride;
     Real d2 = 0.0, cj = 0.0;
     for (int r = 0; r < 6; ++r) {
-      const Real d = c_[r][j] - a_[r];
+      const Real d = c_[r][i] - a_[r];
       d2 += d * d;
       cj += d * uj(r);
     }
-    const Real y = g_.yaw_scale * dyaw + (c_[6][j] - a_[6]);
+    const Real y = g_.yaw_scale * dyaw + (c_[6][i] - a_[6]);
     const Real x = y / lap;
     const long k0 = static_cast<long>(x + (x >= 0.0 ? 0.5 : -0.5));
     out.ks[0] = k0;
@@ -222,7 +221,7 @@ TubeRadii tube_radii(const TubeGrid& grid) {
   TubeRadii out;
   out.local.assign(static_cast<std::size_t>(M), kInf);
   out.competitor.assign(static_cast<std::size_t>(M), kInf);
-  out.runs.assign(static_cast<std::size_t>(M), CompetitorRuns{});
+  out.runs.assign(static_cast<std::size_t>(M), PackedRuns{});
   // A grid cell's table intervals: [first, first + count), cyclic for a periodic curve.
   const int reach = (stride + 1) / 2;
   auto cell = [&](int j, int& first, int& count) {
@@ -351,7 +350,11 @@ TubeRadii tube_radii(const TubeGrid& grid) {
         radius_at(grid, m, &dropped, nullptr) - grid.cell_slack[static_cast<std::size_t>(m)];
     if (!(r2 > local)) continue;
     out.competitor[static_cast<std::size_t>(m)] = r2;
-    out.runs[static_cast<std::size_t>(m)] = runs;
+    PackedRuns& packed = out.runs[static_cast<std::size_t>(m)];
+    for (int r = 0; r < kCompetitorRuns; ++r) {
+      packed[static_cast<std::size_t>(2 * r)] = static_cast<std::uint16_t>(runs.begin[r]);
+      packed[static_cast<std::size_t>(2 * r + 1)] = static_cast<std::uint16_t>(runs.end[r]);
+    }
   }
   return out;
 }
@@ -434,14 +437,19 @@ bool Tube::certify(const Projector& s, const Vec7& z, const Solve& r, int cap,
 using projection::kInf;
 using projection::kMaxFarSamples;
 
-projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
+projection::TubeGrid Projector::tube_grid(projection::SampleJets&& jets) {
   const bool periodic = trajectory_.periodic();
   const Real T = trajectory_.duration();
   const int N = table_size_;
-  const std::vector<Vec7>& tangent = jets.tangent;
-  const std::vector<Real>& yaw = jets.yaw;
-  // Cumulative turning of the whitened tangent (stationary samples carry no direction).
-  std::vector<Real> turning(static_cast<std::size_t>(N), 0.0);
+  // The jets' storage becomes the grid's (each grid sample m reads sample m * stride >= m).
+  std::vector<Vec7> tangent = std::move(jets.tangent);
+  std::vector<Real> yaw = std::move(jets.yaw);
+  const int stride = (N + kMaxFarSamples - 1) / kMaxFarSamples;
+  const int M = periodic ? N / stride : (N - 1) / stride + 1;
+  // Cumulative turning of the whitened tangent (stationary samples carry no direction), kept
+  // at the grid samples.
+  std::vector<Real> cum(static_cast<std::size_t>(M));
+  Real turned = 0.0;
   const Real still = std::max(options_.degenerate_speed, by_scalar(1e-12, 1e-5f) * max_speed_);
   auto angle = [](const Vec7& a, const Vec7& b) {
     const Real c = a.dot(b);
@@ -456,10 +464,10 @@ projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
       if (last >= 0) add = angle(tangent[static_cast<std::size_t>(last)], t);
       last = i;
     }
-    turning[static_cast<std::size_t>(i)] =
-        (i > 0 ? turning[static_cast<std::size_t>(i - 1)] : 0.0) + add;
+    turned += add;
+    if (i % stride == 0 && i / stride < M) cum[static_cast<std::size_t>(i / stride)] = turned;
   }
-  Real total_turning = turning.back();
+  Real total_turning = turned;
   if (periodic && last >= 0) {
     int first_moving = 0;
     while (tangent[static_cast<std::size_t>(first_moving)].norm() <= still) ++first_moving;
@@ -479,29 +487,23 @@ projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
   //  - the reported bottleneck: the smallest distance to parts of the curve reached only with
   //    the tangent turning by more than pi/2, the yaw by more than pi, or another turn of the
   //    yaw circle than along the curve.
-  const int stride = (N + kMaxFarSamples - 1) / kMaxFarSamples;
-  const int M = periodic ? N / stride : (N - 1) / stride + 1;
   far_spacing_ = stride * spacing_;
   inverse_far_spacing_ = 1.0 / far_spacing_;
   inverse_duration_ = 1.0 / T;
-  std::vector<Real> coarse(static_cast<std::size_t>(8) * M);
-  std::vector<Real> cum(static_cast<std::size_t>(M)), cum_yaw(static_cast<std::size_t>(M));
-  std::vector<Vec7> unit(static_cast<std::size_t>(M));        // zero where at rest
+  const Real period_yaw =
+      yaw.back() + wrap_angle(yaw.front() - yaw.back()) - yaw.front();  // periodic only
   std::vector<char> free_point(static_cast<std::size_t>(M));  // competes without being critical
   for (int m = 0; m < M; ++m) {
     const std::size_t i = static_cast<std::size_t>(m) * stride;
-    for (int r = 0; r < 8; ++r)
-      coarse[static_cast<std::size_t>(r) * M + m] =
-          table_[static_cast<std::size_t>(r) * table_stride_ + i];
-    cum[static_cast<std::size_t>(m)] = turning[i];
-    cum_yaw[static_cast<std::size_t>(m)] = yaw[i];
+    yaw[static_cast<std::size_t>(m)] = yaw[i];
     const Real speed = tangent[i].norm();
-    unit[static_cast<std::size_t>(m)] = speed > still ? Vec7(tangent[i] / speed) : Vec7::Zero();
+    tangent[static_cast<std::size_t>(m)] =
+        speed > still ? Vec7(tangent[i] / speed) : Vec7::Zero();  // zero where at rest
     free_point[static_cast<std::size_t>(m)] =
         (!periodic && (m == 0 || m == M - 1)) || !(speed > still);
   }
-  const Real period_yaw =
-      yaw.back() + wrap_angle(yaw.front() - yaw.back()) - yaw.front();  // periodic only
+  yaw.resize(static_cast<std::size_t>(M));
+  tangent.resize(static_cast<std::size_t>(M));
   // Curve points lie within half a grid step of a grid sample (up to a whole step beyond
   // the last one of a finite maneuver when the grid is coarser than the table), so within
   // cell_slack = (the speed bound there) x that step: local speeds, so that the tube is not
@@ -527,10 +529,11 @@ projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
   grid.stride = stride;
   grid.periodic = periodic;
   grid.yaw_scale = yaw_scale_;
-  grid.coarse = std::move(coarse);
+  grid.table = table_.data();
+  grid.row_stride = static_cast<std::size_t>(table_stride_);
   grid.cum = std::move(cum);
-  grid.cum_yaw = std::move(cum_yaw);
-  grid.unit = std::move(unit);
+  grid.cum_yaw = std::move(yaw);
+  grid.unit = std::move(tangent);
   grid.free_point = std::move(free_point);
   grid.cell_slack = std::move(cell_slack);
   grid.period_yaw = period_yaw;
@@ -538,35 +541,30 @@ projection::TubeGrid Projector::tube_grid(const projection::SampleJets& jets) {
   return grid;
 }
 
-void Projector::build_tube(const projection::SampleJets& jets) {
-  const projection::TubeGrid grid = tube_grid(jets);
-  const std::vector<Real> bottleneck2 = projection::far_bottleneck2(grid);
-  const projection::TubeRadii radii = projection::tube_radii(grid);
-  const bool periodic = trajectory_.periodic();
-  const int M = grid.M, stride = grid.stride;
+void Projector::build_tube(projection::SampleJets&& jets) {
   const Real rho = jets.rho;
+  const projection::TubeGrid grid = tube_grid(std::move(jets));
+  const Real bottleneck2 = projection::far_bottleneck2(grid);
+  projection::TubeRadii radii = projection::tube_radii(grid);
+  const bool periodic = trajectory_.periodic();
+  const int stride = grid.stride;
   // Curve points lie within max_speed * grid / 2 of a grid sample (up to a whole grid step
   // before the end of a finite maneuver when the grid is coarser than the table).
   const Real slack = (!periodic && stride > 1 ? 1.5 : 1.0) * far_spacing_ * max_speed_;
-  far_cost_.assign(static_cast<std::size_t>(M), kInf);
-  competitor_cost_.assign(static_cast<std::size_t>(M), kInf);
-  competitor_blocks_.assign(static_cast<std::size_t>(M), {});
-  Real min_bottleneck = kInf;
-  for (int m = 0; m < M; ++m) {
-    const Real b = std::sqrt(bottleneck2[static_cast<std::size_t>(m)]);
-    if (std::isfinite(b)) min_bottleneck = std::min(min_bottleneck, std::max<Real>(b - slack, 0.0));
-    const Real r = std::max<Real>(radii.local[static_cast<std::size_t>(m)], 0.0);
-    far_cost_[static_cast<std::size_t>(m)] = std::isfinite(r) ? r * r : kInf;
-    const Real r2 = std::max<Real>(radii.competitor[static_cast<std::size_t>(m)], 0.0);
-    competitor_cost_[static_cast<std::size_t>(m)] = std::isfinite(r2) ? r2 * r2 : kInf;
-    const projection::CompetitorRuns& runs = radii.runs[static_cast<std::size_t>(m)];
-    for (int r = 0; r < projection::kCompetitorRuns; ++r) {
-      competitor_blocks_[static_cast<std::size_t>(m)][static_cast<std::size_t>(2 * r)] =
-          static_cast<std::uint16_t>(runs.begin[r]);
-      competitor_blocks_[static_cast<std::size_t>(m)][static_cast<std::size_t>(2 * r + 1)] =
-          static_cast<std::uint16_t>(runs.end[r]);
+  const Real b = std::sqrt(bottleneck2);
+  const Real min_bottleneck = std::isfinite(b) ? std::max<Real>(b - slack, 0.0) : kInf;
+  // The radii's storage becomes the costs' (no copy beside them).
+  auto squared = [](std::vector<Real>& radius) {
+    for (Real& r : radius) {
+      const Real c = std::max<Real>(r, 0.0);
+      r = std::isfinite(c) ? c * c : kInf;
     }
-  }
+  };
+  squared(radii.local);
+  squared(radii.competitor);
+  far_cost_ = std::move(radii.local);
+  competitor_cost_ = std::move(radii.competitor);
+  competitor_blocks_ = std::move(radii.runs);
   tube_.rho_local = rho;
   tube_.bottleneck = min_bottleneck;
   const Real radius = std::min<Real>(rho, 0.5 * min_bottleneck);

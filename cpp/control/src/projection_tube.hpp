@@ -3,8 +3,10 @@
 #pragma once
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
 #include <vector>
 
 #include "manreg/projection.hpp"
@@ -19,14 +21,17 @@ namespace projection {
 // The bottleneck is O(M^2) over at most this many samples (construction only).
 inline constexpr int kMaxFarSamples = 512;
 
-// Every stride-th table sample, with what the tube's O(M^2) passes need of it.
+// Every stride-th table sample, with what the tube's O(M^2) passes need of it. Built from
+// the table itself (rows read in place) and the samples' jets (their storage reused), so that
+// construction holds no copy of either.
 struct TubeGrid {
   int M = 0;       // grid samples
   int stride = 1;  // table samples per grid step
   int table_size = 0;
   bool periodic = false;
-  Real yaw_scale = 1.0;          // s = sqrt(P_psipsi)
-  std::vector<Real> coarse;      // 8 rows of M: the table's rows at the grid samples
+  Real yaw_scale = 1.0;         // s = sqrt(P_psipsi)
+  const Real* table = nullptr;  // the projector's 8 rows of row_stride samples
+  std::size_t row_stride = 0;
   std::vector<Real> cum;         // cumulative turning of the whitened tangent
   std::vector<Real> cum_yaw;     // yaw, unwrapped along the curve
   std::vector<Vec7> unit;        // unit whitened tangent, zero where at rest
@@ -34,11 +39,14 @@ struct TubeGrid {
   std::vector<Real> cell_slack;  // how far a curve point can lie from its grid sample
   Real period_yaw = 0.0;         // yaw gained over one period (periodic only)
   Real total_turning = 0.0;      // of the tangent over the curve (periodic: closed)
+  // Row r of the table at the grid samples: row(r)[j * stride] is grid sample j's.
+  const Real* row(int r) const noexcept { return table + static_cast<std::size_t>(r) * row_stride; }
 };
 
-// Per grid sample: the squared distance to the nearest part of the curve reached only with the
-// tangent turning by more than pi/2, the yaw by more than pi, or another turn of the yaw circle.
-std::vector<Real> far_bottleneck2(const TubeGrid& grid);
+// The smallest squared distance, over the grid, to the nearest part of the curve reached only
+// with the tangent turning by more than pi/2, the yaw by more than pi, or another turn of the
+// yaw circle (inf: none).
+Real far_bottleneck2(const TubeGrid& grid);
 // The second certificate: where the tube is limited by a few far parts of the curve, those
 // parts' table blocks (at most kCompetitorBlocks, in kCompetitorRuns runs of consecutive
 // blocks; begin == end: none) are checked against the query by the branch-and-bound's
@@ -47,12 +55,14 @@ inline constexpr int kCompetitorBlocks = 16;
 struct CompetitorRuns {
   int begin[kCompetitorRuns] = {}, end[kCompetitorRuns] = {};
 };
+// Runs packed as the projector keeps them: begin, end pairs.
+using PackedRuns = std::array<std::uint16_t, 2 * kCompetitorRuns>;
 // Per grid sample m, their cell slack taken off (negative: none):
 //  local       a radius r_m such that a state within r_m of c(tau_m) has no second minimizer;
 //  competitor  the same with the cells of runs[m]'s blocks left out (at least local).
 struct TubeRadii {
   std::vector<Real> local, competitor;
-  std::vector<CompetitorRuns> runs;
+  std::vector<PackedRuns> runs;
 };
 TubeRadii tube_radii(const TubeGrid& grid);
 

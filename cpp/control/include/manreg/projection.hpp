@@ -139,14 +139,14 @@ class Projector {
   friend struct projection::Tube;            // the warm answer's certificate
 
   // The constructor's build steps, in order (projection_table.cpp, projection_tube.cpp).
-  void build_metric(const Mat7& P);       // splits off yaw (P checked by check())
-  void find_knots();                      // where the state jumps
-  void size_table();                      // size, spacing, storage, the warm window
-  projection::SampleJets fill_samples();  // the whitened samples
-  void bound_intervals();                 // speed, acceleration, yaw rate per interval
-  void bound_blocks();                    // knot jumps, block and group radii
-  void build_tube(const projection::SampleJets& jets);  // the uniqueness tube
-  projection::TubeGrid tube_grid(const projection::SampleJets& jets);
+  void build_metric(const Mat7& P);                // splits off yaw (P checked by check())
+  void find_knots();                               // where the state jumps
+  void size_table();                               // size, spacing, storage, the warm window
+  projection::SampleJets fill_samples();           // the whitened samples
+  void bound_intervals();                          // speed, acceleration, yaw rate per interval
+  void bound_blocks();                             // knot jumps, block and group radii
+  void build_tube(projection::SampleJets&& jets);  // the uniqueness tube (takes the jets)
+  projection::TubeGrid tube_grid(projection::SampleJets&& jets);
   Vec7 whiten(const Vec7& tangent) const;  // a tangent in the table's coordinates
 
   Trajectory trajectory_;
