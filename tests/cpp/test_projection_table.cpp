@@ -11,6 +11,7 @@
 #include <vector>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 
 #include "manreg/gains.hpp"
 #include "manreg/projection.hpp"
@@ -216,4 +217,29 @@ TEST_CASE(
       }
     }
   }
+}
+
+TEST_CASE("projection_table: min_eigenvalue (Jacobi) equals Eigen's eigensolver") {
+  // The compact build's error value for a P that is not positive definite, against
+  // Eigen's SelfAdjointEigenSolver on random symmetric matrices: definite, indefinite,
+  // singular, with entries over twelve orders of magnitude.
+  std::mt19937 rng(20261222);
+  std::uniform_real_distribution<double> u(-1.0, 1.0);
+  for (int trial = 0; trial < 400; ++trial) {
+    Mat7 A;
+    for (int i = 0; i < 7; ++i)
+      for (int j = 0; j < 7; ++j) A(i, j) = u(rng);
+    Mat7 S = 0.5 * (A + A.transpose());
+    if (trial % 4 == 1) S = A * A.transpose();  // positive semidefinite
+    if (trial % 4 == 2) {                       // singular: a repeated row and column
+      S.row(3) = S.row(1);
+      S.col(3) = S.col(1);
+    }
+    if (trial % 4 == 3) S *= std::pow(10.0, 12.0 * u(rng));
+    const Eigen::SelfAdjointEigenSolver<Mat7> eig(S, Eigen::EigenvaluesOnly);
+    const double scale = eig.eigenvalues().cwiseAbs().maxCoeff();
+    CHECK(std::abs(manreg::projection::min_eigenvalue(S) - eig.eigenvalues().minCoeff()) <=
+          1e-13 * scale);
+  }
+  CHECK(manreg::projection::min_eigenvalue(Mat7::Identity() * 3.0) == 3.0);  // diagonal
 }

@@ -2,7 +2,6 @@
 #include "projection_table.hpp"
 
 #include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
 #include <cmath>
 #include <cstdint>
 #include <string_view>
@@ -10,6 +9,10 @@
 #include "manreg/real.hpp"
 #include "projection_tube.hpp"
 #include "require.hpp"
+
+#if !defined(MANREG_COMPACT_NUMBERS)
+#include <Eigen/Eigenvalues>
+#endif
 
 namespace manreg {
 inline namespace MANREG_ABI {
@@ -159,6 +162,36 @@ void Table::scan_pruned(const Projector& s, const Query& q, Real extra, Scan& r)
   if (r.count == 0) insert(r, r.min_cost, r.argmin, worst);  // a plateau
 }
 
+Real min_eigenvalue(Mat7 a) noexcept {
+  // Each rotation zeroes a(p, q) (Numerical Recipes' jacobi): a -> J^T a J, t = tan of the
+  // angle, the smaller root. The off-diagonal sum falls quadratically once small.
+  for (int sweep = 0; sweep < 50; ++sweep) {
+    Real off = 0.0;
+    for (int p = 0; p < 7; ++p)
+      for (int q = p + 1; q < 7; ++q) off += a(p, q) * a(p, q);
+    if (!(off > 0.0)) break;
+    for (int p = 0; p < 7; ++p)
+      for (int q = p + 1; q < 7; ++q) {
+        if (a(p, q) == 0.0) continue;
+        const Real theta = (a(q, q) - a(p, p)) / (2.0 * a(p, q));
+        const Real t =
+            (theta >= 0.0 ? 1.0 : -1.0) / (std::abs(theta) + std::sqrt(theta * theta + 1.0));
+        const Real c = 1.0 / std::sqrt(t * t + 1.0), s = t * c;
+        for (int k = 0; k < 7; ++k) {  // columns p, q
+          const Real kp = a(k, p), kq = a(k, q);
+          a(k, p) = c * kp - s * kq;
+          a(k, q) = s * kp + c * kq;
+        }
+        for (int k = 0; k < 7; ++k) {  // rows p, q
+          const Real pk = a(p, k), qk = a(q, k);
+          a(p, k) = c * pk - s * qk;
+          a(q, k) = s * pk + c * qk;
+        }
+      }
+  }
+  return a.diagonal().minCoeff();
+}
+
 }  // namespace projection
 
 // ------------------------------------------------------------------------------ build steps
@@ -195,7 +228,11 @@ ConfigError Projector::check(const Trajectory& trajectory, const Mat7& P,
   const Eigen::LLT<Mat7> llt(S);
   if (llt.info() != Eigen::Success || !(Mat7(llt.matrixU()).diagonal().minCoeff() > 0.0))
     return detail::error("Projector: min eigenvalue of P",
+#if defined(MANREG_COMPACT_NUMBERS)
+                         projection::min_eigenvalue(S),
+#else
                          S.selfadjointView<Eigen::Lower>().eigenvalues().minCoeff(),
+#endif
                          "P must be positive definite (Cholesky failed)");
   const Real p_yaw = S(zi::psi, zi::psi);
   const Eigen::Matrix<Real, 6, 1> cross = S.block<6, 1>(0, zi::psi);

@@ -272,6 +272,11 @@ struct Table {
   static bool yaw_coupled(const Projector& s) noexcept { return s.yaw_coupled_; }
 };
 
+// The smallest eigenvalue of the symmetric a, by cyclic Jacobi rotations: Projector::check's
+// error value in the compact build (MANREG_COMPACT_NUMBERS: Eigen's eigensolver is about 3 KB
+// of the Cortex-M4F's flash); the host reports Eigen's.
+Real min_eigenvalue(Mat7 a) noexcept;
+
 }  // namespace projection
 }  // namespace MANREG_ABI
 }  // namespace manreg

@@ -293,7 +293,9 @@ TubeRadii tube_radii(const TubeGrid& grid) {
       int members[kCompetitorBlocks + 6], n_members = 0;
       for (int t = 0; t < chosen; ++t) members[n_members++] = chosen_blocks[t];
       for (int t = 0; t < n_want; ++t) members[n_members++] = want[t];
-      std::sort(members, members + n_members);
+      for (int t = 1; t < n_members; ++t)  // insertion sort: at most 22 (no std::sort)
+        for (int u = t; u > 0 && members[u - 1] > members[u]; --u)
+          std::swap(members[u - 1], members[u]);
       CompetitorRuns next;
       int n_runs = 0;
       for (int t = 0; t < n_members && ok; ++t) {
