@@ -114,12 +114,18 @@ TEST_CASE("the leash never leads the vehicle's projection by more than its lengt
   held.segment<3>(3).setZero();
   ControlOutput out;
   double max_lead = 0.0;
+  int fallbacks = 0;
   for (int k = 0; k <= 500; ++k) {  // held 5 s
     c.step(0.01 * k, held, out);
     max_lead = std::max(max_lead, out.tau - brute_force_projection(c, held, out.projection.tau));
+    if (k > 0) fallbacks += has(out.status, Status::projection_fallback);
   }
   CHECK(max_lead <= 0.8 + 1e-3);
   CHECK(max_lead >= 0.8 - 1e-3);  // the clock pulled it to the end of its leash
+  // pi starts warm from its own last answer, not from tau 0.8 s ahead of it (outside the
+  // warm window: every step would fall back to the global search).
+  CHECK(out.tau - out.projection.tau == doctest::Approx(0.8).epsilon(1e-6));
+  CHECK(fallbacks == 0);
   // Released: the closed loop on the reduced model; the lead stays within the leash and the
   // reference runs at the clock's rate once the vehicle keeps up.
   const VehicleParams vehicle;
@@ -136,70 +142,52 @@ TEST_CASE("the leash never leads the vehicle's projection by more than its lengt
   CHECK(c.reference_time().rate() == doctest::Approx(1.0).epsilon(1e-9));
 }
 
-TEST_CASE("where tau leads pi, the projection starts warm from pi's own last answer") {
-  // Under the leash (tau up to leash_time ahead) and after arrival (tau runs on with the
-  // clock past T), a warm start from tau would lie outside the warm window of pi: every step
-  // would fall back to the global search. From pi's last answer a step falls back only where
-  // pi itself jumps further than the window (checked against a dense search).
-  SUBCASE("leash, held") {
-    const Trajectory traj = paper_circle();
-    ControllerConfig config = law(TimeSource::leash, Gains::crazyflie_pd());
-    config.leash_time = 0.8;
-    Controller c(traj, config);
-    Vec7 held = traj.state(0.0);
-    held.segment<3>(3).setZero();
-    ControlOutput out;
-    int fallbacks = 0;
-    for (int k = 0; k <= 300; ++k) {
-      c.step(0.01 * k, held, out);
-      if (k > 0) fallbacks += has(out.status, Status::projection_fallback);
+TEST_CASE("after arrival the projection starts warm from pi's own last answer") {
+  // After arrival tau runs on with the clock past T: a warm start from tau would lie outside
+  // the warm window of pi, and every step would fall back to the global search. From pi's
+  // last answer a step falls back only where pi itself jumps further than the window
+  // (checked against a dense search). (The leash, where tau leads pi too: the leash test.)
+  const Trajectory traj = Trajectory::from_crazyswarm_csv(
+      manreg_test::data_dir() +
+          "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
+      Vec3(0, 0, -1));
+  Controller c(traj, law(TimeSource::projection));  // PID: pi of z + S eta
+  const double T = traj.duration();
+  const double window = std::max(4.0 * c.projector().table_spacing(), 0.05);
+  double dense_cost = 0.0;
+  auto dense = [&](const Vec7& z) {  // argmin of the cost over 20,000 samples of [0, T]
+    double best = 0.0;
+    dense_cost = std::numeric_limits<double>::infinity();
+    for (int i = 0; i <= 20000; ++i) {
+      const double s = T * i / 20000.0;
+      const double cost = c.projector().cost(z, s);
+      if (cost < dense_cost) dense_cost = cost, best = s;
     }
-    CHECK(out.tau - out.projection.tau == doctest::Approx(0.8).epsilon(1e-6));
-    CHECK(fallbacks == 0);
-  }
-  SUBCASE("arrival at the end of the Crazyswarm figure8") {
-    const Trajectory traj = Trajectory::from_crazyswarm_csv(
-        manreg_test::data_dir() +
-            "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
-        Vec3(0, 0, -1));
-    Controller c(traj, law(TimeSource::projection));  // PID: pi of z + S eta
-    const double T = traj.duration();
-    const double window = std::max(4.0 * c.projector().table_spacing(), 0.05);
-    double dense_cost = 0.0;
-    auto dense = [&](const Vec7& z) {  // argmin of the cost over 20,000 samples of [0, T]
-      double best = 0.0;
-      dense_cost = std::numeric_limits<double>::infinity();
-      for (int i = 0; i <= 20000; ++i) {
-        const double s = T * i / 20000.0;
-        const double cost = c.projector().cost(z, s);
-        if (cost < dense_cost) dense_cost = cost, best = s;
-      }
-      return best;
-    };
-    const VehicleParams vehicle;
-    Vec7 x = traj.state(0.0);
-    x[0] += 0.04;
-    ControlOutput out;
-    int arrived_steps = 0, fallbacks = 0, jumps = 0;
-    double pi_prev = -1.0;
-    for (int k = 0; k < 1000; ++k) {
-      const Vec7 query = x + c.metric().integral_shift * out.integral;  // eta before the step
-      c.step(0.01 * k, x, out);
-      if (has(out.status, Status::arrived)) {
-        const double pi = dense(query);
-        // Within the branch hysteresis: pi keeps its branch until another is that much closer.
-        CHECK(out.projection.cost <= dense_cost + c.projector().options().hysteresis_cost);
-        ++arrived_steps;
-        fallbacks += has(out.status, Status::projection_fallback);
-        jumps += pi_prev >= 0.0 && std::abs(pi - pi_prev) > window;
-        pi_prev = pi;
-      }
-      for (int i = 0; i < 10; ++i) x = rk4(vehicle, x, out.command.as_vector(), 1e-3);
+    return best;
+  };
+  const VehicleParams vehicle;
+  Vec7 x = traj.state(0.0);
+  x[0] += 0.04;
+  ControlOutput out;
+  int arrived_steps = 0, fallbacks = 0, jumps = 0;
+  double pi_prev = -1.0;
+  for (int k = 0; k < 1000; ++k) {
+    const Vec7 query = x + c.metric().integral_shift * out.integral;  // eta before the step
+    c.step(0.01 * k, x, out);
+    if (has(out.status, Status::arrived)) {
+      const double pi = dense(query);
+      // Within the branch hysteresis: pi keeps its branch until another is that much closer.
+      CHECK(out.projection.cost <= dense_cost + c.projector().options().hysteresis_cost);
+      ++arrived_steps;
+      fallbacks += has(out.status, Status::projection_fallback);
+      jumps += pi_prev >= 0.0 && std::abs(pi - pi_prev) > window;
+      pi_prev = pi;
     }
-    REQUIRE(arrived_steps > 100);
-    CHECK(out.tau > T);
-    CHECK(fallbacks <= jumps + 1);  // + 1: the step that leaves the end
+    for (int i = 0; i < 10; ++i) x = rk4(vehicle, x, out.command.as_vector(), 1e-3);
   }
+  REQUIRE(arrived_steps > 100);
+  CHECK(out.tau > T);
+  CHECK(fallbacks <= jumps + 1);  // + 1: the step that leaves the end
 }
 
 TEST_CASE("the laws that do not project report the cost at their own reference") {
