@@ -32,6 +32,17 @@ Status status_of(ProjectionStatus s) noexcept {
 
 Real clamp(Real x, Real lo, Real hi) noexcept { return std::min(std::max(x, lo), hi); }
 
+// z - z_d for the reference r, the yaw error wrapped (inlined: a step's hot path).
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+inline Vec7
+error_to(const Vec7& z, const FlatOutput& r) noexcept {
+  Vec7 e;
+  e << z.segment<3>(zi::p) - r.p, z.segment<3>(zi::v) - r.v, wrap_angle(z[zi::psi] - r.yaw);
+  return e;
+}
+
 }  // namespace
 
 Real ReferenceTime::rate() const noexcept {
@@ -152,8 +163,7 @@ Real ReferenceTime::update_rate(const Trajectory& trajectory, const Vec7& z, con
   // at the clock's prediction of tau (z is measured now, not a step ago).
   trajectory.evaluate_law(!periodic_ && tau > duration_ ? duration_ + 1.0 : tau, predicted_);
   const FlatOutput& r = predicted_;
-  Vec7 e;
-  e << z.segment<3>(zi::p) - r.p, z.segment<3>(zi::v) - r.v, wrap_angle(z[zi::psi] - r.yaw);
+  const Vec7 e = error_to(z, r);
   Vec7 dz;
   dz << r.v, r.a, r.yaw_rate;
   Vec7 g = metric_->P_z * e;
@@ -206,11 +216,9 @@ Real ReferenceTime::next(const Projector& projector, Real t, const Vec7& z, cons
   if (source != TimeSource::projection && source != TimeSource::leash) {
     // The cost at the reference this law flies to (past the end: its end point at rest),
     // from the reference just evaluated.
-    Vec7 e;
-    e << z.segment<3>(zi::p) - ref.p, z.segment<3>(zi::v) - ref.v, wrap_angle(z[zi::psi] - ref.yaw);
     projection = ProjectionResult{};
     projection.tau = tau;
-    projection.cost = state_cost(*metric_, e);
+    projection.cost = state_cost(*metric_, error_to(z, ref));
   }
   if (projected && warm_ && (arrived_ || ref.v.norm() < rules_.rest_speed) && t > t_prev_) {
     const Real advanced = tau_prev_ + (t - t_prev_);
