@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <limits>
+#include <random>
 
 #include "manreg/gains.hpp"
 #include "manreg/projection.hpp"
@@ -95,4 +96,46 @@ TEST_CASE("on a slow curve the warm bracket moves on to a minimum beyond its edg
     fell_back += r.status == ProjectionStatus::fell_back_to_global;
   }
   CHECK(fell_back <= 4);
+}
+
+TEST_CASE("a warm clamp where the curve stands still at its end is not taken on trust") {
+  // At a rest end z_d' = 0: every query is critical there (g = 0, KKT holds), so the clamp
+  // says nothing of a lower minimum just inside, which a vehicle moving off the rest point
+  // makes. The figure8 starts and ends at rest; queries near z_d(s), s a few tenths of a
+  // second from either end, warm from anywhere near that end, against the dense minimum.
+  const Trajectory traj = Trajectory::from_crazyswarm_csv(
+      manreg_test::data_dir() +
+          "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
+      Vec3(0, 0, -1));
+  const Mat7 P = lyapunov_metric(Gains::crazyflie_pd()).P_z;
+  const double T = traj.duration();
+  std::mt19937_64 gen(20261222);
+  auto uniform = [&](double lo, double hi) {
+    return std::uniform_real_distribution<double>(lo, hi)(gen);
+  };
+  for (const int table : {128, 0}) {
+    ProjectorOptions options;
+    if (table > 0) options.table_size = table;
+    const Projector projector(traj, P, options);
+    int wrong = 0, interior = 0;
+    for (int k = 0; k < 300; ++k) {
+      const bool at_start = k % 2 == 0;
+      const double s = uniform(0.0, 0.25);
+      Vec7 z = traj.state(at_start ? s : T - s);
+      for (int i = 0; i < 3; ++i) z[i] += uniform(-0.03, 0.03);
+      for (int i = 3; i < 6; ++i) z[i] += uniform(-0.02, 0.02);
+      double at = 0.0;
+      const double best = dense_min(projector, z, 0.0, &at);
+      interior += at > 1e-3 && at < T - 1e-3;
+      const double prev = k % 3 == 0 ? 0.0 : uniform(0.0, 0.2);  // a third from the end itself
+      const ProjectionResult r = projector.project_warm(z, at_start ? prev : T - prev);
+      const double z_norm = z.dot(P * z);
+      const bool ok = r.cost <= best * (1.0 + 1e-9) + 1e-15 * (1.0 + z_norm);
+      wrong += !ok;
+      CHECK_MESSAGE(ok, "table ", table, " s ", s, " prev ", prev, " tau ", r.tau, " cost ", r.cost,
+                    " dense ", best, " at ", at);
+    }
+    CHECK(wrong == 0);
+    CHECK(interior > 50);  // the family does move pi off the rest points
+  }
 }

@@ -326,6 +326,38 @@ Trajectory unit_line() { return Trajectory::line(Vec3(0, 0, -1), Vec3(1, 0, -1),
 
 }  // namespace
 
+TEST_CASE("at a rest start the warm projection neither crawls nor falls back") {
+  // The figure8 starts at rest (z_d' ~ tau^3): from the rest rule's tau, Newton on g ~ tau^2
+  // halved its step each iteration, never met its tolerance and fell back to the global
+  // search (80 evaluations) for the first dozen steps. The start is now tried as soon as the
+  // steps shrink linearly. Answers within the branch hysteresis of a dense search.
+  const Trajectory traj = Trajectory::from_crazyswarm_csv(
+      manreg_test::data_dir() +
+          "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
+      Vec3(0, 0, -1));
+  Controller c(traj, law(TimeSource::projection, Gains::crazyflie_pd()));
+  const double T = traj.duration();
+  const VehicleParams vehicle;
+  Vec7 x = traj.state(0.0);
+  x.head<3>() += Vec3(0.03, -0.02, 0.02);
+  ControlOutput out;
+  int at_rest = 0, costly = 0;
+  for (int k = 0; k < 60; ++k) {
+    c.step(0.01 * k, x, out);
+    if (k > 0 && has(out.status, Status::reference_at_rest)) {
+      ++at_rest;
+      costly += out.projection.evaluations > 12;
+      double dense = std::numeric_limits<double>::infinity();
+      for (int i = 0; i <= 20000; ++i)
+        dense = std::min(dense, c.projector().cost(x, T * i / 20000.0));
+      CHECK(out.projection.cost <= dense + c.projector().options().hysteresis_cost);
+    }
+    for (int i = 0; i < 10; ++i) x = rk4(vehicle, x, out.command.as_vector(), 1e-3);
+  }
+  CHECK(at_rest >= 10);
+  CHECK(costly == 0);
+}
+
 TEST_CASE("rest speed: at a rest start tau keeps up with the clock, without the rule it stays") {
   const Trajectory traj = Trajectory::turn(Vec3(0, 0, -1), 0.0, 1.2, 0.5, 0.8, 0.8, 0.2, 0.5);
   const Vec7 z = traj.state(0.0);  // held at the start, at rest: pi(z) = 0

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 #include "manreg/projection.hpp"
 #include "manreg/real.hpp"
@@ -52,7 +53,7 @@ enum class Extrapolation {
 // toward the edge (or onto a curve end); once g has changed sign, bisect the bracket.
 // extrapolation: accept a last Newton step when its predicted error, |dH/dtau| / (2 H) *
 // step^2 with dH/dtau from the last two points, is far below the tau tolerance.
-template <class Evaluate>
+template <bool kProbeEnds = false, class Evaluate>
 inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, Real tau, Real lo,
                     Real hi, bool lo_end, bool hi_end, int max_iterations,
                     Extrapolation extrapolation = Extrapolation::none) noexcept {
@@ -61,16 +62,29 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, Real 
   out.evaluations = 1;
   bool have_lo = false, have_hi = false;
   Real last_tau = 0.0, last_H = 0.0;  // the point before out.p (evaluations >= 2)
+  // An end tried early (below), once per solve: where from, and the cost there.
+  Real last_newton_step = 0.0;  // toward an end, until the probe (0: none)
+  Real probed_from = 0.0, probed_cost = std::numeric_limits<Real>::infinity();
+  bool probed = false;
   for (;;) {
     Point& p = out.p;
     // KKT at the ends: the cost increases into the interval.
-    if (lo_end && p.tau <= lo && p.g >= 0.0) {
-      out.status = ProjectionStatus::clamped_start;
-      break;
-    }
-    if (hi_end && p.tau >= hi && p.g <= 0.0) {
-      out.status = ProjectionStatus::clamped_end;
-      break;
+    const bool kkt_start = lo_end && p.tau <= lo && p.g >= 0.0;
+    const bool kkt_end = hi_end && p.tau >= hi && p.g <= 0.0;
+    if (kkt_start || kkt_end) {
+      if (!kProbeEnds || !(p.cost > probed_cost)) {
+        out.status = kkt_start ? ProjectionStatus::clamped_start : ProjectionStatus::clamped_end;
+        break;
+      }
+      // The end tried early clamps but costs more than where Newton was: a minimum lies
+      // between. Newton goes on from there (evaluated again: rare); later clamps stand.
+      probed_cost = std::numeric_limits<Real>::infinity();
+      last_tau = p.tau;
+      last_H = p.H;
+      ++out.iterations;
+      evaluate(probed_from, out.p);
+      ++out.evaluations;
+      continue;
     }
     if (p.g > 0.0) {
       hi = p.tau;
@@ -93,7 +107,26 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, Real 
     }
     Real next = p.tau - p.g / p.H;
     bool toward_open_edge = false, to_end = false;
-    if (!(p.H > 0.0) || !(next > lo && next < hi)) {
+    if (p.H > 0.0 && next > lo && next < hi) {
+      // Linear convergence toward a curve end (a minimum of multiplicity above one there, as
+      // at a rest start, where g ~ tau^2 halves each step and never meets the tolerance):
+      // the end is tried directly; its KKT test clamps, or it brackets the minimum.
+      if (kProbeEnds) {
+        const Real step = next - p.tau;
+        if (std::abs(step) >= 0.4 * std::abs(last_newton_step) && step * last_newton_step > 0.0 &&
+            (step < 0.0 ? lo_end && !have_lo : hi_end && !have_hi)) {
+          next = step < 0.0 ? lo : hi;
+          to_end = true;
+          probed_from = p.tau;
+          probed_cost = p.cost;
+          probed = true;
+          last_newton_step = 0.0;
+        } else if (!probed) {
+          last_newton_step = step;
+        }
+      }
+    } else {
+      last_newton_step = 0.0;
       if (have_lo && have_hi) {
         next = 0.5 * (lo + hi);
       } else {

@@ -381,7 +381,10 @@ ProjectionResult Projector::project_warm(const Vec7& z, Real tau_prev) const noe
       hi_end = true;
     }
   }
-  Solve s = Refine::newton(*this, z, tau0, lo, hi, lo_end, hi_end, options_.max_iterations, true);
+  Solve s = lo_end || hi_end ? Refine::newton<true>(*this, z, tau0, lo, hi, lo_end, hi_end,
+                                                    options_.max_iterations, true)
+                             : Refine::newton(*this, z, tau0, lo, hi, lo_end, hi_end,
+                                              options_.max_iterations, true);
   // A clamp where the cost is flat at the end (g = 0: the maneuver at rest there, a take-off)
   // says nothing of the bracket's inside: Newton again from the bracket's best table sample
   // (a finite maneuver's bracket is a range of samples). Certified below like any other.

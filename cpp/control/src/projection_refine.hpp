@@ -59,12 +59,15 @@ struct Refine {
   // accept a last step of negligible predicted error; without knots the cost and gradient
   // then come from the Taylor model (equal to an evaluation to rounding), with knots from an
   // evaluation there.
+  // kProbeEnds: try a curve end of the bracket when Newton converges only linearly toward it
+  // (newton_1d.hpp; the warm search, whose bracket may touch an end at rest).
+  template <bool kProbeEnds = false>
   static Solve newton(const Projector& s, const Vec7& z, Real tau, Real lo, Real hi, bool lo_end,
                       bool hi_end, int max_iterations, bool extrapolate = false) noexcept {
     const Extrapolation how = !extrapolate       ? Extrapolation::none
                               : s.knots_.empty() ? Extrapolation::taylor_model
                                                  : Extrapolation::evaluated;
-    return projection::newton(
+    return projection::newton<kProbeEnds>(
         [&](Real tau_i, Point& p) { evaluate(s, z, tau_i, p); },
         NewtonTolerances{s.options_.tau_tolerance, s.options_.gradient_tolerance}, tau, lo, hi,
         lo_end, hi_end, max_iterations, how);
