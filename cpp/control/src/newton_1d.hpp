@@ -63,7 +63,7 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, Real 
   bool have_lo = false, have_hi = false;
   Real last_tau = 0.0, last_H = 0.0;  // the point before out.p (evaluations >= 2)
   // An end tried early (below), once per solve: where from, and the cost there.
-  Real last_newton_step = 0.0;  // toward an end, until the probe (0: none)
+  Real last_newton_step = 0.0;  // the last plain Newton step (0: none)
   Real probed_from = 0.0, probed_cost = std::numeric_limits<Real>::infinity();
   bool probed = false;
   for (;;) {
@@ -108,21 +108,32 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, Real 
     Real next = p.tau - p.g / p.H;
     bool toward_open_edge = false, to_end = false;
     if (p.H > 0.0 && next > lo && next < hi) {
-      // Linear convergence toward a curve end (a minimum of multiplicity above one there, as
-      // at a rest start, where g ~ tau^2 halves each step and never meets the tolerance):
-      // the end is tried directly; its KKT test clamps, or it brackets the minimum.
+      // Linear convergence toward a curve end, two steps running (a minimum of multiplicity
+      // above one there, as at a rest start, where g ~ tau^2 halves each step and never meets
+      // the tolerance; a simple root's steps shrink quadratically): the end is tried
+      // directly; its KKT test clamps, or it brackets the minimum.
       if (kProbeEnds) {
+        // Linear convergence (a minimum of multiplicity m > 1 nearby, as at a rest start,
+        // where g ~ tau^2 halves each step and never meets the tolerance; a simple root's
+        // steps shrink quadratically): steps shrinking by r sum to step / (1 - r), where the
+        // next point goes (m = 1 / (1 - r): modified Newton). Past a curve end of the
+        // bracket, the end is tried: its KKT test clamps (unless it costs more than here), or
+        // it brackets the minimum.
         const Real step = next - p.tau;
-        if (std::abs(step) >= 0.4 * std::abs(last_newton_step) && step * last_newton_step > 0.0 &&
-            (step < 0.0 ? lo_end && !have_lo : hi_end && !have_hi)) {
-          next = step < 0.0 ? lo : hi;
-          to_end = true;
-          probed_from = p.tau;
-          probed_cost = p.cost;
-          probed = true;
-          last_newton_step = 0.0;
-        } else if (!probed) {
-          last_newton_step = step;
+        const Real r = step / last_newton_step;  // NaN or inf without a last step
+        last_newton_step = step;
+        if (r >= 0.4 && r < 1.0) {
+          const Real jump = p.tau + step / (1.0 - std::min<Real>(r, 0.9));
+          last_newton_step = 0.0;  // detect afresh after a jump
+          if (jump > lo && jump < hi) {
+            next = jump;
+          } else if (!probed && (step < 0.0 ? lo_end && !have_lo : hi_end && !have_hi)) {
+            next = step < 0.0 ? lo : hi;
+            to_end = true;
+            probed = true;
+            probed_from = p.tau;
+            probed_cost = p.cost;
+          }
         }
       }
     } else {
