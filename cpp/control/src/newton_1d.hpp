@@ -65,7 +65,7 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, Real 
   // An end tried early (below), once per solve: where from, and the cost there.
   Real last_newton_step = 0.0;  // the last plain Newton step (0: none)
   Real probed_from = 0.0, probed_cost = std::numeric_limits<Real>::infinity();
-  bool probed = false;
+  bool probed = false, linear_before = false;  // the last step shrank linearly too
   for (;;) {
     Point& p = out.p;
     // KKT at the ends: the cost increases into the interval.
@@ -81,7 +81,6 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, Real 
       probed_cost = std::numeric_limits<Real>::infinity();
       last_tau = p.tau;
       last_H = p.H;
-      ++out.iterations;
       evaluate(probed_from, out.p);
       ++out.evaluations;
       continue;
@@ -113,28 +112,25 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, Real 
       // the tolerance; a simple root's steps shrink quadratically): the end is tried
       // directly; its KKT test clamps, or it brackets the minimum.
       if (kProbeEnds) {
-        // Linear convergence (a minimum of multiplicity m > 1 nearby, as at a rest start,
-        // where g ~ tau^2 halves each step and never meets the tolerance; a simple root's
-        // steps shrink quadratically): steps shrinking by r sum to step / (1 - r), where the
-        // next point goes (m = 1 / (1 - r): modified Newton). Past a curve end of the
-        // bracket, the end is tried: its KKT test clamps (unless it costs more than here), or
-        // it brackets the minimum.
+        // Linear convergence toward a curve end (a minimum of multiplicity above one there,
+        // as at a rest start, where g ~ tau^2 halves each step and never meets the
+        // tolerance; a simple root's steps shrink quadratically): the end is tried directly,
+        // once. Its KKT test clamps (unless the end costs more than here), or it brackets
+        // the minimum.
         const Real step = next - p.tau;
-        const Real r = step / last_newton_step;  // NaN or inf without a last step
-        last_newton_step = step;
-        if (r >= 0.4 && r < 1.0) {
-          const Real jump = p.tau + step / (1.0 - std::min<Real>(r, 0.9));
-          last_newton_step = 0.0;  // detect afresh after a jump
-          if (jump > lo && jump < hi) {
-            next = jump;
-          } else if (!probed && (step < 0.0 ? lo_end && !have_lo : hi_end && !have_hi)) {
-            next = step < 0.0 ? lo : hi;
-            to_end = true;
-            probed = true;
-            probed_from = p.tau;
-            probed_cost = p.cost;
-          }
+        const bool linear =
+            step * last_newton_step > 0.0 && std::abs(step) >= 0.4 * std::abs(last_newton_step);
+        if (!probed && linear && linear_before &&
+            (step < 0.0 ? lo_end && !have_lo : hi_end && !have_hi)) {
+          next = step < 0.0 ? lo : hi;
+          to_end = true;
+          probed = true;
+          probed_from = p.tau;
+          probed_cost = p.cost;
+          --out.iterations;  // a test of the end, not a step: Newton keeps its budget
         }
+        linear_before = linear;
+        last_newton_step = step;
       }
     } else {
       last_newton_step = 0.0;
