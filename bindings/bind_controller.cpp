@@ -137,8 +137,25 @@ void bind_controller(py::module_& m) {
                          "gains, the time source is the clock or the projection pi(z).")
       .def(py::init<Trajectory, const ControllerConfig&>(), py::arg("trajectory"),
            py::arg_v("config", ControllerConfig{}, "ControllerConfig()"))
-      .def("reset", &Controller::reset, py::arg("t_start") = 0.0,
+      .def("reset", py::overload_cast<Real>(&Controller::reset), py::arg("t_start") = 0.0,
            "Restart the maneuver at t_start (clears the integrator; next projection global).")
+      .def(
+          "reset",
+          [](Controller& c, double t_start, const py::object& z) {
+            manreg_bind::require_real_array(z);
+            Eigen::VectorXd values;
+            try {
+              values = z.cast<Eigen::VectorXd>();
+            } catch (const py::cast_error&) {
+              throw py::type_error("z must be 7 numbers [p (3), v (3), psi]");
+            }
+            if (values.size() != 7)
+              throw py::value_error("z must have 7 entries, got " + std::to_string(values.size()));
+            return c.reset(t_start, Vec7(values));
+          },
+          py::arg("t_start"), py::arg("z"),
+          "Restart at t_start and project z globally now (at arming), so that the first step "
+          "starts warm. Returns the Status (invalid_input for a non-finite z).")
       .def(
           "step",
           [](Controller& c, double t, const py::object& z) {

@@ -358,6 +358,44 @@ TEST_CASE("at a rest start the warm projection neither crawls nor falls back") {
   CHECK(costly == 0);
 }
 
+TEST_CASE("reset with the state projects at arming: the first step starts warm, same answer") {
+  const Trajectory traj = Trajectory::from_crazyswarm_csv(
+      manreg_test::data_dir() +
+          "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
+      Vec3(0, 0, -1));
+  for (const TimeSource source : {TimeSource::projection, TimeSource::leash}) {
+    for (const double s : {0.0, 1.3, 4.0}) {
+      Vec7 z = traj.state(s);
+      z.head<3>() += Vec3(0.03, -0.02, 0.02);
+      Controller cold(traj, law(source));
+      Controller armed(traj, law(source));
+      CHECK(armed.reset(2.0, z) == Status::ok);
+      cold.reset(2.0);
+      ControlOutput a, b;
+      cold.step(2.0, z, a);
+      armed.step(2.0, z, b);
+      CAPTURE(s);
+      // The same pi (within Newton's tolerance), the first step a warm one.
+      CHECK(std::abs(b.projection.tau - a.projection.tau) <= 1e-6);
+      CHECK(b.projection.cost <= a.projection.cost * (1.0 + 1e-9) + 1e-15);
+      if (s == 0.0) CHECK(a.projection.evaluations > 20);  // the global search at a rest start
+      CHECK(b.projection.evaluations <= 12);
+      CHECK(b.command.thrust == doctest::Approx(a.command.thrust).epsilon(1e-6));
+      CHECK(b.command.roll == doctest::Approx(a.command.roll).epsilon(1e-6).scale(1e-3));
+    }
+  }
+  Controller c(traj, law(TimeSource::projection));
+  Vec7 bad = traj.state(0.0);
+  bad[2] = std::numeric_limits<double>::quiet_NaN();
+  CHECK(c.reset(0.0, bad) == Status::invalid_input);
+  ControlOutput out;
+  c.step(0.0, traj.state(0.0), out);  // searches globally itself
+  CHECK(std::abs(out.projection.tau) <= 1e-6);
+  // The clock law has nothing to project: the reset is the plain one.
+  Controller clock(traj, law(TimeSource::clock));
+  CHECK(clock.reset(0.0, traj.state(0.0)) == Status::ok);
+}
+
 TEST_CASE("rest speed: at a rest start tau keeps up with the clock, without the rule it stays") {
   const Trajectory traj = Trajectory::turn(Vec3(0, 0, -1), 0.0, 1.2, 0.5, 0.8, 0.8, 0.2, 0.5);
   const Vec7 z = traj.state(0.0);  // held at the start, at rest: pi(z) = 0

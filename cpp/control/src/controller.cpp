@@ -94,6 +94,19 @@ void Controller::reset(Real t_start) noexcept {
   time_.reset(law_.t_start);
 }
 
+Status Controller::reset(Real t_start, const Vec7& z) noexcept {
+  reset(t_start);
+  if (!z.allFinite()) return Status::invalid_input;
+  switch (time_.seed(model_->projector(), z)) {
+    case ProjectionStatus::invalid_input:
+      return Status::invalid_input;
+    case ProjectionStatus::not_converged:
+      return Status::projection_not_converged;
+    default:
+      return Status::ok;
+  }
+}
+
 bool Controller::output_finite(const ControlOutput& out) noexcept {
   // x * 0 is (+-)0 for a finite x and NaN for an infinite or NaN one: a sum of those is 0
   // exactly when every value is finite, one multiply and add a value instead of a compare

@@ -106,10 +106,23 @@ void ReferenceTime::reset(Real t_start) noexcept {
   step_dt_ = step_dtau_ = 0.0;
   arrived_ = false;
   warm_ = false;
+  seeded_ = false;
+}
+
+ProjectionStatus ReferenceTime::seed(const Projector& projector, const Vec7& z) noexcept {
+  if (rules_.source != TimeSource::projection && rules_.source != TimeSource::leash)
+    return ProjectionStatus::converged;  // nothing to project ahead
+  // As the first step would: ties toward the clock's tau at the start (0); eta = 0 there.
+  const ProjectionResult r = projector.project_global(z, 0.0);
+  if (r.status == ProjectionStatus::invalid_input || r.status == ProjectionStatus::not_converged)
+    return r.status;  // the first step searches globally itself
+  tau_projected_ = tau_reached_ = r.tau;
+  seeded_ = true;
+  return r.status;
 }
 
 void ReferenceTime::set_source(TimeSource source) noexcept {
-  if (source != rules_.source) warm_ = false;
+  if (source != rules_.source) warm_ = seeded_ = false;
   rules_.source = source;
 }
 
@@ -119,8 +132,8 @@ void ReferenceTime::project(const Projector& projector, Real t, const Vec7& z, c
   if (rules_.integral && rules_.project_with_integral)
     query.noalias() += metric_->integral_shift * eta;
   // Start-up and recovery search globally, ties broken toward the clock.
-  projection = warm_ ? projector.project_warm(query, tau_projected_)
-                     : projector.project_global(query, t - t_start_);
+  projection = warm_ || seeded_ ? projector.project_warm(query, tau_projected_)
+                                : projector.project_global(query, t - t_start_);
   // No rewind past max_rewind behind the furthest point reached (finite maneuvers).
   // (Past the end tau runs on with the clock; the floor stays below the end.)
   const Real floor = std::min(tau_reached_, duration_) - rules_.max_rewind;

@@ -56,6 +56,11 @@ class Controller {
   // Restarts the maneuver at time t_start: tracking's clock starts there, maneuver
   // regulation projects globally on its next step, the integrator is cleared.
   void reset(Real t_start = 0.0) noexcept;
+  // The same, and the start-up's global projection of z done now (at arming, outside the
+  // control loop) so that the first step starts warm: a flight stack's worst step is then a
+  // warm one unless the projection falls back. Non-finite z: Status::invalid_input, and the
+  // first step searches globally itself.
+  Status reset(Real t_start, const Vec7& z) noexcept;
 
   // One control step at time t from the measured z = [p; v; psi]. Allocation-free.
   // Non-finite z or t (or t so far from the start or the last step that the difference

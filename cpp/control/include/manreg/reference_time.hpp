@@ -69,6 +69,10 @@ class ReferenceTime {
 
   // Restarts at t_start: the clock starts there, the projection searches globally next.
   void reset(Real t_start) noexcept;
+  // The start-up's global projection of z, ahead of the first step (at arming, outside the
+  // control loop): the first step then starts warm from its answer. After reset(); for the
+  // laws that project. Returns the projection's status.
+  ProjectionStatus seed(const Projector& projector, const Vec7& z) noexcept;
   // Changing the law re-initializes it on the next step (a global projection, the clock).
   void set_source(TimeSource source) noexcept;
   TimeSource source() const noexcept { return rules_.source; }
@@ -92,17 +96,17 @@ class ReferenceTime {
   struct Progress {
     Real t_start, t_prev, tau_prev, tau_projected, tau_reached, rate, step_dt, step_dtau;
     FlatOutput prev_ref;
-    bool arrived, warm;
+    bool arrived, warm, seeded;
   };
   Progress progress() const noexcept {
     return {t_start_, t_prev_,    tau_prev_, tau_projected_, tau_reached_, rate_,
-            step_dt_, step_dtau_, prev_ref_, arrived_,       warm_};
+            step_dt_, step_dtau_, prev_ref_, arrived_,       warm_,        seeded_};
   }
   void restore(const Progress& p) noexcept {
     t_start_ = p.t_start, t_prev_ = p.t_prev, tau_prev_ = p.tau_prev;
     tau_projected_ = p.tau_projected;
     tau_reached_ = p.tau_reached, rate_ = p.rate, step_dt_ = p.step_dt, step_dtau_ = p.step_dtau;
-    prev_ref_ = p.prev_ref, arrived_ = p.arrived, warm_ = p.warm;
+    prev_ref_ = p.prev_ref, arrived_ = p.arrived, warm_ = p.warm, seeded_ = p.seeded;
   }
 
  private:
@@ -134,6 +138,7 @@ class ReferenceTime {
   FlatOutput predicted_{};  // update_law's workspace
   bool arrived_ = false;    // arrival_radius reached: tau keeps up with the clock
   bool warm_ = false;       // tau_prev_, t_prev_, prev_ref_ valid
+  bool seeded_ = false;     // tau_projected_ holds seed()'s answer: the first step is warm
 };
 
 }  // namespace MANREG_ABI
