@@ -1,4 +1,5 @@
 #include "manreg/attitude_controller.hpp"
+#include "clones.hpp"
 #include "require.hpp"
 
 #include <cmath>
@@ -78,8 +79,10 @@ void AttitudeController::step(const Vec3& rpy, const Vec4& trig, const Vec3& ome
   step_impl(rpy, &trig, omega, command, out);
 }
 
-void AttitudeController::step_impl(const Vec3& rpy, const Vec4* trig, const Vec3& omega,
-                                   const AttitudeCommand& command, AttitudeOutput& out) noexcept {
+MANREG_AVX_CLONES void AttitudeController::step_impl(const Vec3& rpy, const Vec4* trig,
+                                                     const Vec3& omega,
+                                                     const AttitudeCommand& command,
+                                                     AttitudeOutput& out) noexcept {
   const bool command_finite = std::isfinite(command.thrust) && std::isfinite(command.roll) &&
                               std::isfinite(command.pitch) && std::isfinite(command.yaw_rate);
   out.command_fault = !command_finite;

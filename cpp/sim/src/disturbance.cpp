@@ -1,4 +1,5 @@
 #include "manreg/disturbance.hpp"
+#include "clones.hpp"
 #include "require.hpp"
 
 #include <algorithm>
@@ -390,7 +391,7 @@ void DisturbanceSet::evaluate(const Vec3& p, const Vec3& v, const Vec3& omega, c
   }
 }
 
-void DisturbanceSet::end_step(Boxes& boxes) noexcept {
+MANREG_AVX_CLONES void DisturbanceSet::end_step(Boxes& boxes) noexcept {
   for (std::size_t i = 0; i < payloads_.size(); ++i) {
     PayloadRuntime& pl = payloads_[i];
     BoxState& box = boxes[i];
@@ -440,7 +441,7 @@ inline void fill_block(Block& ahead, int n, double decay, double innovation, Nor
 }
 }  // namespace
 
-void DisturbanceSet::fill_gusts(WindRuntime& w) noexcept {
+MANREG_AVX_CLONES void DisturbanceSet::fill_gusts(WindRuntime& w) noexcept {
   // Locals: the stores into ahead cannot alias them, so the draws stay in registers.
   NormalRng rng = w.rng;
   Vec3 g = w.last;

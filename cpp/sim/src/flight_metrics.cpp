@@ -1,4 +1,5 @@
 #include "manreg/flight_metrics.hpp"
+#include "clones.hpp"
 #include "require.hpp"
 
 #include <algorithm>
@@ -126,7 +127,7 @@ double PathDistance::distance(const Vec3& q, int& hint) const noexcept {
   return std::sqrt(best2);
 }
 
-double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept {
+MANREG_AVX_CLONES double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept {
   if (nodes_.empty()) return (q - vertices_[0]).norm();
   const Vec3 previous = cursor.last;  // the move's norm only when refreshing
   cursor.last = q;
@@ -181,8 +182,8 @@ double PathDistance::distance(const Vec3& q, PathCursor& cursor) const noexcept 
   return distance(q, cursor.hint);
 }
 
-bool PathDistance::collect(const Vec3& q, double reach2, PathCursor& cursor,
-                           double& best2) const noexcept {
+MANREG_AVX_CLONES bool PathDistance::collect(const Vec3& q, double reach2, PathCursor& cursor,
+                                             double& best2) const noexcept {
   const double reach = std::sqrt(reach2);
   int stack[64];
   int top = 0;
@@ -327,9 +328,11 @@ void FlightRecorder::add(double t, const Vec3& p, const Vec3& v, const Vec3& p_r
     peak_tilt_ = std::max(peak_tilt_, tilt);
 }
 
-void FlightRecorder::add_tilt_cos(double t, const Vec3& p, const Vec3& v, const Vec3& p_ref,
-                                  const Vec3& v_ref, std::uint32_t status, bool motor_saturated,
-                                  double thrust, double tilt_cos, double tau) noexcept {
+MANREG_AVX_CLONES void FlightRecorder::add_tilt_cos(double t, const Vec3& p, const Vec3& v,
+                                                    const Vec3& p_ref, const Vec3& v_ref,
+                                                    std::uint32_t status, bool motor_saturated,
+                                                    double thrust, double tilt_cos,
+                                                    double tau) noexcept {
   if (add_common(t, p, v, p_ref, v_ref, status, motor_saturated, thrust, tau))
     min_tilt_cos_ = std::min(min_tilt_cos_, std::min(std::max(tilt_cos, -1.0), 1.0));
 }
@@ -437,7 +440,7 @@ double tilt_cos_of(const Vec4& q) noexcept { return 1.0 - 2.0 * (q[1] * q[1] + q
 
 }  // namespace
 
-FlightMetrics fly(const FlightSpec& spec, FlightRecorder& recorder) {
+MANREG_AVX_CLONES FlightMetrics fly(const FlightSpec& spec, FlightRecorder& recorder) {
   check_spec(spec, 0);
   Simulator sim = spec.prototype ? Simulator(Controller(*spec.prototype), spec.simulator,
                                              spec.disturbances, spec.true_vehicle)

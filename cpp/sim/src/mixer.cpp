@@ -1,4 +1,5 @@
 #include "manreg/mixer.hpp"
+#include "clones.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -35,17 +36,12 @@ Vec4 Mixer::forces_from_wrench(const Vec4& w) const noexcept {
          (0.25 * w[2] / d_) * kPitchSign + (0.25 * w[3] / c_) * kYawSign;
 }
 
-MixerStatus Mixer::mix(double thrust, const Vec3& torque, MixerOutput& out) const noexcept {
-  return mix_impl<true>(thrust, torque, out);
-}
-
-MixerStatus Mixer::mix_forces(double thrust, const Vec3& torque, MixerOutput& out) const noexcept {
-  return mix_impl<false>(thrust, torque, out);
-}
-
 template <bool kWrench>
-inline MixerStatus Mixer::mix_impl(double thrust, const Vec3& torque,
-                                   MixerOutput& out) const noexcept {
+#if defined(__GNUC__)
+__attribute__((always_inline))
+#endif
+inline MixerStatus
+Mixer::mix_impl(double thrust, const Vec3& torque, MixerOutput& out) const noexcept {
   const double f_min = vehicle_.motor_thrust_min;
   const double f_max = vehicle_.motor_thrust_max;
   const double range = f_max - f_min;
@@ -110,6 +106,15 @@ inline MixerStatus Mixer::mix_impl(double thrust, const Vec3& torque,
   if (kWrench) out.wrench = wrench_from_forces(out.forces);
   out.status = status;
   return status;
+}
+
+MixerStatus Mixer::mix(double thrust, const Vec3& torque, MixerOutput& out) const noexcept {
+  return mix_impl<true>(thrust, torque, out);
+}
+
+MANREG_AVX_CLONES MixerStatus Mixer::mix_forces(double thrust, const Vec3& torque,
+                                                MixerOutput& out) const noexcept {
+  return mix_impl<false>(thrust, torque, out);
 }
 
 }  // namespace manreg

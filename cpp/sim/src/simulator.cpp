@@ -1,4 +1,5 @@
 #include "manreg/simulator.hpp"
+#include "clones.hpp"
 #include "require.hpp"
 
 #include <algorithm>
@@ -20,6 +21,15 @@ namespace {
 using detail::require;
 
 using BodyState = RigidBody::State;
+
+// Inlined into the hot functions, and so into each build of them (clones.hpp).
+#if defined(__GNUC__)
+#define MANREG_HOT_INLINE inline __attribute__((always_inline))
+#define MANREG_LAMBDA_INLINE __attribute__((always_inline))
+#else
+#define MANREG_HOT_INLINE inline
+#define MANREG_LAMBDA_INLINE
+#endif
 
 inline Mat3 rotation_of(const Vec4& q) noexcept {
   return Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
@@ -48,7 +58,7 @@ inline double angle_of(double y, double x) noexcept {
 // roll_pitch and trig, also [sin roll, cos roll, sin pitch, cos pitch] from R itself: with
 // h = |(R21, R22)| = cos pitch >= 0, sin roll = R21 / h, cos roll = R22 / h, sin pitch = -R20
 // (each within a few ulps of sin and cos of the angles; at h = 0, sin and cos themselves).
-Vec3 rpy_of(const Vec4& q, bool roll_pitch, bool yaw, Vec4* trig) noexcept {
+MANREG_HOT_INLINE Vec3 rpy_of(const Vec4& q, bool roll_pitch, bool yaw, Vec4* trig) noexcept {
   // q is the body's, unit (normalized after every step): no normalization again. Inlined:
   // the unused entries are never computed.
   const Mat3 R = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).toRotationMatrix();
@@ -107,14 +117,6 @@ using sim_detail::RateConstants;
 // Derivative of the packed state: p' = v, v' = g e3 + (F - f R e3) / m (R e3 of q / |q|: the
 // stages carry slightly non-unit quaternions), 2 q' = q (0, omega), omega' = I^-1 (tau - omega x
 // I omega).
-#if defined(__GNUC__)
-#define MANREG_HOT_INLINE inline __attribute__((always_inline))
-#define MANREG_LAMBDA_INLINE __attribute__((always_inline))
-#else
-#define MANREG_HOT_INLINE inline
-#define MANREG_LAMBDA_INLINE
-#endif
-
 MANREG_HOT_INLINE void packed_rate(const RateConstants& c, const Packed& x, double thrust,
                                    const Vec3& torque, const Vec3& force, Packed& k) noexcept {
   const Vec4 q = x.segment<4>(pk::q);
@@ -440,7 +442,7 @@ void Simulator::reset(const RigidBodyState& initial) {
 
 RigidBodyState Simulator::state() const noexcept { return full_state(body_); }
 
-void Simulator::measure_and_control(bool log_now) noexcept {
+MANREG_AVX_CLONES void Simulator::measure_and_control(bool log_now) noexcept {
   const double t = time();
   const bool control_now = controller_phase_ == 0;
   const bool attitude_now = attitude_phase_ == 0;
@@ -514,7 +516,7 @@ inline bool Simulator::disturbed() const noexcept {
   return false;
 }
 
-void Simulator::integrate(bool with_disturbances) noexcept {
+MANREG_AVX_CLONES void Simulator::integrate(bool with_disturbances) noexcept {
   const double h = dt_;
   const double scale = disturbances_.thrust_scale();
   // One wrench per distinct motor vector: without lag the four stages share the target's.
@@ -666,7 +668,7 @@ void Simulator::write_sample(SimLog& log, const Vec3& rpy) noexcept {
   }
 }
 
-bool Simulator::advance(SimLog* log) noexcept {
+MANREG_AVX_CLONES bool Simulator::advance(SimLog* log) noexcept {
   if (stopped_) return false;
   const bool log_now = log && log_phase_ == 0;
   // Between the loops' updates (every other step at the default rates) nothing is measured.
