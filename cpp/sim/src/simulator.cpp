@@ -63,21 +63,27 @@ MANREG_HOT_INLINE Vec3 rpy_of(const Vec4& q, bool roll_pitch, bool yaw, Vec4* tr
   // the unused entries are never computed.
   const Mat3 R = Eigen::Quaterniond(q[0], q[1], q[2], q[3]).toRotationMatrix();
   Vec3 out = Vec3::Zero();
+  // All of R that is read is read before atan and asin are called, and trig written: little
+  // lives across the calls (no registers saved around them). The same operations as ever.
+  const double yaw_y = yaw ? R(1, 0) : 0.0, yaw_x = yaw ? R(0, 0) : 0.0;
   if (roll_pitch) {
+    const double r21 = R(2, 1), r22 = R(2, 2);
     const double sp = std::clamp(-R(2, 0), -1.0, 1.0);
-    out[0] = angle_of(R(2, 1), R(2, 2));
-    out[1] = std::asin(sp);
+    bool trig_written = false;
     if (trig) {
-      const double h = std::sqrt(R(2, 1) * R(2, 1) + R(2, 2) * R(2, 2));
+      const double h = std::sqrt(r21 * r21 + r22 * r22);
       if (h > 0.0) {
         const double inv_h = 1.0 / h;
-        *trig = Vec4(R(2, 1) * inv_h, R(2, 2) * inv_h, sp, std::min(h, 1.0));
-      } else {
-        *trig = Vec4(std::sin(out[0]), std::cos(out[0]), sp, std::cos(out[1]));
+        *trig = Vec4(r21 * inv_h, r22 * inv_h, sp, std::min(h, 1.0));
+        trig_written = true;
       }
     }
+    out[0] = angle_of(r21, r22);
+    out[1] = std::asin(sp);
+    if (trig && !trig_written)
+      *trig = Vec4(std::sin(out[0]), std::cos(out[0]), sp, std::cos(out[1]));
   }
-  if (yaw) out[2] = angle_of(R(1, 0), R(0, 0));
+  if (yaw) out[2] = angle_of(yaw_y, yaw_x);
   return out;
 }
 
