@@ -1227,3 +1227,70 @@ TEST_CASE("an outer controller wrapping the same Controller flies the simulator'
     CHECK(same_log(hooked.run(8.0), expected));
   }
 }
+
+TEST_CASE(
+    "RK4 of the free body: the AVX build gives the scalar build's numbers bit for bit, both "
+    "the textbook RK4's") {
+  VehicleParams vehicle;
+  const sim_detail::RateConstants c(vehicle);
+  std::uint64_t state = 12345;
+  auto uniform = [&state] {  // in [-1, 1)
+    state = state * 6364136223846793005ull + 1442695040888963407ull;
+    return static_cast<double>(state >> 11) * 0x1.0p-52 - 1.0;
+  };
+  // The textbook RK4 of y = (p, v, q, omega) with its stage wrenches, q normalized after.
+  using Vec13 = Eigen::Matrix<double, 13, 1>;
+  auto derivative = [&](const Vec13& y, const Vec4& f, const Vec3& push, double drag) {
+    const Vec3 v = y.segment<3>(3), w = y.segment<3>(10);
+    const Eigen::Quaterniond q(y[6], y[7], y[8], y[9]);
+    const Vec3 thrust = f[0] * (q.normalized().toRotationMatrix() * Vec3::UnitZ());
+    const Eigen::Quaterniond dq = q * Eigen::Quaterniond(0.0, w[0], w[1], w[2]);
+    const Vec3 Iw = vehicle.inertia.cwiseProduct(w);
+    Vec13 k;
+    k << v, vehicle.gravity * Vec3::UnitZ() + (push - drag * v - thrust) / vehicle.mass,
+        0.5 * dq.w(), 0.5 * dq.x(), 0.5 * dq.y(), 0.5 * dq.z(),
+        (f.tail<3>() - w.cross(Iw)).cwiseQuotient(vehicle.inertia);
+    return k;
+  };
+  int compared = 0, avx = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    RigidBody::State x;
+    x.p = Vec3(uniform(), uniform(), uniform() - 1.0);
+    x.v = 3.0 * Vec3(uniform(), uniform(), uniform());
+    x.q = Vec4(uniform(), uniform(), uniform(), uniform()).normalized();
+    x.omega = (trial % 3 == 0 ? 30.0 : 3.0) * Vec3(uniform(), uniform(), uniform());
+    const Vec3 push = trial % 2 ? Vec3(0.01 * uniform(), 0.01 * uniform(), 0.0) : Vec3::Zero();
+    const double drag = trial % 2 ? 7.7e-3 : 0.0;
+    Vec4 wrench[3];
+    for (auto& w : wrench)
+      w = Vec4(0.3 + 0.2 * uniform(), 1e-3 * uniform(), 1e-3 * uniform(), 1e-4 * uniform());
+    if (trial % 4 == 0) wrench[1] = wrench[2] = wrench[0];  // no motor lag: one wrench
+    const double h = trial % 5 == 0 ? 1e-3 : 2e-3;
+
+    RigidBody::State scalar = x, vector = x;
+    sim_detail::free_rk4_scalar(c, h, push, drag, wrench, scalar);
+    if (sim_detail::free_rk4_avx(c, h, push, drag, wrench, vector)) {
+      ++avx;
+      // Bit patterns (the sign of a zero too), member by member (not the struct's padding).
+      CHECK(std::memcmp(scalar.p.data(), vector.p.data(), sizeof(Vec3)) == 0);
+      CHECK(std::memcmp(scalar.v.data(), vector.v.data(), sizeof(Vec3)) == 0);
+      CHECK(std::memcmp(scalar.q.data(), vector.q.data(), sizeof(Vec4)) == 0);
+      CHECK(std::memcmp(scalar.omega.data(), vector.omega.data(), sizeof(Vec3)) == 0);
+    }
+
+    Vec13 y;
+    y << x.p, x.v, x.q, x.omega;
+    const Vec13 k1 = derivative(y, wrench[0], push, drag);
+    const Vec13 k2 = derivative(y + 0.5 * h * k1, wrench[1], push, drag);
+    const Vec13 k3 = derivative(y + 0.5 * h * k2, wrench[1], push, drag);
+    const Vec13 k4 = derivative(y + h * k3, wrench[2], push, drag);
+    Vec13 ref = y + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4);
+    ref.segment<4>(6).normalize();
+    Vec13 got;
+    got << scalar.p, scalar.v, scalar.q, scalar.omega;
+    CHECK((got - ref).cwiseAbs().maxCoeff() <= 1e-13 * (1.0 + ref.cwiseAbs().maxCoeff()));
+    ++compared;
+  }
+  CHECK(compared == 2000);
+  MESSAGE("AVX build compared on " << avx << " of 2000 steps (0: this CPU has no AVX)");
+}

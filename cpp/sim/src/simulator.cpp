@@ -14,6 +14,13 @@
 
 #include <Eigen/Geometry>
 
+#if defined(__GNUC__) && defined(__x86_64__) && !defined(MANREG_NO_CLONES)
+#define MANREG_AVX_KERNEL 1
+#include <immintrin.h>
+#else
+#define MANREG_AVX_KERNEL 0
+#endif
+
 namespace manreg {
 
 namespace {
@@ -236,6 +243,124 @@ MANREG_HOT_INLINE void rk4_free_step(const RateConstants& c, double h, const Vec
   for (int i = 0; i < 4; ++i) x.q[i] = x_q[i] * scale;
 }
 
+#if MANREG_AVX_KERNEL
+// rk4_free_step in 4-lane AVX vectors v = (v, 0), q, w = (omega, 0) for the stage points, the
+// sums and the update (3 operations where the scalar code has 10), the rates' products in
+// scalars as free_rate writes them. Every lane runs free_rate's and rk4_free_step's operations
+// in their order (y + y for 2 y; -0 added to the lanes without gravity, which leaves every
+// value as it is): the same numbers, bit for bit, as rk4_free_step (test_simulator.cpp).
+// (Functions, not lambdas: a lambda does not inherit the target attribute.)
+#define MANREG_AVX_INLINE inline __attribute__((target("avx"), always_inline))
+
+struct AvxConstants {
+  __m256i three;  // the lanes of a Vec3
+  __m256d gravity, inv_mass, drag, push, inv_inertia;
+  double i0, i1, i2;
+};
+
+struct AvxStage {
+  alignas(32) double q[4];  // the stage's q and omega as scalars for the products
+  alignas(32) double w[4];
+  __m256d ka, kq, kw;  // v', 2 q', omega'
+};
+
+MANREG_AVX_INLINE double avx_squared_norm(__m256d q) noexcept {  // (q0^2 + q2^2) + (q1^2 + q3^2)
+  const __m256d qq = _mm256_mul_pd(q, q);
+  const __m128d pair = _mm_add_pd(_mm256_castpd256_pd128(qq), _mm256_extractf128_pd(qq, 1));
+  return _mm_cvtsd_f64(_mm_add_sd(pair, _mm_unpackhi_pd(pair, pair)));
+}
+
+// free_rate at (v, q, omega), q and omega also in s.q, s.w.
+MANREG_AVX_INLINE void avx_rate(const AvxConstants& c, __m256d v, __m256d q, const Vec4& f,
+                                AvxStage& s) noexcept {
+  const double qw = s.q[0], qx = s.q[1], qy = s.q[2], qz = s.q[3];
+  const double n2 = avx_squared_norm(q);  // (w^2 + y^2) + (x^2 + z^2), as free_rate
+  const double a = f[0] / n2;
+  const double a2 = 2.0 * a;
+  const __m256d fz = _mm256_set_pd(0.0, a * (qw * qw - qx * qx - qy * qy + qz * qz),
+                                   a2 * (qy * qz - qw * qx), a2 * (qx * qz + qw * qy));
+  s.ka = _mm256_add_pd(
+      _mm256_mul_pd(c.inv_mass, _mm256_sub_pd(_mm256_sub_pd(c.push, _mm256_mul_pd(c.drag, v)), fz)),
+      c.gravity);
+  const double w0 = s.w[0], w1 = s.w[1], w2 = s.w[2];
+  s.kq = _mm256_set_pd(qw * w2 + qx * w1 - qy * w0, qw * w1 + qz * w0 - qx * w2,
+                       qw * w0 + qy * w2 - qz * w1, -qx * w0 - qy * w1 - qz * w2);
+  const double u0 = c.i0 * w0, u1 = c.i1 * w1, u2 = c.i2 * w2;
+  const __m256d cross = _mm256_set_pd(0.0, w0 * u1 - w1 * u0, w2 * u0 - w0 * u2, w1 * u2 - w2 * u1);
+  const __m256d tau = _mm256_set_pd(0.0, f[3], f[2], f[1]);
+  s.kw = _mm256_mul_pd(_mm256_sub_pd(tau, cross), c.inv_inertia);
+}
+
+__attribute__((target("avx"), noinline)) void rk4_free_step_avx(
+    const RateConstants& rc, double h, const Vec3& push, double drag, BodyState& x,
+    const Vec4* const* wrench) noexcept {
+  AvxConstants c;
+  c.three = _mm256_set_epi64x(0, -1, -1, -1);
+  c.gravity = _mm256_set_pd(-0.0, rc.gravity, -0.0, -0.0);
+  c.inv_mass = _mm256_set1_pd(rc.inv_mass);
+  c.drag = _mm256_set1_pd(drag);
+  c.push = _mm256_maskload_pd(push.data(), c.three);
+  c.inv_inertia = _mm256_maskload_pd(rc.inv_inertia.data(), c.three);
+  c.i0 = rc.inertia[0], c.i1 = rc.inertia[1], c.i2 = rc.inertia[2];
+  const double half = 0.5 * h, half_q = 0.5 * half, full_q = 0.5 * h;
+  const double sixth = h / 6.0, sixth_q = 0.5 * sixth;
+  const __m256d xv = _mm256_maskload_pd(x.v.data(), c.three);
+  const __m256d xq = _mm256_loadu_pd(x.q.data());
+  const __m256d xw = _mm256_maskload_pd(x.omega.data(), c.three);
+  AvxStage s;
+  _mm256_store_pd(s.q, xq);
+  _mm256_store_pd(s.w, xw);
+  avx_rate(c, xv, xq, *wrench[0], s);
+  __m256d sp = xv, sv = s.ka, sw = s.kw, sq = s.kq;  // k1 + 2 k2 + 2 k3, in that order
+  __m256d yv = xv;
+  for (int stage = 1; stage <= 3; ++stage) {
+    const __m256d hv = _mm256_set1_pd(stage == 3 ? h : half);
+    const __m256d hq = _mm256_set1_pd(stage == 3 ? full_q : half_q);
+    yv = _mm256_add_pd(xv, _mm256_mul_pd(hv, s.ka));
+    const __m256d yw = _mm256_add_pd(xw, _mm256_mul_pd(hv, s.kw));
+    const __m256d yq = _mm256_add_pd(xq, _mm256_mul_pd(hq, s.kq));
+    _mm256_store_pd(s.q, yq);
+    _mm256_store_pd(s.w, yw);
+    avx_rate(c, yv, yq, *wrench[stage], s);
+    if (stage < 3) {
+      sp = _mm256_add_pd(sp, _mm256_add_pd(yv, yv));
+      sv = _mm256_add_pd(sv, _mm256_add_pd(s.ka, s.ka));
+      sw = _mm256_add_pd(sw, _mm256_add_pd(s.kw, s.kw));
+      sq = _mm256_add_pd(sq, _mm256_add_pd(s.kq, s.kq));
+    }
+  }
+  const __m256d s6 = _mm256_set1_pd(sixth);
+  const __m256d xp = _mm256_maskload_pd(x.p.data(), c.three);
+  _mm256_maskstore_pd(x.p.data(), c.three,
+                      _mm256_add_pd(xp, _mm256_mul_pd(s6, _mm256_add_pd(sp, yv))));
+  _mm256_maskstore_pd(x.v.data(), c.three,
+                      _mm256_add_pd(xv, _mm256_mul_pd(s6, _mm256_add_pd(sv, s.ka))));
+  _mm256_maskstore_pd(x.omega.data(), c.three,
+                      _mm256_add_pd(xw, _mm256_mul_pd(s6, _mm256_add_pd(sw, s.kw))));
+  const __m256d q =
+      _mm256_add_pd(xq, _mm256_mul_pd(_mm256_set1_pd(sixth_q), _mm256_add_pd(sq, s.kq)));
+  const double n2 = avx_squared_norm(q);
+  const double scale = n2 > 0.0 ? 1.0 / std::sqrt(n2) : 1.0;  // as unpack: a zero q stays zero
+  _mm256_storeu_pd(x.q.data(), _mm256_mul_pd(q, _mm256_set1_pd(scale)));
+}
+
+// Whether this CPU (and OS) runs AVX: checked once, at load time.
+const bool kHasAvx = (__builtin_cpu_init(), __builtin_cpu_supports("avx") != 0);
+#endif
+
+// rk4_free_step with the stages' wrenches, in AVX where the CPU has it (the same numbers).
+inline void free_step(const RateConstants& c, double h, const Vec3& push, double drag, BodyState& x,
+                      const Vec4* const* wrench) noexcept {
+#if MANREG_AVX_KERNEL
+  if (kHasAvx) {
+    rk4_free_step_avx(c, h, push, drag, x, wrench);
+    return;
+  }
+#endif
+  rk4_free_step(c, h, push, drag, x,
+                [&](int stage) MANREG_LAMBDA_INLINE -> const Vec4& { return *wrench[stage]; });
+}
+
 inline void unpack(const Packed& s, BodyState& x) noexcept {
   x.p = s.segment<3>(pk::p);
   x.v = s.segment<3>(pk::v);
@@ -272,6 +397,26 @@ void check_state(const RigidBodyState& x) {
 }  // namespace
 
 // ---------------------------------------------------------------------------------------------
+
+void sim_detail::free_rk4_scalar(const RateConstants& c, double h, const Vec3& push, double drag,
+                                 const Vec4 (&wrench)[3], RigidBody::State& body) noexcept {
+  const Vec4* stages[4] = {&wrench[0], &wrench[1], &wrench[1], &wrench[2]};
+  rk4_free_step(c, h, push, drag, body,
+                [&](int stage) MANREG_LAMBDA_INLINE -> const Vec4& { return *stages[stage]; });
+}
+
+bool sim_detail::free_rk4_avx(const RateConstants& c, double h, const Vec3& push, double drag,
+                              const Vec4 (&wrench)[3], RigidBody::State& body) noexcept {
+#if MANREG_AVX_KERNEL
+  if (!kHasAvx) return false;
+  const Vec4* stages[4] = {&wrench[0], &wrench[1], &wrench[1], &wrench[2]};
+  rk4_free_step_avx(c, h, push, drag, body, stages);
+  return true;
+#else
+  (void)c, (void)h, (void)push, (void)drag, (void)wrench, (void)body;
+  return false;
+#endif
+}
 
 RigidBody::RigidBody(const VehicleParams& vehicle) : vehicle_(vehicle) { vehicle_.validate(); }
 
@@ -556,16 +701,15 @@ MANREG_AVX_CLONES void Simulator::integrate(bool with_disturbances) noexcept {
     for (int i = 0; i < disturbances_.wind_count(); ++i)
       air_velocity_ += disturbances_.air_velocity(i);
   }
-  auto wrench_at = [&](int stage) MANREG_LAMBDA_INLINE -> const Vec4& { return *wrench[stage]; };
   if (!with_disturbances && !drag) {
-    rk4_free_step(rate_, h, Vec3::Zero(), 0.0, body_, wrench_at);
+    free_step(rate_, h, Vec3::Zero(), 0.0, body_, wrench);
     return;
   }
   if (!drag && disturbances_.payload_count() == 0 && !disturbances_.any_hold_active()) {
     Vec3 push;
     double wind_drag;
     disturbances_.wind_force_terms(push, wind_drag);
-    rk4_free_step(rate_, h, push, wind_drag, body_, wrench_at);
+    free_step(rate_, h, push, wind_drag, body_, wrench);
     return;
   }
   Packed x = pack(body_);

@@ -152,6 +152,15 @@ struct RateConstants {
         inertia(vehicle.inertia),
         inv_inertia(vehicle.inertia.cwiseInverse()) {}
 };
+
+// One RK4 step of the body under the force push - drag v and the stages' wrenches [f, tau]
+// (at t, t + h/2, t + h), as the simulator takes it without payloads, holds or rotor drag:
+// the portable scalar build, and the AVX one where this CPU runs it (false: none, body
+// unchanged). The two give the same numbers, bit for bit (the tests compare them).
+void free_rk4_scalar(const RateConstants& c, double h, const Vec3& push, double drag,
+                     const Vec4 (&wrench)[3], RigidBody::State& body) noexcept;
+bool free_rk4_avx(const RateConstants& c, double h, const Vec3& push, double drag,
+                  const Vec4 (&wrench)[3], RigidBody::State& body) noexcept;
 }  // namespace sim_detail
 
 // An outer loop in place of the simulator's maneuver Controller (another build of the control
