@@ -38,7 +38,7 @@ using BodyState = RigidBody::State;
 #define MANREG_LAMBDA_INLINE
 #endif
 
-inline Mat3 rotation_of(const Vec4& q) noexcept {
+MANREG_HOT_INLINE Mat3 rotation_of(const Vec4& q) noexcept {
   return Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
 }
 
@@ -144,7 +144,11 @@ MANREG_HOT_INLINE void packed_rate(const RateConstants& c, const Packed& x, doub
   k[pk::q + 1] = qw * w[0] + qy * w[2] - qz * w[1];
   k[pk::q + 2] = qw * w[1] + qz * w[0] - qx * w[2];
   k[pk::q + 3] = qw * w[2] + qx * w[1] - qy * w[0];
-  k.segment<3>(pk::w) = (torque - w.cross(c.inertia.cwiseProduct(w))).cwiseProduct(c.inv_inertia);
+  // omega x I omega as Eigen's cross writes it, spelled out: Eigen's call is not always inlined
+  // into the AVX build (clones.hpp).
+  const Vec3 u = c.inertia.cwiseProduct(w);
+  const Vec3 cross(w[1] * u[2] - w[2] * u[1], w[2] * u[0] - w[0] * u[2], w[0] * u[1] - w[1] * u[0]);
+  k.segment<3>(pk::w) = (torque - cross).cwiseProduct(c.inv_inertia);
   k[pk::pad] = 0.0;
 }
 
@@ -667,7 +671,15 @@ inline bool Simulator::disturbed() const noexcept {
   return false;
 }
 
-MANREG_AVX_CLONES void Simulator::integrate(bool with_disturbances) noexcept {
+// Inlined into integrate's builds (one call per RK4 stage).
+MANREG_HOT_INLINE void Simulator::add_rotor_drag(const Packed& y, Vec3& force) const noexcept {
+  const Mat3 R = rotation_of(y.segment<4>(pk::q));
+  const Vec3 body_air = R.transpose() * (y.segment<3>(pk::v) - air_velocity_);
+  force.noalias() -= R * rotor_drag_.cwiseProduct(body_air);
+}
+
+MANREG_AVX_CLONES __attribute__((flatten)) void Simulator::integrate(
+    bool with_disturbances) noexcept {
   const double h = dt_;
   const double scale = disturbances_.thrust_scale();
   // One wrench per distinct motor vector: without lag the four stages share the target's.
@@ -766,12 +778,6 @@ MANREG_AVX_CLONES void Simulator::integrate(bool with_disturbances) noexcept {
     }
   }
   unpack(x, body_);
-}
-
-void Simulator::add_rotor_drag(const Packed& y, Vec3& force) const noexcept {
-  const Mat3 R = rotation_of(y.segment<4>(pk::q));
-  const Vec3 body_air = R.transpose() * (y.segment<3>(pk::v) - air_velocity_);
-  force.noalias() -= R * rotor_drag_.cwiseProduct(body_air);
 }
 
 void Simulator::write_sample(SimLog& log, const Vec3& rpy) noexcept {
