@@ -12,3 +12,11 @@
 #else
 #define MANREG_AVX_CLONES
 #endif
+
+// Every call inlined into the function (its clones too): GCC does not inline all of Eigen's
+// small functions into the AVX build by itself.
+#if defined(__GNUC__)
+#define MANREG_FLATTEN __attribute__((flatten))
+#else
+#define MANREG_FLATTEN
+#endif

@@ -678,8 +678,7 @@ MANREG_HOT_INLINE void Simulator::add_rotor_drag(const Packed& y, Vec3& force) c
   force.noalias() -= R * rotor_drag_.cwiseProduct(body_air);
 }
 
-MANREG_AVX_CLONES __attribute__((flatten)) void Simulator::integrate(
-    bool with_disturbances) noexcept {
+MANREG_AVX_CLONES MANREG_FLATTEN void Simulator::integrate(bool with_disturbances) noexcept {
   const double h = dt_;
   const double scale = disturbances_.thrust_scale();
   // One wrench per distinct motor vector: without lag the four stages share the target's.
