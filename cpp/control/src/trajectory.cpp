@@ -135,6 +135,19 @@ inline void lemniscate_jet(const Vec3& c, Real ax, Real ay, Real w, Real tau, Ve
   d[0] += c;
 }
 
+// x^n, n >= 0, for the construction-time bounds. std::pow(float, int) is the double pow
+// (C++11 promotes it): the float build multiplies in float instead (no double libm, no
+// soft double); the double build keeps std::pow (its results unchanged).
+MANREG_COLD Real power(Real x, int n) noexcept {
+#if defined(MANREG_CONTROL_FLOAT)
+  Real r = 1.0;
+  for (int i = 0; i < n; ++i) r *= x;
+  return r;
+#else
+  return std::pow(x, n);
+#endif
+}
+
 // The largest |d^k/dt^k| of sum_i c[i] t^i over t in [0, T], k = 0..4, can be at most
 // sum_{i>=k} |c_i| i!/(i-k)! T^(i-k). Returns the largest of those bounds over k (inf when
 // it overflows) and the order k where it is reached.
@@ -146,7 +159,7 @@ MANREG_COLD Real channel_bound(const Real* c, Real T, int& order) {
     for (int i = k; i < kC; ++i) {
       Real falling = 1.0;
       for (int m = 0; m < k; ++m) falling *= (i - m);
-      bound += std::abs(c[i]) * falling * std::pow(T, i - k);
+      bound += std::abs(c[i]) * falling * power(T, i - k);
     }
     if (!(bound <= worst)) {
       worst = bound;
@@ -219,12 +232,12 @@ MANREG_COLD ConfigError Trajectory::evaluable_error(std::string_view where) cons
   switch (kind_) {
     case Kind::circle:
       bounded("|position|", origin_.norm() + radius_);
-      for (int k = 1; k <= 4; ++k) bounded(kOrderNames[k], radius_ * std::pow(w, k));
+      for (int k = 1; k <= 4; ++k) bounded(kOrderNames[k], radius_ * power(w, k));
       break;
     case Kind::lemniscate:
       bounded("|position|", origin_.norm() + ax_ + ay_);
       for (int k = 1; k <= 4; ++k)
-        bounded(kOrderNames[k], ax_ * std::pow(w, k) + 0.5 * ay_ * std::pow(2.0 * w, k));
+        bounded(kOrderNames[k], ax_ * power(w, k) + 0.5 * ay_ * power(2.0 * w, k));
       break;
     case Kind::line:
       bounded("|position|", origin_.norm() + w * duration_);
@@ -443,7 +456,7 @@ void shift_polynomial(const Real* c, Real s0, Real* out) noexcept {
 }  // namespace
 
 MANREG_COLD Trajectory Trajectory::starting_at(Real tau0) const {
-  const std::string where = "Trajectory::starting_at: tau0";
+  const std::string_view where = "Trajectory::starting_at: tau0";
   detail::require(std::isfinite(tau0), where, tau0, "must be finite");
   if (!periodic_)
     detail::require(tau0 >= 0.0 && tau0 <= duration_ - kMinDuration, where, tau0,
