@@ -163,12 +163,19 @@ ConfigError error(std::string_view field, double value, const char* what) noexce
   return error_text(field, value, m);
 }
 
-void Checker::fail(std::string_view field, int index, double value, const char* what) noexcept {
+void Checker::fail(const char* field, int index, double value, const char* what) noexcept {
+  if (failed()) return;
   Message name;
   name << prefix_ << field;
   if (index >= 0) name << '[' << index << ']';
   error_ = error(name.view(), value, what);
 }
+
+#if defined(MANREG_CONTROL_FLOAT)
+void Checker::fail(const char* field, int index, float value, const char* what) noexcept {
+  fail(field, index, static_cast<double>(value), what);
+}
+#endif
 
 void Checker::require_text(bool ok, std::string_view field, double value,
                            const Message& text) noexcept {

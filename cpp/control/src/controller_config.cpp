@@ -1,6 +1,7 @@
 #include "manreg/controller_config.hpp"
 
 #include <cmath>
+#include <cstdint>
 
 #include "manreg/real.hpp"
 #include "require.hpp"
@@ -10,7 +11,89 @@ inline namespace MANREG_ABI {
 
 namespace {
 
-bool finite_at_least(Real x, Real lo) { return std::isfinite(x) && x >= lo; }
+// The rules of the Real fields (one table instead of a call site per field).
+enum class Test : std::uint8_t {
+  positive,       // finite and > 0
+  non_negative,   // finite and >= 0
+  at_least_zero,  // >= 0, inf allowed
+  above_zero,     // > 0, inf allowed
+  bandwidth,      // in (0, 50]
+};
+
+bool passes(Test test, Real x) noexcept {
+  switch (test) {
+    case Test::positive:
+      return std::isfinite(x) && x > 0.0;
+    case Test::non_negative:
+      return std::isfinite(x) && x >= 0.0;
+    case Test::at_least_zero:
+      return !std::isnan(x) && x >= 0.0;
+    case Test::above_zero:
+      return !std::isnan(x) && x > 0.0;
+    case Test::bandwidth:
+      return std::isfinite(x) && x > 0.0 && x <= 50.0;
+  }
+  return false;
+}
+
+struct Field {
+  const char* name;
+  Real ControllerConfig::*scalar;  // one value, or null:
+  Vec3 ControllerConfig::*axes;    // three, named name[i]
+  Test test;
+  const char* what;
+};
+
+// In check order; max_thrust, disturbance_rejection and the integers come between (check()).
+constexpr Field kFields[] = {
+    {"integral_limit", nullptr, &ControllerConfig::integral_limit, Test::positive,
+     "must be positive and finite"},
+    // max_thrust
+    {"branch_hysteresis", &ControllerConfig::branch_hysteresis, nullptr, Test::non_negative,
+     "must be finite and >= 0"},
+    {"max_rewind", &ControllerConfig::max_rewind, nullptr, Test::at_least_zero,
+     "must be >= 0 (inf: no limit)"},
+    {"arrival_radius", &ControllerConfig::arrival_radius, nullptr, Test::non_negative,
+     "must be finite and >= 0"},
+    {"observer_bandwidth", &ControllerConfig::observer_bandwidth, nullptr, Test::bandwidth,
+     "must be in (0, 50] rad/s"},
+    {"along_path_limit", &ControllerConfig::along_path_limit, nullptr, Test::non_negative,
+     "must be finite and >= 0"},
+    {"feedforward_limit", nullptr, &ControllerConfig::feedforward_limit, Test::positive,
+     "must be positive and finite"},
+    {"integration_band", &ControllerConfig::integration_band, nullptr, Test::above_zero,
+     "must be > 0 (inf: no band)"},
+    // disturbance_rejection
+    {"rest_speed", &ControllerConfig::rest_speed, nullptr, Test::non_negative,
+     "must be finite and >= 0"},
+    {"stretch_xy_error_max", &ControllerConfig::stretch_xy_error_max, nullptr, Test::non_negative,
+     "must be finite and >= 0"},
+    {"stretch_z_error_max", &ControllerConfig::stretch_z_error_max, nullptr, Test::non_negative,
+     "must be finite and >= 0"},
+    {"leash_time", &ControllerConfig::leash_time, nullptr, Test::non_negative,
+     "must be finite and >= 0"},
+    {"update_gain", &ControllerConfig::update_gain, nullptr, Test::non_negative,
+     "must be finite and >= 0"},
+    {"update_rate_max", &ControllerConfig::update_rate_max, nullptr, Test::positive,
+     "must be finite and > 0"},
+};
+constexpr int kAfterMaxThrust = 1;  // kFields[1]: branch_hysteresis
+constexpr int kAfterRejection = 8;  // kFields[8]: rest_speed
+constexpr int kFieldCount = static_cast<int>(sizeof kFields / sizeof kFields[0]);
+
+void check_fields(detail::Checker& c, const ControllerConfig& config, int from, int to) noexcept {
+  for (int f = from; f < to; ++f) {
+    const Field& field = kFields[f];
+    if (field.scalar) {
+      const Real x = config.*field.scalar;
+      c.require(passes(field.test, x), field.name, x, field.what);
+    } else {
+      const Vec3& v = config.*field.axes;
+      for (int i = 0; i < 3; ++i)
+        c.require(passes(field.test, v[i]), field.name, i, v[i], field.what);
+    }
+  }
+}
 
 }  // namespace
 
@@ -21,34 +104,17 @@ ConfigError ControllerConfig::check() const noexcept {
   c.add(vehicle.check());
   c.add(metric_error(gains));  // gains.check(), then P
   c.add(projector.check());
-  for (int i = 0; i < 3; ++i)
-    c.require(std::isfinite(integral_limit[i]) && integral_limit[i] > 0.0, "integral_limit", i,
-              integral_limit[i], "must be positive and finite");
-  {
+  check_fields(c, *this, 0, kAfterMaxThrust);
+  if (!(std::isfinite(max_thrust) && max_thrust >= 0.0 &&
+        !(max_thrust > 0.0 && max_thrust <= vehicle.hover_thrust())) &&
+      !c.failed()) {
     detail::Message m;
     m << "ControllerConfig.max_thrust = " << max_thrust
       << ": must be 0 (the vehicle's limit) or above the hover thrust " << vehicle.hover_thrust()
       << " N";
-    c.require_text(std::isfinite(max_thrust) && max_thrust >= 0.0 &&
-                       !(max_thrust > 0.0 && max_thrust <= vehicle.hover_thrust()),
-                   "max_thrust", max_thrust, m);
+    c.require_text(false, "max_thrust", max_thrust, m);
   }
-  c.require(finite_at_least(branch_hysteresis, 0.0), "branch_hysteresis", branch_hysteresis,
-            "must be finite and >= 0");
-  c.require(!std::isnan(max_rewind) && max_rewind >= 0.0, "max_rewind", max_rewind,
-            "must be >= 0 (inf: no limit)");
-  c.require(finite_at_least(arrival_radius, 0.0), "arrival_radius", arrival_radius,
-            "must be finite and >= 0");
-  c.require(
-      std::isfinite(observer_bandwidth) && observer_bandwidth > 0.0 && observer_bandwidth <= 50.0,
-      "observer_bandwidth", observer_bandwidth, "must be in (0, 50] rad/s");
-  c.require(finite_at_least(along_path_limit, 0.0), "along_path_limit", along_path_limit,
-            "must be finite and >= 0");
-  for (int i = 0; i < 3; ++i)
-    c.require(std::isfinite(feedforward_limit[i]) && feedforward_limit[i] > 0.0,
-              "feedforward_limit", i, feedforward_limit[i], "must be positive and finite");
-  c.require(!std::isnan(integration_band) && integration_band > 0.0, "integration_band",
-            integration_band, "must be > 0 (inf: no band)");
+  check_fields(c, *this, kAfterMaxThrust, kAfterRejection);
   bool known_rejection = false;
   switch (disturbance_rejection) {
     case DisturbanceRejection::paper:
@@ -60,16 +126,7 @@ ConfigError ControllerConfig::check() const noexcept {
   }
   c.require(known_rejection, "disturbance_rejection", static_cast<int>(disturbance_rejection),
             "not a DisturbanceRejection");
-  c.require(finite_at_least(rest_speed, 0.0), "rest_speed", rest_speed, "must be finite and >= 0");
-  c.require(finite_at_least(stretch_xy_error_max, 0.0), "stretch_xy_error_max",
-            stretch_xy_error_max, "must be finite and >= 0");
-  c.require(finite_at_least(stretch_z_error_max, 0.0), "stretch_z_error_max", stretch_z_error_max,
-            "must be finite and >= 0");
-  c.require(finite_at_least(leash_time, 0.0), "leash_time", leash_time, "must be finite and >= 0");
-  c.require(finite_at_least(update_gain, 0.0), "update_gain", update_gain,
-            "must be finite and >= 0");
-  c.require(std::isfinite(update_rate_max) && update_rate_max > 0.0, "update_rate_max",
-            update_rate_max, "must be finite and > 0");
+  check_fields(c, *this, kAfterRejection, kFieldCount);
   c.require(arc_length_samples >= 2 && arc_length_samples <= 10'000'000, "arc_length_samples",
             arc_length_samples, "must be in [2, 10000000]");
   c.require(static_cast<unsigned>(time_source) <= static_cast<unsigned>(TimeSource::update_law),

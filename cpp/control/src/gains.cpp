@@ -91,10 +91,10 @@ ConfigError metric_error(const Gains& gains) noexcept {
     if (integral) {
       const Eigen::Matrix<Real, 3, 3> A =
           pid_axis_closed_form(gains.kp[i], gains.kd[i], gains.ki[i]);
-      finite = finite && A.allFinite();
-      Pee = A.bottomRightCorner<2, 2>();
-      finite =
-          finite && Pee.ldlt().solve(Eigen::Matrix<Real, 2, 1>(A.block<2, 1>(1, 0))).allFinite();
+      for (int k = 0; k < 9; ++k) finite = finite && std::isfinite(A.data()[k]);
+      Pee << A(1, 1), A(1, 2), A(2, 1), A(2, 2);
+      const Eigen::Matrix<Real, 2, 1> b(A(1, 0), A(2, 0));
+      finite = finite && Pee.ldlt().solve(b).allFinite();
     } else {
       Pee = pd_axis_closed_form(gains.kp[i], gains.kd[i]);
       finite = finite && Pee.allFinite();
@@ -105,8 +105,13 @@ ConfigError metric_error(const Gains& gains) noexcept {
   }
   P_z(zi::psi, zi::psi) = 1.0 / (2.0 * gains.kpsi);
   const Eigen::LLT<Mat7> llt(P_z);
-  if (finite && P_z.allFinite() && llt.info() == Eigen::Success && Mat7(llt.matrixU()).allFinite())
-    return {};
+  // U = L^T: finite when the factor's lower triangle is (the stored upper one is not U).
+  bool factor_finite = finite && llt.info() == Eigen::Success;
+  for (int j = 0; j < 7; ++j)
+    for (int r = j; r < 7; ++r)
+      factor_finite = factor_finite && std::isfinite(P_z(r, j)) && std::isfinite(P_z(j, r)) &&
+                      std::isfinite(llt.matrixLLT()(r, j));
+  if (factor_finite) return {};
   detail::Message m;
   m << "ControllerConfig.gains: the Lyapunov metric P of kp = [";
   auto vec = [&m](const Vec3& v) { m << v[0] << ' ' << v[1] << ' ' << v[2]; };

@@ -24,6 +24,13 @@
 #include "manreg/config_error.hpp"
 #include "manreg/real.hpp"
 
+// A check's failure path: out of line and cold (optimised for size, off the hot text).
+#if defined(__GNUC__)
+#define MANREG_CHECK_COLD __attribute__((noinline, cold))
+#else
+#define MANREG_CHECK_COLD
+#endif
+
 namespace manreg {
 inline namespace MANREG_ABI {
 namespace detail {
@@ -116,18 +123,21 @@ ConfigError error(std::string_view field, double value, const char* what) noexce
 
 // Runs the checks of one configuration and keeps the first failure (the later checks still
 // run, on possibly bad values, but are not reported). Fields are named prefix + field [+ [i]].
+// A check's call site is its condition and one call on failure (out of line, cold): a float
+// value is widened to double in there, not at each site.
 class Checker {
  public:
   explicit Checker(std::string_view prefix = {}) noexcept : prefix_(prefix) {}
   bool failed() const noexcept { return !error_.ok(); }
   const ConfigError& result() const noexcept { return error_; }
 
-  void require(bool ok, std::string_view field, double value, const char* what) noexcept {
-    if (!ok && !failed()) fail(field, -1, value, what);
+  template <class T>
+  void require(bool ok, const char* field, T value, const char* what) noexcept {
+    if (!ok) fail(field, -1, wide(value), what);
   }
-  void require(bool ok, std::string_view field, int index, double value,
-               const char* what) noexcept {
-    if (!ok && !failed()) fail(field, index, value, what);
+  template <class T>
+  void require(bool ok, const char* field, int index, T value, const char* what) noexcept {
+    if (!ok) fail(field, index, wide(value), what);
   }
   // A failure whose message is a sentence (not "<field> = <value>: <what>").
   void require_text(bool ok, std::string_view field, double value, const Message& text) noexcept;
@@ -137,8 +147,20 @@ class Checker {
   }
 
  private:
-  // prefix + field (+ "[index]" when index >= 0) = value: what
-  void fail(std::string_view field, int index, double value, const char* what) noexcept;
+  // Real stays Real up to the call (widened inside); integers and double become double.
+  template <class T>
+  static auto wide(T x) noexcept {
+    if constexpr (std::is_same_v<T, Real>)
+      return x;
+    else
+      return static_cast<double>(x);
+  }
+  // When nothing has failed yet: prefix + field (+ "[index]" when index >= 0) = value: what
+  MANREG_CHECK_COLD void fail(const char* field, int index, double value,
+                              const char* what) noexcept;
+#if defined(MANREG_CONTROL_FLOAT)
+  MANREG_CHECK_COLD void fail(const char* field, int index, float value, const char* what) noexcept;
+#endif
 
   std::string_view prefix_;
   ConfigError error_;
