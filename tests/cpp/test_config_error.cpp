@@ -150,6 +150,111 @@ TEST_CASE("check() reports what validate() throws, for every configuration") {
   }
 }
 
+TEST_CASE("ControllerConfig::check: each field's rule, its message, and the first failure") {
+  struct Case {
+    void (*set)(ControllerConfig&);
+    const char* message;  // "" when the value passes
+  };
+  const Case cases[] = {
+      {[](ControllerConfig& c) { c.integral_limit[1] = 0.0; },
+       "ControllerConfig.integral_limit[1] = 0: must be positive and finite"},
+      {[](ControllerConfig& c) { c.integral_limit[2] = kInf; },
+       "ControllerConfig.integral_limit[2] = inf: must be positive and finite"},
+      {[](ControllerConfig& c) { c.branch_hysteresis = -1.0; },
+       "ControllerConfig.branch_hysteresis = -1: must be finite and >= 0"},
+      {[](ControllerConfig& c) { c.branch_hysteresis = 0.0; }, ""},
+      {[](ControllerConfig& c) { c.max_rewind = kNaN; },
+       "ControllerConfig.max_rewind = nan: must be >= 0 (inf: no limit)"},
+      {[](ControllerConfig& c) { c.max_rewind = kInf; }, ""},
+      {[](ControllerConfig& c) { c.arrival_radius = kInf; },
+       "ControllerConfig.arrival_radius = inf: must be finite and >= 0"},
+      {[](ControllerConfig& c) { c.observer_bandwidth = 50.5; },
+       "ControllerConfig.observer_bandwidth = 50.5: must be in (0, 50] rad/s"},
+      {[](ControllerConfig& c) { c.observer_bandwidth = 0.0; },
+       "ControllerConfig.observer_bandwidth = 0: must be in (0, 50] rad/s"},
+      {[](ControllerConfig& c) { c.observer_bandwidth = 50.0; }, ""},
+      {[](ControllerConfig& c) { c.along_path_limit = -0.5; },
+       "ControllerConfig.along_path_limit = -0.5: must be finite and >= 0"},
+      {[](ControllerConfig& c) { c.feedforward_limit[0] = kNaN; },
+       "ControllerConfig.feedforward_limit[0] = nan: must be positive and finite"},
+      {[](ControllerConfig& c) { c.integration_band = 0.0; },
+       "ControllerConfig.integration_band = 0: must be > 0 (inf: no band)"},
+      {[](ControllerConfig& c) { c.integration_band = kInf; }, ""},
+      {[](ControllerConfig& c) { c.disturbance_rejection = static_cast<DisturbanceRejection>(7); },
+       "ControllerConfig.disturbance_rejection = 7: not a DisturbanceRejection"},
+      {[](ControllerConfig& c) { c.rest_speed = -0.25; },
+       "ControllerConfig.rest_speed = -0.25: must be finite and >= 0"},
+      {[](ControllerConfig& c) { c.stretch_xy_error_max = kNaN; },
+       "ControllerConfig.stretch_xy_error_max = nan: must be finite and >= 0"},
+      {[](ControllerConfig& c) { c.stretch_z_error_max = -kInf; },
+       "ControllerConfig.stretch_z_error_max = -inf: must be finite and >= 0"},
+      {[](ControllerConfig& c) { c.leash_time = -2.0; },
+       "ControllerConfig.leash_time = -2: must be finite and >= 0"},
+      {[](ControllerConfig& c) { c.update_gain = kInf; },
+       "ControllerConfig.update_gain = inf: must be finite and >= 0"},
+      {[](ControllerConfig& c) { c.update_rate_max = 0.0; },
+       "ControllerConfig.update_rate_max = 0: must be finite and > 0"},
+      {[](ControllerConfig& c) { c.arc_length_samples = 1; },
+       "ControllerConfig.arc_length_samples = 1: must be in [2, 10000000]"},
+  };
+  for (const Case& k : cases) {
+    ControllerConfig c;
+    k.set(c);
+    CAPTURE(k.message);
+    CHECK(std::string(c.check().what()) == k.message);
+    agrees(c, "");
+  }
+  // Several bad fields: the first in check order is the one reported (the vehicle, the gains
+  // and the projector's options first, then the fields in declaration order of the checks).
+  ControllerConfig c;
+  c.update_rate_max = -1.0;
+  c.rest_speed = -1.0;
+  c.integration_band = -1.0;
+  c.max_thrust = -1.0;
+  c.integral_limit[0] = -1.0;
+  const char* order[] = {"integral_limit[0]", "max_thrust",      "integration_band",
+                         "rest_speed",        "update_rate_max", ""};
+  for (const char* field : order) {
+    CAPTURE(field);
+    const ConfigError e = c.check();
+    CHECK(std::string(e.field) == (*field ? std::string("ControllerConfig.") + field : ""));
+    if (std::string(field) == "integral_limit[0]") c.integral_limit[0] = 1.0;
+    if (std::string(field) == "max_thrust") c.max_thrust = 0.0;
+    if (std::string(field) == "integration_band") c.integration_band = 1.0;
+    if (std::string(field) == "rest_speed") c.rest_speed = 0.0;
+    if (std::string(field) == "update_rate_max") c.update_rate_max = 1.0;
+  }
+}
+
+TEST_CASE(
+    "the trajectory factories' argument errors name the factory, the argument and its value") {
+  const Vec3 o = Vec3::Zero();
+  CHECK(thrown([&] { Trajectory::circle(o, -1.0, 1.0); }) ==
+        "Trajectory::circle: radius must be positive and finite, got -1");
+  CHECK(thrown([&] { Trajectory::circle(Vec3(kNaN, 0.0, 2.5), 1.0, 1.0); }) ==
+        "Trajectory::circle: center must be finite, got [nan, 0, 2.5]");
+  CHECK(thrown([&] { Trajectory::circle(o, 1.0, 1.0, kInf); }) ==
+        "Trajectory::circle: yaw must be finite, got inf");
+  CHECK(thrown([&] { Trajectory::circle(o, 1.0, 1.0, 0.0, 0.0, -2); }) ==
+        "Trajectory::circle: direction must be +1 or -1, got -2");
+  CHECK(thrown([&] { Trajectory::line(Vec3(1.0, 2.0, 3.0), Vec3(1.0, 2.0, 3.0), 1.0); }) ==
+        "Trajectory::line: end must differ from start (length 0)");
+  CHECK(thrown([&] { Trajectory::hover(o, 0.0, -0.5); }) ==
+        "Trajectory::hover: duration must be positive (inf: periodic), got -0.5");
+  CHECK(thrown([&] { Trajectory::lemniscate(o, 1.0, 0.5, 0.0); }) ==
+        "Trajectory::lemniscate: period must be positive and finite, got 0");
+  CHECK(thrown([&] { Trajectory::turn(o, 0.0, 4.0, 1.0, 2.0, 2.0, 0.5, 1.0); }) ==
+        "Trajectory::turn: turn_angle must satisfy 0 < |turn_angle| < pi, got 4");
+  // ramp 0.5 * 1 m/s * 1 s = 0.5 m; cut 0.5 m * tan(pi/4)
+  const std::string cut = detail::shortest(0.5 * std::tan(0.5 * (kPi / 2.0)));
+  CHECK(thrown([&] { Trajectory::turn(o, 0.0, kPi / 2.0, 1.0, 0.25, 2.0, 0.5, 1.0); }) ==
+        "Trajectory::turn: leg_in = 0.25 is shorter than the ramp (0.5) plus the corner cut (" +
+            cut + ")");
+  CHECK(thrown([&] { Trajectory::turn(o, 0.0, kPi / 2.0, 1.0, 2.0, 0.75, 0.5, 1.0); }) ==
+        "Trajectory::turn: leg_out = 0.75 is shorter than the ramp (0.5) plus the corner cut (" +
+            cut + ")");
+}
+
 TEST_CASE("try_piecewise_polynomial: the trajectory, or the error piecewise_polynomial throws") {
   const Trajectory circle = Trajectory::turn(Vec3(0, 0, -1), 0.0, 1.0, 1.0, 3.0, 3.0, 0.5, 1.0);
   const std::vector<double>& d = circle.piece_durations();

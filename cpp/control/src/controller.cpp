@@ -6,6 +6,7 @@
 #include <optional>
 #include <utility>
 
+#include "cold.hpp"
 #include "manreg/real.hpp"
 #include "require.hpp"
 
@@ -59,16 +60,17 @@ Controller::Controller(Trajectory trajectory, const ControllerConfig& config)
 Controller::Controller(std::shared_ptr<const ManeuverModel> model)
     : model_(std::move(not_null(model))), time_(model_, model_->config().reference_time_rules()) {}
 
-std::optional<Controller> Controller::create(Trajectory trajectory, const ControllerConfig& config,
-                                             ConfigError& error) {
+MANREG_COLD std::optional<Controller> Controller::create(Trajectory trajectory,
+                                                         const ControllerConfig& config,
+                                                         ConfigError& error) {
   std::shared_ptr<const ManeuverModel> model =
       ManeuverModel::create(std::move(trajectory), config, error);
   if (!model) return std::nullopt;
   return create(std::move(model), error);
 }
 
-std::optional<Controller> Controller::create(std::shared_ptr<const ManeuverModel> model,
-                                             ConfigError& error) {
+MANREG_COLD std::optional<Controller> Controller::create(std::shared_ptr<const ManeuverModel> model,
+                                                         ConfigError& error) {
   if (!model) {
     detail::Message m;
     error = detail::error_text("model", 0.0, m << "Controller: the ManeuverModel is null",

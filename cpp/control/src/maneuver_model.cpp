@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <utility>
+#include "cold.hpp"
 #include "manreg/real.hpp"
 
 namespace manreg {
@@ -55,7 +56,7 @@ Real ArcLengthTable::remaining_length(Real tau) const noexcept {
   return std::max<Real>(arc_length_.back() - at, 0.0);
 }
 
-ManeuverModel::ManeuverModel(Trajectory trajectory, const ControllerConfig& config)
+MANREG_COLD ManeuverModel::ManeuverModel(Trajectory trajectory, const ControllerConfig& config)
     : config_(validated(config)),
       command_vehicle_(with_thrust_limit(config.vehicle, config.max_thrust)),
       command_limits_(command_vehicle_),
@@ -64,7 +65,8 @@ ManeuverModel::ManeuverModel(Trajectory trajectory, const ControllerConfig& conf
                  with_branch_hysteresis(config.projector, config.branch_hysteresis, metric_)),
       arc_length_(projector_.trajectory(), config.arc_length_samples) {}
 
-ConfigError ManeuverModel::check(const Trajectory& trajectory, const ControllerConfig& config) {
+MANREG_COLD ConfigError ManeuverModel::check(const Trajectory& trajectory,
+                                             const ControllerConfig& config) {
   const ConfigError bad = config.check();
   if (!bad.ok()) return bad;
   const LyapunovMetric metric = lyapunov_metric(config.gains);  // cannot throw: checked
@@ -73,9 +75,8 @@ ConfigError ManeuverModel::check(const Trajectory& trajectory, const ControllerC
       with_branch_hysteresis(config.projector, config.branch_hysteresis, metric));
 }
 
-std::shared_ptr<const ManeuverModel> ManeuverModel::create(Trajectory trajectory,
-                                                           const ControllerConfig& config,
-                                                           ConfigError& error) {
+MANREG_COLD std::shared_ptr<const ManeuverModel> ManeuverModel::create(
+    Trajectory trajectory, const ControllerConfig& config, ConfigError& error) {
   error = check(trajectory, config);
   if (!error.ok()) return nullptr;
   return std::make_shared<const ManeuverModel>(std::move(trajectory), config);
@@ -131,8 +132,8 @@ MemoryPlan ManeuverModel::plan_memory(const Trajectory& trajectory, const Contro
   return best;
 }
 
-std::shared_ptr<const ManeuverModel> ManeuverModel::make(Trajectory trajectory,
-                                                         const ControllerConfig& config) {
+MANREG_COLD std::shared_ptr<const ManeuverModel> ManeuverModel::make(
+    Trajectory trajectory, const ControllerConfig& config) {
   return std::make_shared<const ManeuverModel>(std::move(trajectory), config);
 }
 

@@ -110,14 +110,14 @@ void add_straight_piece(PieceList& list, const Vec3& from, const Vec3& velocity,
 
 Trajectory Trajectory::circle(const Vec3& center, Real radius, Real speed, Real yaw, Real phase,
                               int direction) {
-  const std::string w = "circle";
+  const std::string_view w = "circle";
   require_finite(w, "center", center);
   require_positive(w, "radius", radius);
   require_positive(w, "speed", speed);
   require_finite(w, "yaw", yaw);
   require_finite(w, "phase", phase);
   if (direction != 1 && direction != -1)
-    fail(w, "direction must be +1 or -1, got " + std::to_string(direction));
+    fail_with(w, "direction must be +1 or -1, got ", direction);
   Trajectory t;
   t.kind_ = Kind::circle;
   t.periodic_ = true;
@@ -127,19 +127,19 @@ Trajectory Trajectory::circle(const Vec3& center, Real radius, Real speed, Real 
   t.phase_ = phase;
   t.yaw_ = yaw;
   t.duration_ = 2.0 * kPi * radius / speed;
-  t.check_evaluable(w);
+  detail::raise_if(t.evaluable_error(w));
   return t;
 }
 
 Trajectory Trajectory::line(const Vec3& start, const Vec3& end, Real speed, Real yaw) {
-  const std::string w = "line";
+  const std::string_view w = "line";
   require_finite(w, "start", start);
   require_finite(w, "end", end);
   require_positive(w, "speed", speed);
   require_finite(w, "yaw", yaw);
   const Real length = (end - start).norm();
   if (!(length > 0.0) || !std::isfinite(length))
-    fail(w, "end must differ from start (length " + num(length) + ")");
+    fail_with(w, "end must differ from start (length ", detail::Shortest{length}, ")");
   Trajectory t;
   t.kind_ = Kind::line;
   t.periodic_ = false;
@@ -148,15 +148,16 @@ Trajectory Trajectory::line(const Vec3& start, const Vec3& end, Real speed, Real
   t.rate_ = speed;
   t.yaw_ = yaw;
   t.duration_ = length / speed;
-  t.check_evaluable(w);
+  detail::raise_if(t.evaluable_error(w));
   return t;
 }
 
 Trajectory Trajectory::hover(const Vec3& point, Real yaw, Real duration) {
-  const std::string w = "hover";
+  const std::string_view w = "hover";
   require_finite(w, "point", point);
   require_finite(w, "yaw", yaw);
-  if (!(duration > 0.0)) fail(w, "duration must be positive (inf: periodic), got " + num(duration));
+  if (!(duration > 0.0))
+    fail_with(w, "duration must be positive (inf: periodic), got ", detail::Shortest{duration});
   const bool periodic = std::isinf(duration);
   std::vector<Real> coefficients(kCh * kC, 0.0);
   for (int c = 0; c < 3; ++c) coefficients[c * kC] = point[c];
@@ -166,7 +167,7 @@ Trajectory Trajectory::hover(const Vec3& point, Real yaw, Real duration) {
 
 Trajectory Trajectory::lemniscate(const Vec3& center, Real half_length_x, Real half_width_y,
                                   Real period, Real yaw) {
-  const std::string w = "lemniscate";
+  const std::string_view w = "lemniscate";
   require_finite(w, "center", center);
   require_positive(w, "half_length_x", half_length_x);
   require_positive(w, "half_width_y", half_width_y);
@@ -181,7 +182,7 @@ Trajectory Trajectory::lemniscate(const Vec3& center, Real half_length_x, Real h
   t.rate_ = 2.0 * kPi / period;
   t.yaw_ = yaw;
   t.duration_ = period;
-  t.check_evaluable(w);
+  detail::raise_if(t.evaluable_error(w));
   return t;
 }
 
@@ -280,13 +281,14 @@ std::optional<Trajectory> Trajectory::try_piecewise_polynomial(
 Trajectory Trajectory::turn(const Vec3& start, Real heading, Real turn_angle, Real speed,
                             Real leg_in, Real leg_out, Real corner_radius, Real ramp_time,
                             Real yaw) {
-  const std::string w = "turn";
+  const std::string_view w = "turn";
   require_finite(w, "start", start);
   require_finite(w, "heading", heading);
   require_finite(w, "turn_angle", turn_angle);
   const Real angle = std::abs(turn_angle);
   if (!(angle > 1e-9 && angle < kPi - 1e-6))
-    fail(w, "turn_angle must satisfy 0 < |turn_angle| < pi, got " + num(turn_angle));
+    fail_with(w, "turn_angle must satisfy 0 < |turn_angle| < pi, got ",
+              detail::Shortest{turn_angle});
   require_positive(w, "speed", speed);
   require_positive(w, "leg_in", leg_in);
   require_positive(w, "leg_out", leg_out);
@@ -303,11 +305,11 @@ Trajectory Trajectory::turn(const Vec3& start, Real heading, Real turn_angle, Re
   const Real straight_out = leg_out - ramp_length - cut;
   const Real tol = by_scalar(1e-9, 1e-5f) * (1.0 + leg_in + leg_out);
   if (straight_in < -tol)
-    fail(w, "leg_in = " + num(leg_in) + " is shorter than the ramp (" + num(ramp_length) +
-                ") plus the corner cut (" + num(cut) + ")");
+    fail_with(w, "leg_in = ", detail::Shortest{leg_in}, " is shorter than the ramp (",
+              detail::Shortest{ramp_length}, ") plus the corner cut (", detail::Shortest{cut}, ")");
   if (straight_out < -tol)
-    fail(w, "leg_out = " + num(leg_out) + " is shorter than the ramp (" + num(ramp_length) +
-                ") plus the corner cut (" + num(cut) + ")");
+    fail_with(w, "leg_out = ", detail::Shortest{leg_out}, " is shorter than the ramp (",
+              detail::Shortest{ramp_length}, ") plus the corner cut (", detail::Shortest{cut}, ")");
 
   const Vec3 vertex = start + leg_in * d1;
   const Vec3 finish = vertex + leg_out * d2;

@@ -23,23 +23,43 @@ constexpr int kCh = Trajectory::kChannels;
 // shortest form (1e+200, not 9.9999999999999997e+199).
 inline std::string num(Real x) { return detail::shortest(x); }
 
-[[noreturn]] inline void fail(const std::string& where, const std::string& what) {
-  detail::fail("Trajectory::", where, ": ", what);
+// "Trajectory::<where>: <parts...>" thrown (require.hpp's fail: a fixed buffer, no std::string).
+template <class... Parts>
+[[noreturn]] void fail_with(std::string_view where, const Parts&... parts) {
+  detail::fail("Trajectory::", where, ": ", parts...);
 }
 
-inline void require_finite(const std::string& where, const char* name, Real x) {
-  if (!std::isfinite(x)) fail(where, std::string(name) + " must be finite, got " + num(x));
+[[noreturn]] inline void fail(std::string_view where, std::string_view what) {
+  fail_with(where, what);
 }
 
-inline void require_positive(const std::string& where, const char* name, Real x) {
-  if (!(std::isfinite(x) && x > 0.0))
-    fail(where, std::string(name) + " must be positive and finite, got " + num(x));
+// The factories' argument checks; the failures out of line.
+[[noreturn]] MANREG_CHECK_COLD inline void fail_finite(std::string_view where, const char* name,
+                                                       Real x) {
+  fail_with(where, name, " must be finite, got ", detail::Shortest{x});
 }
 
-inline void require_finite(const std::string& where, const char* name, const Vec3& v) {
-  if (!v.allFinite())
-    fail(where, std::string(name) + " must be finite, got [" + num(v.x()) + ", " + num(v.y()) +
-                    ", " + num(v.z()) + "]");
+[[noreturn]] MANREG_CHECK_COLD inline void fail_positive(std::string_view where, const char* name,
+                                                         Real x) {
+  fail_with(where, name, " must be positive and finite, got ", detail::Shortest{x});
+}
+
+[[noreturn]] MANREG_CHECK_COLD inline void fail_finite(std::string_view where, const char* name,
+                                                       const Vec3& v) {
+  fail_with(where, name, " must be finite, got [", detail::Shortest{v.x()}, ", ",
+            detail::Shortest{v.y()}, ", ", detail::Shortest{v.z()}, "]");
+}
+
+inline void require_finite(std::string_view where, const char* name, Real x) {
+  if (!std::isfinite(x)) fail_finite(where, name, x);
+}
+
+inline void require_positive(std::string_view where, const char* name, Real x) {
+  if (!(std::isfinite(x) && x > 0.0)) fail_positive(where, name, x);
+}
+
+inline void require_finite(std::string_view where, const char* name, const Vec3& v) {
+  if (!v.allFinite()) fail_finite(where, name, v);
 }
 
 // Value and derivatives 0..Order of sum_i c[i] t^i by repeated synthetic division:
