@@ -111,6 +111,10 @@ int run_cases(const Hooks& hooks) {
     }
     manreg::Controller& controller = *made;
     manreg::ControlOutput out;
+    // Armed on the first state (outside the timed steps): the first step is a warm one.
+    controller.reset(
+        static_cast<Real>(kCircleStates[0][0]),
+        Eigen::Map<const Eigen::Matrix<double, 7, 1>>(&kCircleStates[0][1]).cast<Real>());
     if (hooks.after_setup) hooks.after_setup("circle");
     run_script(hooks, "circle", kCircleStates, kCircleSteps,
                [&](double t, const double* z, double& tau, double* command) {
@@ -141,6 +145,9 @@ int run_cases(const Hooks& hooks) {
       hooks.emit("\n");
       return 1;
     }
+    // Armed on the first state before the task starts (outside the timed steps): the first
+    // step is a warm one.
+    manreg_controller_arm(controller, kFigure8States[0][0], &kFigure8States[0][1]);
     if (hooks.after_setup) hooks.after_setup("figure8");
     manreg_output out;
     run_script(hooks, "figure8", kFigure8States, kFigure8Steps,

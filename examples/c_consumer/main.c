@@ -81,6 +81,11 @@ int main(int argc, char** argv) {
   memset(&x, 0, sizeof x);
   for (int i = 0; i < 3; ++i) x.p[i] = start[i] + (i == 0 ? 0.05 : 0.0); /* 5 cm off */
 
+  { /* arming, before the task starts: the start-up's global projection, so the first
+     * control step is a warm one */
+    const double z0[7] = {x.p[0], x.p[1], x.p[2], x.v[0], x.v[1], x.v[2], x.yaw};
+    manreg_controller_arm(controller, 0.0, z0);
+  }
   const double dt = 1.0 / CONTROL_HZ;
   manreg_output out;
   double worst_error = 0.0, tau_end = 0.0;

@@ -1003,9 +1003,15 @@ class Controller:
         """
         Path length of a finite maneuver from tau to its end (0 for a periodic one), m.
         """
+    @typing.overload
     def reset(self, t_start: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> None:
         """
         Restart the maneuver at t_start (clears the integrator; next projection global).
+        """
+    @typing.overload
+    def reset(self, t_start: typing.SupportsFloat | typing.SupportsIndex, z: typing.Any) -> Status:
+        """
+        Restart at t_start and project z globally now (at arming), so that the first step starts warm. Returns the Status (invalid_input for a non-finite z).
         """
     def step(self, t: typing.SupportsFloat | typing.SupportsIndex, z: typing.Any) -> ControlOutput:
         """

@@ -93,6 +93,16 @@ TEST_CASE("C API: the same commands, tau and flags as the C++ controller on the 
       CHECK(manreg_controller_step(c.handle, 1.2, z.data(), &out) ==
             static_cast<std::uint32_t>(reference.step(1.2, z, expected)));
       CHECK(out.tau == expected.tau);
+      // Armed: Controller::reset(t, z) behind it, the first step the same as the C++ one's.
+      const Vec7 z0 = figure8.state(0.0) + Vec7::Constant(0.01);
+      CHECK(manreg_controller_arm(c.handle, 2.0, z0.data()) ==
+            static_cast<std::uint32_t>(reference.reset(2.0, z0)));
+      CHECK(manreg_controller_step(c.handle, 2.0, z0.data(), &out) ==
+            static_cast<std::uint32_t>(reference.step(2.0, z0, expected)));
+      CHECK(out.tau == expected.tau);
+      CHECK(out.command[MANREG_ROLL] == expected.command.roll);
+      CHECK(manreg_controller_arm(nullptr, 0.0, z0.data()) == MANREG_STATUS_INVALID_INPUT);
+      CHECK(manreg_controller_arm(c.handle, 0.0, nullptr) == MANREG_STATUS_INVALID_INPUT);
     }
 }
 

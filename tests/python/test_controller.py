@@ -78,3 +78,21 @@ def test_bad_state_gives_hover_not_nan():
     assert out.status & mc.Status.invalid_input
     assert np.all(np.isfinite(out.command.as_array()))
     assert np.isfinite(out.tau)
+
+
+def test_reset_with_the_state_arms_the_projection():
+    # reset(t, z): the start-up's global projection at arming; the first step starts warm
+    # from its answer, with the global first step's command.
+    traj = paper_circle()
+    z = traj.state(3.0) + np.array([0.02, -0.01, 0.0, 0.01, 0.0, 0.0, 0.0])
+    cold = mc.Controller(traj, mc.ControllerConfig(time_source=mc.TimeSource.projection))
+    armed = mc.Controller(traj, mc.ControllerConfig(time_source=mc.TimeSource.projection))
+    assert armed.reset(1.0, z) == mc.Status.ok
+    cold.reset(1.0)
+    a, b = cold.step(1.0, z), armed.step(1.0, z)
+    assert b.projection.status != mc.ProjectionStatus.fell_back_to_global
+    assert b.projection.tau == pytest.approx(a.projection.tau, abs=1e-6)
+    np.testing.assert_allclose(b.command.as_array(), a.command.as_array(), atol=1e-6)
+    assert armed.reset(0.0, np.full(7, np.nan)) == mc.Status.invalid_input
+    with pytest.raises(ValueError, match="7 entries"):
+        armed.reset(0.0, np.zeros(3))

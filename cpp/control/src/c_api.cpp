@@ -144,6 +144,18 @@ void manreg_controller_reset(manreg_controller* controller, double t_start) {
   if (controller) controller->controller.reset(static_cast<manreg::Real>(t_start));
 }
 
+std::uint32_t manreg_controller_arm(manreg_controller* controller, double t_start,
+                                    const double z[7]) {
+  if (!controller) return MANREG_STATUS_INVALID_INPUT;
+  if (!z) {
+    controller->controller.reset(static_cast<manreg::Real>(t_start));
+    return MANREG_STATUS_INVALID_INPUT;
+  }
+  const manreg::Vec7 state = Eigen::Map<const Eigen::Matrix<double, 7, 1>>(z).cast<manreg::Real>();
+  return static_cast<std::uint32_t>(
+      controller->controller.reset(static_cast<manreg::Real>(t_start), state));
+}
+
 std::uint32_t manreg_controller_step(manreg_controller* controller, double t, const double z[7],
                                      manreg_output* out) {
   if (!controller || !z || !out) return MANREG_STATUS_INVALID_INPUT;

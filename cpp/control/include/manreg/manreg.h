@@ -107,6 +107,13 @@ void manreg_controller_destroy(manreg_controller* controller); /* NULL is ignore
 /* Restarts the maneuver at t_start (the clock of tracking; the next projection is global). */
 void manreg_controller_reset(manreg_controller* controller, double t_start);
 
+/* The same, and the start-up's global projection of z (as manreg_controller_step takes it)
+ * done now, at arming, outside the control task: the first step then starts warm, and the
+ * task's worst step is a warm one unless the projection falls back. Returns status flags
+ * (MANREG_STATUS_INVALID_INPUT for a NULL controller or z, or a non-finite z: the first step
+ * then searches globally itself). */
+uint32_t manreg_controller_arm(manreg_controller* controller, double t_start, const double z[7]);
+
 /* One control step at time t (s) from the measured z = [p (m); v (m/s); psi (rad)], NED.
  * Writes out and returns out->status. No allocation, no exception. */
 uint32_t manreg_controller_step(manreg_controller* controller, double t, const double z[7],
