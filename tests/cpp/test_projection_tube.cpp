@@ -13,6 +13,7 @@
 
 #include <Eigen/Cholesky>
 
+#include "branch_and_bound.hpp"
 #include "manreg/gains.hpp"
 #include "manreg/projection.hpp"
 #include "projection_families.hpp"
@@ -298,4 +299,136 @@ TEST_CASE(
   MESSAGE(windows << " end windows, " << concave << " with H <= 0 at the end");
   CHECK(windows >= 100);
   CHECK(concave >= 10);  // the slope alone gives them (none before)
+}
+
+TEST_CASE(
+    "projection_tube: no curve point of a competitor span is closer than its capsule test says "
+    "(dense search)") {
+  // The capsules of the aligned spans of 1 to 16 table blocks (BranchAndBound::capsule_near,
+  // Tube::certify's first check): a span is excluded for a reach only if every point of its
+  // curve is at least that far. Against the cost written here, on many points of the span:
+  // the dense minimum is at least the true one, so the test must call the span near for any
+  // reach above its square root. Curves with knots and rest ends (the figure8), a yaw that
+  // turns (laps_yaw) and a periodic one; states near the span's curve, where the bound is
+  // tight, and farther out.
+  struct Case {
+    std::string name;
+    Trajectory t;
+  };
+  std::vector<Case> cases;
+  cases.push_back(
+      {"figure8", Trajectory::from_crazyswarm_csv(
+                      manreg_test::data_dir() +
+                      "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv")});
+  cases.push_back({"laps_yaw", manreg_test::helix(4, 0.4, 1.5, 0.002, 2.0)});
+  cases.push_back({"lemniscate", Trajectory::lemniscate(Vec3(0, 0, -1), 1.5, 1.0, 8.0, 0.5)});
+  cases.push_back({"take_off", manreg_test::take_off(1.0, 2.0, 2.0, 0.0)});
+  const Mat7 P = manreg::lyapunov_metric(manreg::Gains{}).P_z;
+  const Eigen::LLT<Mat7> llt(P);
+  const Mat7 W = llt.matrixU();
+  using manreg::projection::BranchAndBound;
+  using manreg::projection::Table;
+  for (const Case& k : cases) {
+    for (const int table_size : {128, 2000}) {
+      ProjectorOptions o;
+      o.table_size = table_size;
+      const Projector p(k.t, P, o);
+      const int N = p.table_size();
+      const bool periodic = k.t.periodic();
+      const int intervals = periodic ? N : N - 1;
+      const int blocks = (N + 15) / 16;
+      const double T = k.t.duration();
+      auto tau_of = [&](int i) { return !periodic && i >= N - 1 ? T : i * p.table_spacing(); };
+      int spans = 0, tight = 0;
+      for (int draw = 0; draw < 400; ++draw) {
+        const int level = draw % manreg::projection::kCapsuleLevels;
+        if ((blocks >> level) == 0) continue;
+        const int n = static_cast<int>(manreg_test::uniform(0.0, (blocks >> level) - 1e-9));
+        const int i0 = (n << level) * 16;
+        const int i1 = std::min(((n + 1) << level) * 16, intervals);
+        if (i0 >= i1) continue;
+        const double t0 = tau_of(i0), t1 = tau_of(i1);
+        // A state near a point of the span (a tenth of the draws farther out).
+        const double at = manreg_test::uniform(t0, t1);
+        const double scale = draw % 10 == 0 ? 1.0 : 0.05;
+        const Vec7 z = state_near(k.t, W, at, scale * scale, 0.01, 1.0);
+        double lowest_cost = std::numeric_limits<double>::infinity();
+        const int dense = 200 * (i1 - i0);
+        for (int i = 0; i <= dense; ++i) {
+          const double tau = t0 + (t1 - t0) * i / dense;
+          lowest_cost = std::min(lowest_cost, dense_cost(k.t, P, z, std::min(tau, T)));
+          // The one-sided limit before a sample (a knot there belongs to the span before).
+          if (i > 0)
+            lowest_cost = std::min(lowest_cost, dense_cost(k.t, P, z, std::nextafter(tau, -1.0)));
+        }
+        const Table::Query q = Table::prepare(p, z);
+        const double reach = std::sqrt(lowest_cost);
+        CAPTURE(k.name);
+        CAPTURE(table_size);
+        CAPTURE(level);
+        CAPTURE(n);
+        CAPTURE(draw);
+        CAPTURE(lowest_cost);
+        CHECK(BranchAndBound::capsule_near(p, q, level, n, reach * (1.0 + 1e-9) + 1e-300));
+        // The two-lane version agrees with the one-lane one.
+        const int ls[2] = {level, 0}, ns[2] = {n, std::min(n << level, blocks - 1)};
+        bool near[2];
+        BranchAndBound::capsules_near(p, q, ls, ns, reach * 0.9, near);
+        CHECK(near[0] == BranchAndBound::capsule_near(p, q, level, n, reach * 0.9));
+        CHECK(near[1] == BranchAndBound::capsule_near(p, q, 0, ns[1], reach * 0.9));
+        ++spans;
+        // Not vacuous: on the fine table many spans are excluded at half their distance.
+        if (!BranchAndBound::capsule_near(p, q, level, n, reach * 0.5)) ++tight;
+      }
+      CAPTURE(k.name);
+      CAPTURE(table_size);
+      MESSAGE(k.name << " (" << table_size << " samples): " << spans << " spans, " << tight
+                     << " excluded at half their distance");
+      CHECK(spans >= 300);
+      if (table_size == 2000) CHECK(tight >= spans / 4);
+    }
+  }
+}
+
+TEST_CASE(
+    "projection_tube: a warm answer in the competitor tube that a competitor block beats "
+    "falls back to the global minimum") {
+  // The figure8 leaves and comes back to its rest point along nearby paths: a state between
+  // the start branch (tau near 0.35) and the end branch (near 7.0), nearer the end, has a
+  // local minimum on the start branch inside the competitor tube there (above the local
+  // tube's bound) that is not the global one. Only the check of the competitor blocks
+  // against the query sends it to the global search; accepted on the tube's bound alone,
+  // the warm answer would be the start branch's.
+  const Trajectory t = Trajectory::from_crazyswarm_csv(
+      manreg_test::data_dir() +
+      "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv");
+  const Mat7 P = manreg::lyapunov_metric(manreg::Gains{}).P_z;
+  const Projector p(t, P);
+  int cases = 0;
+  for (int draw = 0; draw < 400 && cases < 40; ++draw) {
+    const double ts = manreg_test::uniform(0.30, 0.46), te = manreg_test::uniform(6.9, 7.1);
+    const double w = manreg_test::uniform(0.3, 0.5);
+    Vec7 z = t.state(te) + w * (t.state(ts) - t.state(te));
+    z.head<3>() += manreg_test::uniform3(-0.005, 0.005);
+    const std::vector<Minimum> minima = dense_minima(t, P, z, 40000);
+    const double best = lowest(minima);
+    for (const Minimum& m : minima) {
+      if (!(m.tau > 0.2 && m.tau < 0.6)) continue;  // the start branch's
+      // Inside the competitor tube, outside the local one, and beaten by a margin.
+      if (!(m.cost > Tube::far_cost_at(p, m.tau) && m.cost <= Tube::competitor_cost_at(p, m.tau)))
+        continue;
+      if (!(m.cost > best * (1.0 + 1e-3))) continue;
+      ++cases;
+      const manreg::ProjectionResult r = p.project_warm(z, m.tau);
+      CAPTURE(draw);
+      CAPTURE(m.tau);
+      CAPTURE(m.cost);
+      CAPTURE(best);
+      CAPTURE(r.tau);
+      CHECK(r.status == ProjectionStatus::fell_back_to_global);
+      CHECK(r.cost <= best * (1.0 + 1e-9) + 1e-15 * (1.0 + z.dot(P * z)));
+    }
+  }
+  MESSAGE(cases << " start-branch minima beaten in their competitor blocks");
+  CHECK(cases >= 10);
 }

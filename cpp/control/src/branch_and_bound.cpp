@@ -3,6 +3,7 @@
 
 #include "manreg/real.hpp"
 #include "projection_refine.hpp"
+#include "projection_tube.hpp"
 
 namespace manreg {
 inline namespace MANREG_ABI {
@@ -15,8 +16,12 @@ struct BranchAndBound::Search {
   int& evaluations;
   int used = 0;
   int cap = kProjectionEvaluationCap;
-  // A window [window_a, window_b] known to hold no point better than best (empty: a >= b).
+  // A window [window_a, window_b] known to hold no point better than best (empty: a >= b);
+  // certify_blocks: Tube::window of the warm answer window_of, found when first needed.
   Real window_a = 0.0, window_b = 0.0;
+  const Solve* window_of = nullptr;
+  // certify_blocks: a point below best ends the search (the certificate has failed).
+  bool stop_on_better = false;
   bool capped = false;
   Real rel = 0.0, abs = 0.0, threshold = 0.0;
   Real slack = 0.0;  // certify_blocks: points within it below best do not count
@@ -30,6 +35,15 @@ struct BranchAndBound::Search {
     abs = kProjectionAbsoluteTolerance * (1.0 + z.dot(s.P_ * z));
     threshold = best.p.cost - rel * best.p.cost - abs - slack;
   }
+  // The same with a smaller abs (a higher threshold: a stronger certificate), from the query's
+  // table coordinates: without yaw coupling |U pv|^2 + (s wrap(psi))^2 <= z^T P z.
+  void set_tolerance(const Table::Query& q) noexcept {
+    rel = std::max(s.options_.hysteresis, kProjectionRelativeTolerance);
+    Real q2 = q.psi * q.psi;
+    for (Real x : q.q) q2 += x * x;
+    abs = kProjectionAbsoluteTolerance * (1.0 + q2);
+    threshold = best.p.cost - rel * best.p.cost - abs - slack;
+  }
 
   // A point better by rounding alone (a bisection midpoint beside the polished critical
   // point, its tau up to sqrt(eps c / H) away) does not replace the best: kTieFloor <= rel,
@@ -39,6 +53,7 @@ struct BranchAndBound::Search {
     best.p = p;
     best.status = status;
     threshold = best.p.cost - rel * best.p.cost - abs - slack;
+    if (stop_on_better) capped = true;
   }
   End eval(Real tau) noexcept {
     Point p;
@@ -268,6 +283,10 @@ struct BranchAndBound::Search {
 
   // Table interval k less the window.
   void outside_window(int k, const End& ea, const End& eb, Real floor) noexcept {
+    if (window_of != nullptr) {
+      Tube::window(s, *window_of, window_a, window_b);
+      window_of = nullptr;
+    }
     if (!(window_a < window_b) || !(eb.tau > window_a && ea.tau < window_b)) {
       interval(k, ea, eb, floor);
       return;
@@ -311,23 +330,164 @@ bool BranchAndBound::certify(const Projector& s, const Vec7& z, const Table::Que
   return !search.capped;
 }
 
+bool BranchAndBound::capsule_near(const Projector& s, const Table::Query& q, int l, int n,
+                                  Real reach) noexcept {
+  const Real r = s.capsule_radius_[static_cast<std::size_t>(s.capsule_offset_[l] + n)];
+  const Real need = r + reach;
+  if (!(need < kInf)) return true;
+  const int N = s.table_size_;
+  const int i0 = (n << l) * kPruneBlock;
+  int i1 = std::min(((n + 1) << l) * kPruneBlock, s.trajectory_.periodic() ? N : N - 1);
+  if (i1 >= N) i1 -= N;  // periodic: sample N is sample 0
+  const Real half = kPi * s.yaw_scale_, period = 2.0 * half;
+  const Real* yaw = Table::row(s, 7);
+  const Real dy = Table::wrap_scaled(yaw[i1] - yaw[i0], half, period);
+  // Another turn of the yaw may be as near (its rounding: a few ulps of the period).
+  if (half * (1.0 - 16.0 * kEps) - std::abs(dy) < need) return true;
+  const Real ey = Table::wrap_scaled(q.psi - yaw[i0], half, period);
+  Real ed = ey * dy, dd = dy * dy, ee = ey * ey;
+  const Real* row = Table::row(s, 0);
+  const std::size_t stride = static_cast<std::size_t>(s.table_stride_);
+  for (int k = 0; k < 6; ++k, row += stride) {
+    const Real a = row[i0];
+    const Real e = q.q[k] - a, d = row[i1] - a;
+    ed += e * d;
+    dd += d * d;
+    ee += e * e;
+  }
+  // |e - t d|^2 at the nearest t of [0, 1]. Rounding: a few ulps of ee + dd, and of the
+  // period in the yaw difference (t's own error moves the value to second order only).
+  const Real t = dd > 0.0 ? std::min<Real>(std::max<Real>(ed / dd, 0.0), 1.0) : 0.0;
+  const Real gap2 = ee - t * (2.0 * ed - t * dd);
+  return gap2 < need * need + 32.0 * kEps * (ee + dd + half * std::abs(ey));
+}
+
+void BranchAndBound::capsules_near(const Projector& s, const Table::Query& q, const int* l,
+                                   const int* n, Real reach, bool* near) noexcept {
+#if defined(MANREG_TABLE_SSE2)
+  const int N = s.table_size_;
+  const int last = s.trajectory_.periodic() ? N : N - 1;
+  int i0[2], i1[2];
+  Real r[2];
+  for (int k = 0; k < 2; ++k) {
+    i0[k] = (n[k] << l[k]) * kPruneBlock;
+    i1[k] = std::min(((n[k] + 1) << l[k]) * kPruneBlock, last);
+    if (i1[k] >= N) i1[k] -= N;  // periodic: sample N is sample 0
+    r[k] = s.capsule_radius_[static_cast<std::size_t>(s.capsule_offset_[l[k]] + n[k])];
+  }
+  const Real half = kPi * s.yaw_scale_, period = 2.0 * half;
+  const __m128d vhalf = _mm_set1_pd(half), vmhalf = _mm_set1_pd(-half);
+  const __m128d vperiod = _mm_set1_pd(period);
+  auto wrap = [&](__m128d d) {  // Table::wrap_scaled in both lanes
+    const __m128d over = _mm_and_pd(_mm_cmpgt_pd(d, vhalf), vperiod);
+    const __m128d under = _mm_and_pd(_mm_cmple_pd(d, vmhalf), vperiod);
+    return _mm_add_pd(_mm_sub_pd(d, over), under);
+  };
+  const Real* row = Table::row(s, 7);
+  const __m128d a7 = _mm_set_pd(row[i0[1]], row[i0[0]]);
+  const __m128d dy = wrap(_mm_sub_pd(_mm_set_pd(row[i1[1]], row[i1[0]]), a7));
+  const __m128d ey = wrap(_mm_sub_pd(_mm_set1_pd(q.psi), a7));
+  __m128d ed = _mm_mul_pd(ey, dy), dd = _mm_mul_pd(dy, dy), ee = _mm_mul_pd(ey, ey);
+  row = Table::row(s, 0);
+  const std::size_t stride = static_cast<std::size_t>(s.table_stride_);
+  for (int k = 0; k < 6; ++k, row += stride) {
+    const __m128d a = _mm_set_pd(row[i0[1]], row[i0[0]]);
+    const __m128d e = _mm_sub_pd(_mm_set1_pd(q.q[k]), a);
+    const __m128d d = _mm_sub_pd(_mm_set_pd(row[i1[1]], row[i1[0]]), a);
+    ed = _mm_add_pd(ed, _mm_mul_pd(e, d));
+    dd = _mm_add_pd(dd, _mm_mul_pd(d, d));
+    ee = _mm_add_pd(ee, _mm_mul_pd(e, e));
+  }
+  // As capsule_near: d = 0 gives ed = 0, so t = 0 there.
+  const __m128d t =
+      _mm_min_pd(_mm_max_pd(_mm_div_pd(ed, _mm_max_pd(dd, _mm_set1_pd(kTiny))), _mm_setzero_pd()),
+                 _mm_set1_pd(1.0));
+  const __m128d gap2 =
+      _mm_sub_pd(ee, _mm_mul_pd(t, _mm_sub_pd(_mm_add_pd(ed, ed), _mm_mul_pd(t, dd))));
+  const __m128d need = _mm_add_pd(_mm_set_pd(r[1], r[0]), _mm_set1_pd(reach));
+  const __m128d abs_mask = _mm_castsi128_pd(_mm_set1_epi64x(0x7fffffffffffffffLL));
+  const __m128d slack =
+      _mm_mul_pd(_mm_set1_pd(32.0 * kEps),
+                 _mm_add_pd(_mm_add_pd(ee, dd), _mm_mul_pd(vhalf, _mm_and_pd(ey, abs_mask))));
+  const __m128d far_gap = _mm_cmpge_pd(gap2, _mm_add_pd(_mm_mul_pd(need, need), slack));
+  const __m128d far_turn = _mm_cmpge_pd(
+      _mm_sub_pd(_mm_set1_pd(half * (1.0 - 16.0 * kEps)), _mm_and_pd(dy, abs_mask)), need);
+  const int far = _mm_movemask_pd(_mm_and_pd(far_gap, far_turn));
+  near[0] = (far & 1) == 0;
+  near[1] = (far & 2) == 0;
+#else
+  near[0] = capsule_near(s, q, l[0], n[0], reach);
+  near[1] = capsule_near(s, q, l[1], n[1], reach);
+#endif
+}
+
 bool BranchAndBound::certify_blocks(const Projector& s, const Vec7& z, const Table::Query& q,
-                                    Solve& best, int& evaluations,
+                                    const Solve& answer, int& evaluations,
                                     const std::array<std::uint16_t, 2 * kCompetitorRuns>& runs,
-                                    int cap, Real a, Real b, Real slack) noexcept {
+                                    int count, int cap, Real slack) noexcept {
+  Solve best = answer;
   Search search{s, z, best, evaluations};
   search.cap = cap;
   search.slack = slack;
-  search.window_a = a;
-  search.window_b = b;
-  search.set_tolerance();
+  search.window_of = &answer;
+  search.stop_on_better = true;
+  if (s.yaw_coupled_)
+    search.set_tolerance();
+  else
+    search.set_tolerance(q);
   if (!(search.abs < kInf)) return false;
   if (!(search.threshold > 0.0)) return true;  // nothing is better by more than the tolerance
   const int blocks = static_cast<int>(s.bound_block_radius_.size());
-  for (int r = 0; r < 2 * kCompetitorRuns && !search.capped; r += 2)
-    for (int b = runs[r]; b < std::min<int>(runs[r + 1], blocks) && !search.capped; ++b)
-      search.block(q, b, -kInf);
-  return !search.capped;
+  count = std::min(std::max(count, 0), kCompetitorRuns);
+  if (s.capsule_radius_.empty() || s.yaw_coupled_) {
+    for (int r = 0; r < 2 * count && !search.capped; r += 2)
+      for (int b = runs[r]; b < std::min<int>(runs[r + 1], blocks) && !search.capped; ++b)
+        search.block(q, b, -kInf);
+    return !search.capped && !(best.p.cost < answer.p.cost);
+  }
+  // The runs as the largest aligned spans that fit, then their capsules two at a time, down
+  // to the blocks whose capsules may be near: those the block bounds check.
+  const Real reach = std::sqrt(search.threshold);
+  constexpr int kStack = 64;
+  int l[kStack], n[kStack], top = 0;
+  int near_blocks[kStack], n_near = 0;
+  for (int r = 0; r < 2 * count; r += 2) {
+    int b = runs[static_cast<std::size_t>(r)];
+    const int e = std::min<int>(runs[static_cast<std::size_t>(r + 1)], blocks);
+    while (b < e) {
+      int k = 0;
+      while (k + 1 < kCapsuleLevels && (b & ((2 << k) - 1)) == 0 && b + (2 << k) <= e) ++k;
+      if (top == kStack) return false;  // cannot happen: 16 blocks at most
+      l[top] = k;
+      n[top++] = b >> k;
+      b += 1 << k;
+    }
+  }
+  while (top > 0) {
+    const int take = top >= 2 ? 2 : 1;
+    top -= take;
+    bool near[2];
+    if (take == 2)
+      capsules_near(s, q, l + top, n + top, reach, near);
+    else
+      near[0] = capsule_near(s, q, l[top], n[top], reach);
+    const int nl[2] = {l[top], l[top + 1]}, nn[2] = {n[top], n[top + 1]};
+    for (int k = 0; k < take; ++k) {
+      if (!near[k]) continue;
+      if (nl[k] == 0) {
+        if (n_near == kStack) return false;
+        near_blocks[n_near++] = nn[k];
+        continue;
+      }
+      if (top + 2 > kStack) return false;
+      l[top] = l[top + 1] = nl[k] - 1;
+      n[top] = 2 * nn[k];
+      n[top + 1] = 2 * nn[k] + 1;
+      top += 2;
+    }
+  }
+  for (int k = 0; k < n_near && !search.capped; ++k) search.block(q, near_blocks[k], -kInf);
+  return !search.capped && !(best.p.cost < answer.p.cost);
 }
 
 }  // namespace projection

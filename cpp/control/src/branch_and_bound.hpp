@@ -134,15 +134,27 @@ struct BranchAndBound {
                       const Table::Scan& scan, Solve& best, int& evaluations, Real floor = -kInf,
                       int polished = -1) noexcept;
 
-  // The same search over the table blocks of the runs [runs[0], runs[1]), [runs[2],
-  // runs[3]), ... only, less the window [a, b] (where best is known to be the minimum), with
-  // at most cap evaluations: afterwards no point there costs less than best - (rel best +
-  // abs) - slack unless the cap was hit (returns false). best changes only to a point below
-  // best - slack (slack >= 0: the branch hysteresis of a warm answer).
-  static bool certify_blocks(const Projector& s, const Vec7& z, const Table::Query& q, Solve& best,
-                             int& evaluations,
-                             const std::array<std::uint16_t, 2 * kCompetitorRuns>& runs, int cap,
-                             Real a, Real b, Real slack = 0.0) noexcept;
+  // Tube::certify's check of the warm answer against the table blocks of the first `count`
+  // runs [runs[0], runs[1]), [runs[2], runs[3]), ...: each run first by the capsules of its
+  // aligned spans of blocks (a block whose capsule may be near: its own bounds, as the
+  // search above, less the window of answer, Tube::window, where it is known to be the
+  // minimum), with at most cap evaluations. True (certified) when no point there costs less
+  // than answer - (rel answer + abs) - slack; false when the cap was hit or such a point may
+  // be there (slack >= 0: the branch hysteresis of a warm answer).
+  static bool certify_blocks(const Projector& s, const Vec7& z, const Table::Query& q,
+                             const Solve& answer, int& evaluations,
+                             const std::array<std::uint16_t, 2 * kCompetitorRuns>& runs, int count,
+                             int cap, Real slack = 0.0) noexcept;
+
+  // May the capsule of span n of level l (blocks [n 2^l, (n + 1) 2^l), the projector's
+  // capsule_radius_) hold a point of the curve closer to the query than reach (P without yaw
+  // coupling)? False only if every curve point of the span is at least reach away.
+  static bool capsule_near(const Projector& s, const Table::Query& q, int l, int n,
+                           Real reach) noexcept;
+  // The same for the spans (l[0], n[0]) and (l[1], n[1]) at once (SSE2 lanes where the
+  // table has them).
+  static void capsules_near(const Projector& s, const Table::Query& q, const int* l, const int* n,
+                            Real reach, bool* near) noexcept;
 
   // The status of a point the branch-and-bound found: at an end of a finite maneuver its
   // clamp (floor: project_after's edge, which is not an end), inside it converged.

@@ -159,6 +159,7 @@ Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOption
   bound_intervals();
   bound_blocks();
   build_tube(std::move(jets));  // projection_tube.cpp: frees the jets once its grid is built
+  bound_capsules();             // projection_tube.cpp
 }
 
 UniquenessTube Projector::uniqueness_tube() const { return tube_; }

@@ -339,6 +339,12 @@ MemoryUse Projector::memory(const Trajectory& trajectory, int table_size) noexce
   use += memory_block(static_cast<std::size_t>(M), d);
   use += memory_block(static_cast<std::size_t>(M),
                       sizeof(std::array<std::uint16_t, 2 * projection::kCompetitorRuns>));
+  use += memory_block(static_cast<std::size_t>(M),
+                      sizeof(std::array<std::uint8_t, projection::kCompetitorRuns - 1>));
+  // bound_capsules: the competitor blocks' capsules.
+  if (projection::competitor_runs_possible(N))
+    use += memory_block(
+        static_cast<std::size_t>(projection::capsule_count(static_cast<int>(blocks))), d);
   // find_knots (push_back: a power-of-two capacity) and knot_jump_, at most a knot per
   // piece boundary (periodic: with 0 and T).
   if (trajectory.kind() == Trajectory::Kind::piecewise_polynomial) {

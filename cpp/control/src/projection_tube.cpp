@@ -222,6 +222,7 @@ TubeRadii tube_radii(const TubeGrid& grid) {
   out.local.assign(static_cast<std::size_t>(M), kInf);
   out.competitor.assign(static_cast<std::size_t>(M), kInf);
   out.runs.assign(static_cast<std::size_t>(M), PackedRuns{});
+  out.tiers.assign(static_cast<std::size_t>(M), RunTiers{});
   // A grid cell's table intervals: [first, first + count), cyclic for a periodic curve.
   const int reach = (stride + 1) / 2;
   auto cell = [&](int j, int& first, int& count) {
@@ -237,7 +238,7 @@ TubeRadii tube_radii(const TubeGrid& grid) {
   };
   auto block_of = [&](int k) { return (periodic ? ((k % N) + N) % N : k) / kPruneBlock; };
   // Cells of more than a block's intervals are never inside a few blocks: nothing to drop.
-  if (2 * reach > kCompetitorBlocks * kPruneBlock || blocks < 4 || blocks > 65535) {
+  if (!competitor_runs_possible(N)) {
     for (int m = 0; m < M; ++m)
       out.local[static_cast<std::size_t>(m)] =
           radius_at(grid, m, nullptr, nullptr) - grid.cell_slack[static_cast<std::size_t>(m)];
@@ -352,10 +353,51 @@ TubeRadii tube_radii(const TubeGrid& grid) {
         radius_at(grid, m, &dropped, nullptr) - grid.cell_slack[static_cast<std::size_t>(m)];
     if (!(r2 > local)) continue;
     out.competitor[static_cast<std::size_t>(m)] = r2;
-    PackedRuns& packed = out.runs[static_cast<std::size_t>(m)];
+    // The runs in the order the greedy first took a block of each (its bound rose with them),
+    // and the bound with only the first of them checked.
+    int order[kCompetitorRuns], first_taken[kCompetitorRuns], n_runs = 0;
     for (int r = 0; r < kCompetitorRuns; ++r) {
-      packed[static_cast<std::size_t>(2 * r)] = static_cast<std::uint16_t>(runs.begin[r]);
-      packed[static_cast<std::size_t>(2 * r + 1)] = static_cast<std::uint16_t>(runs.end[r]);
+      if (runs.begin[r] == runs.end[r]) continue;
+      int t = 0;
+      while (t < chosen && !(chosen_blocks[t] >= runs.begin[r] && chosen_blocks[t] < runs.end[r]))
+        ++t;
+      int pos = n_runs++;
+      for (; pos > 0 && first_taken[pos - 1] > t; --pos) {
+        order[pos] = order[pos - 1];
+        first_taken[pos] = first_taken[pos - 1];
+      }
+      order[pos] = r;
+      first_taken[pos] = t;
+    }
+    RunTiers& tiers = out.tiers[static_cast<std::size_t>(m)];
+    for (int t = 0; t + 1 < n_runs; ++t) {
+      std::fill(in_set.begin(), in_set.end(), 0);
+      for (int u = 0; u <= t; ++u)
+        for (int b = runs.begin[order[u]]; b < runs.end[order[u]]; ++b)
+          in_set[static_cast<std::size_t>(b)] = 1;
+      // The cells inside those blocks (as the greedy drops them).
+      for (int j = 0; j < M; ++j) {
+        int f, n;
+        cell(j, f, n);
+        bool inside = n > 0;
+        for (int k = f; k < f + n && inside; k += kPruneBlock)
+          inside = in_set[static_cast<std::size_t>(block_of(k))] != 0;
+        inside = inside && in_set[static_cast<std::size_t>(block_of(f + n - 1))] != 0;
+        dropped[static_cast<std::size_t>(j)] = inside ? 1 : 0;
+      }
+      const Real rt =
+          radius_at(grid, m, &dropped, nullptr) - grid.cell_slack[static_cast<std::size_t>(m)];
+      if (!(rt > local)) continue;  // no better than the local tube: 0
+      // As a fraction of the competitor bound (a cost: squared), rounded down.
+      const Real f = std::min<Real>(std::max<Real>(rt, 0.0) / r2, 1.0);
+      const Real scaled = std::floor(256.0 * f * f * (1.0 - by_scalar(1e-6, 1e-4f)));
+      tiers[static_cast<std::size_t>(t)] =
+          static_cast<std::uint8_t>(std::min<Real>(std::max<Real>(scaled, 0.0), 255.0));
+    }
+    PackedRuns& packed = out.runs[static_cast<std::size_t>(m)];
+    for (int r = 0; r < n_runs; ++r) {
+      packed[static_cast<std::size_t>(2 * r)] = static_cast<std::uint16_t>(runs.begin[order[r]]);
+      packed[static_cast<std::size_t>(2 * r + 1)] = static_cast<std::uint16_t>(runs.end[order[r]]);
     }
   }
   return out;
@@ -455,15 +497,19 @@ bool Tube::certify(const Projector& s, const Vec7& z, const Solve& r, int cap, i
   if (p.cost <= s.far_cost_[k]) return true;
   // The competitor blocks' bounds use the triangle inequality: P without yaw coupling only.
   const auto& runs = s.competitor_blocks_[k];
-  if (s.yaw_coupled_ || !(p.cost <= s.competitor_cost_[k])) return false;
+  const Real bound = s.competitor_cost_[k];
+  if (s.yaw_coupled_ || !(p.cost <= bound)) return false;
   if (runs[0] == runs[1]) return false;  // none (the first run is filled first)
-  Real a, b;
-  window(s, r, a, b);
-  Solve best;
-  best.p = p;
-  const bool searched = BranchAndBound::certify_blocks(s, z, Table::prepare(s, z), best,
-                                                       evaluations, runs, cap, a, b, slack);
-  return searched && !(best.p.cost < p.cost);
+  // The fewest runs whose tier holds the answer's cost.
+  int count = kCompetitorRuns;
+  const RunTiers& tiers = s.competitor_tiers_[k];
+  for (int t = 0; t + 1 < kCompetitorRuns; ++t)
+    if (p.cost <= bound * (static_cast<Real>(tiers[static_cast<std::size_t>(t)]) * (1.0 / 256.0))) {
+      count = t + 1;
+      break;
+    }
+  return BranchAndBound::certify_blocks(s, z, Table::prepare(s, z), r, evaluations, runs, count,
+                                        cap, slack);
 }
 
 }  // namespace projection
@@ -599,10 +645,133 @@ void Projector::build_tube(projection::SampleJets&& jets) {
   far_cost_ = std::move(radii.local);
   competitor_cost_ = std::move(radii.competitor);
   competitor_blocks_ = std::move(radii.runs);
+  competitor_tiers_ = std::move(radii.tiers);
   tube_.rho_local = rho;
   tube_.bottleneck = min_bottleneck;
   const Real radius = std::min<Real>(rho, 0.5 * min_bottleneck);
   tube_.c_star = radius * radius;
+}
+
+void Projector::bound_capsules() {
+  using projection::kPruneBlock;
+  using projection::Table;
+  const int N = table_size_;
+  if (!projection::competitor_runs_possible(N)) return;
+  const bool periodic = trajectory_.periodic();
+  const Real T = trajectory_.duration();
+  const int intervals = periodic ? N : N - 1;
+  const int blocks = (N + kPruneBlock - 1) / kPruneBlock;
+  capsule_radius_.assign(static_cast<std::size_t>(projection::capsule_count(blocks)), kInf);
+  int offset = 0;
+  for (int l = 0; l < projection::kCapsuleLevels; ++l) {
+    capsule_offset_[l] = offset;
+    offset += blocks >> l;
+  }
+  if (yaw_coupled_) return;  // the certificate needs the triangle inequality: never asked
+  const Real half = kPi * yaw_scale_, period = 2.0 * half;
+  const Real* row[8];
+  for (int r = 0; r < 8; ++r) row[r] = table_.data() + static_cast<std::size_t>(r) * table_stride_;
+  auto sample = [&](int i) { return i >= N ? i - N : i; };  // periodic: sample N is sample 0
+  // Where the pieces of a piecewise polynomial meet (summed like the trajectory's own breaks):
+  // z_d' or the state itself may jump there, so the chord bound below stops at them.
+  const auto& durations = trajectory_.piece_durations();
+  const bool pieces = trajectory_.kind() == Trajectory::Kind::piecewise_polynomial;
+  // A state at tau in table coordinates, its yaw unwrapped from y0, the unwrapped scaled yaw
+  // of the sample at tau0 (whose table yaw is wrapped0): the interval moves it by less than
+  // half a turn.
+  StateJet jet;
+  auto point = [&](Real tau, Real y0, Real wrapped0) {
+    trajectory_.evaluate_state(tau, jet);
+    const Eigen::Matrix<Real, 6, 1> pv = jet.z.head<6>();
+    Vec7 out;
+    out.head<6>() = scan_U_ * pv;
+    out(6) =
+        y0 + Table::wrap_scaled(yaw_scale_ * wrap_angle(jet.z(zi::psi)) - wrapped0, half, period);
+    return out;
+  };
+  for (int l = 0; l < projection::kCapsuleLevels; ++l) {
+    std::size_t piece = 0;  // the next piece boundary: after `piece` pieces, at `boundary`
+    Real boundary = durations.empty() ? kInf : durations[0];
+    for (int n = 0; n < (blocks >> l); ++n) {
+      const int k0 = (n << l) * kPruneBlock;
+      const int k1 = std::min(((n + 1) << l) * kPruneBlock, intervals);
+      if (k0 >= k1) {  // no interval: nothing to hold
+        capsule_radius_[static_cast<std::size_t>(capsule_offset_[l] + n)] = 0.0;
+        continue;
+      }
+      // The chord as the query sees it (BranchAndBound's capsule test).
+      const int i0 = k0, i1 = sample(k1);
+      Vec7 a, d;
+      for (int r = 0; r < 6; ++r) {
+        a(r) = row[r][i0];
+        d(r) = row[r][i1] - row[r][i0];
+      }
+      a(6) = row[7][i0];
+      d(6) = Table::wrap_scaled(row[7][i1] - row[7][i0], half, period);
+      const Real dd = d.squaredNorm();
+      auto distance = [&](const Vec7& x) {
+        const Vec7 e = x - a;
+        const Real t = dd > 0.0 ? std::min<Real>(std::max<Real>(e.dot(d) / dd, 0.0), 1.0) : 0.0;
+        return (e - t * d).norm();
+      };
+      Real r = 0.0, size = a.norm() + d.norm();
+      Real y = a(6);  // the unwrapped scaled yaw of sample k
+      bool unwrapped = true;
+      for (int k = k0; k < k1 && unwrapped; ++k) {
+        const int i = sample(k), j = sample(k + 1);
+        // Within an interval the yaw moves by less than half a turn: the sampled difference,
+        // wrapped, is its move.
+        if (!(interval_yaw_rate_[static_cast<std::size_t>(k)] * spacing_ < 0.5 * half)) {
+          unwrapped = false;
+          break;
+        }
+        const Real t0 = Table::sample_tau(*this, k);
+        const Real t1 = k + 1 >= N ? T : Table::sample_tau(*this, k + 1);
+        Vec7 x;
+        for (int rr = 0; rr < 6; ++rr) x(rr) = row[rr][i];
+        x(6) = y;
+        Real far = distance(x);
+        const Real y1 = y + Table::wrap_scaled(row[7][j] - row[7][i], half, period);
+        for (int rr = 0; rr < 6; ++rr) x(rr) = row[rr][j];
+        x(6) = y1;
+        far = std::max(far, distance(x));
+        size = std::max(size, x.norm());
+        // The piece boundaries in (t0, t1], and for a periodic curve its end T (the sample
+        // there is the value at 0): both one-sided limits, and the widest smooth stretch.
+        Real widest = 0.0, last = t0;
+        auto limits = [&](Real tb) {
+          const Vec7 left = point(std::nextafter(tb, -kInf), y, row[7][i]);
+          far = std::max(far, distance(left));
+          size = std::max(size, left.norm());
+          if (tb < t1) {
+            const Vec7 right = point(tb, y, row[7][i]);
+            far = std::max(far, distance(right));
+          }
+          widest = std::max(widest, tb - last);
+          last = tb;
+        };
+        if (pieces) {
+          while (piece + 1 < durations.size() && boundary <= t0) boundary += durations[++piece];
+          while (piece + 1 < durations.size() && boundary <= t1) {
+            limits(boundary);
+            boundary += durations[++piece];
+          }
+        }
+        if (periodic && k + 1 == N) limits(T);
+        widest = std::max(widest, t1 - last);
+        // On a smooth stretch of width w the curve is within A w^2 / 8 of its chord, and the
+        // chord within the farther of its ends' distances (the distance to a segment is
+        // convex along a line).
+        const Real A = interval_accel_[static_cast<std::size_t>(k)];
+        r = std::max(r, far + 0.125 * A * widest * widest);
+        y = y1;
+      }
+      if (!unwrapped) continue;  // inf: never excludes
+      // Rounding: relative in the sums, absolute a few ulps of the points' size.
+      capsule_radius_[static_cast<std::size_t>(capsule_offset_[l] + n)] =
+          r * (1.0 + by_scalar(1e-12, 1e-4f)) + 64.0 * kEps * (1.0 + size) + kTiny;
+    }
+  }
 }
 
 }  // namespace MANREG_ABI

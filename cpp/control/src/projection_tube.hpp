@@ -57,12 +57,32 @@ struct CompetitorRuns {
 };
 // Runs packed as the projector keeps them: begin, end pairs.
 using PackedRuns = std::array<std::uint16_t, 2 * kCompetitorRuns>;
+// Whether a table of N samples can have competitor runs (its tube cells fit in a few of
+// its 4 to 65,535 blocks): then the projector keeps the capsules of its blocks too.
+inline bool competitor_runs_possible(int N) noexcept {
+  const int stride = (N + kMaxFarSamples - 1) / kMaxFarSamples;
+  const int reach = (stride + 1) / 2;
+  const int blocks = (N + kPruneBlock - 1) / kPruneBlock;
+  return !(2 * reach > kCompetitorBlocks * kPruneBlock || blocks < 4 || blocks > 65535);
+}
+// The capsules of a table of `blocks` blocks: sum over the levels of blocks >> l.
+inline int capsule_count(int blocks) noexcept {
+  int n = 0;
+  for (int l = 0; l < kCapsuleLevels; ++l) n += blocks >> l;
+  return n;
+}
+// The competitor tube's tiers: with only the first t + 1 runs checked, the bound is the
+// competitor bound times tier[t] / 256 (rounded down; 0: none).
+using RunTiers = std::array<std::uint8_t, kCompetitorRuns - 1>;
 // Per grid sample m, their cell slack taken off (negative: none):
 //  local       a radius r_m such that a state within r_m of c(tau_m) has no second minimizer;
-//  competitor  the same with the cells of runs[m]'s blocks left out (at least local).
+//  competitor  the same with the cells of runs[m]'s blocks left out (at least local);
+//  tiers       the same with the cells of its first runs' blocks only (the runs in the order
+//              the greedy first took a block of each).
 struct TubeRadii {
   std::vector<Real> local, competitor;
   std::vector<PackedRuns> runs;
+  std::vector<RunTiers> tiers;
 };
 TubeRadii tube_radii(const TubeGrid& grid);
 

@@ -26,6 +26,7 @@ struct Tube;
 struct SampleJets;
 struct TubeGrid;
 inline constexpr int kCompetitorRuns = 4;  // runs of competitor blocks per tube cell
+inline constexpr int kCapsuleLevels = 5;   // capsules of 1, 2, 4, 8 and 16 blocks
 }  // namespace projection
 
 enum class ProjectionStatus : std::uint8_t {
@@ -146,6 +147,7 @@ class Projector {
   void bound_intervals();                          // speed, acceleration, yaw rate per interval
   void bound_blocks();                             // knot jumps, block and group radii
   void build_tube(projection::SampleJets&& jets);  // the uniqueness tube (takes the jets)
+  void bound_capsules();                           // the competitor blocks' capsules
   projection::TubeGrid tube_grid(projection::SampleJets&& jets);
   Vec7 whiten(const Vec7& tangent) const;  // a tangent in the table's coordinates
 
@@ -202,6 +204,17 @@ class Projector {
   // (uint16: runs exist only where a tube cell fits in a few blocks, i.e. tables of fewer
   // than 65,536 blocks.)
   std::vector<std::array<std::uint16_t, 2 * projection::kCompetitorRuns>> competitor_blocks_;
+  // ... with only the first t + 1 runs checked, a warm answer with cost below
+  // competitor_cost_[k] * competitor_tiers_[k][t] / 256 is the unique minimizer (the runs are
+  // kept in the order the tube's greedy first took a block of each).
+  std::vector<std::array<std::uint8_t, projection::kCompetitorRuns - 1>> competitor_tiers_;
+  // The competitor blocks' capsules (Tube::certify): for the aligned spans of 2^l blocks
+  // (level l < kCapsuleLevels; level l's B >> l spans from capsule_offset_[l]), a radius
+  // around the chord between the span's first and last table samples (yaw: the first's plus
+  // the wrapped difference) that holds every curve point of the span, yaw unwrapped along it
+  // (inf: none, as where the yaw turns by half a turn in a table interval or P couples yaw).
+  std::vector<Real> capsule_radius_;
+  int capsule_offset_[projection::kCapsuleLevels] = {};
   Real far_spacing_ = 0.0;
   Real inverse_far_spacing_ = 0.0, inverse_duration_ = 0.0;  // multiplications in far_cost_at
   // Piece boundaries where the state jumps (periodic: with 0 and T). Real data jumps there by
