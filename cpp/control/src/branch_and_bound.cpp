@@ -425,29 +425,43 @@ bool BranchAndBound::certify_blocks(const Projector& s, const Vec7& z, const Tab
                                     const Solve& answer, int& evaluations,
                                     const std::array<std::uint16_t, 2 * kCompetitorRuns>& runs,
                                     int count, int cap, Real slack) noexcept {
-  Solve best = answer;
-  Search search{s, z, best, evaluations};
-  search.cap = cap;
-  search.slack = slack;
-  search.window_of = &answer;
-  search.stop_on_better = true;
-  if (s.yaw_coupled_)
-    search.set_tolerance();
-  else
-    search.set_tolerance(q);
-  if (!(search.abs < kInf)) return false;
-  if (!(search.threshold > 0.0)) return true;  // nothing is better by more than the tolerance
   const int blocks = static_cast<int>(s.bound_block_radius_.size());
   count = std::min(std::max(count, 0), kCompetitorRuns);
-  if (s.capsule_radius_.empty() || s.yaw_coupled_) {
-    for (int r = 0; r < 2 * count && !search.capped; r += 2)
-      for (int b = runs[r]; b < std::min<int>(runs[r + 1], blocks) && !search.capped; ++b)
-        search.block(q, b, -kInf);
+  // The search over the blocks themselves (all of them, or those whose capsules are near).
+  auto search_blocks = [&](const int* list, int n_list) {
+    Solve best = answer;
+    Search search{s, z, best, evaluations};
+    search.cap = cap;
+    search.slack = slack;
+    search.window_of = &answer;
+    search.stop_on_better = true;
+    if (s.yaw_coupled_)
+      search.set_tolerance();
+    else
+      search.set_tolerance(q);
+    if (!(search.abs < kInf)) return false;
+    if (!(search.threshold > 0.0)) return true;  // nothing is better by more than the tolerance
+    if (list != nullptr) {
+      for (int k = 0; k < n_list && !search.capped; ++k) search.block(q, list[k], -kInf);
+    } else {
+      for (int r = 0; r < 2 * count && !search.capped; r += 2)
+        for (int b = runs[r]; b < std::min<int>(runs[r + 1], blocks) && !search.capped; ++b)
+          search.block(q, b, -kInf);
+    }
     return !search.capped && !(best.p.cost < answer.p.cost);
-  }
+  };
+  if (s.capsule_radius_.empty() || s.yaw_coupled_) return search_blocks(nullptr, 0);
+  // The threshold as Search::set_tolerance(q) has it.
+  const Real rel = std::max(s.options_.hysteresis, kProjectionRelativeTolerance);
+  Real q2 = q.psi * q.psi;
+  for (Real x : q.q) q2 += x * x;
+  const Real abs = kProjectionAbsoluteTolerance * (1.0 + q2);
+  const Real threshold = answer.p.cost - rel * answer.p.cost - abs - slack;
+  if (!(abs < kInf)) return false;
+  if (!(threshold > 0.0)) return true;  // nothing is better by more than the tolerance
   // The runs as the largest aligned spans that fit, then their capsules two at a time, down
   // to the blocks whose capsules may be near: those the block bounds check.
-  const Real reach = std::sqrt(search.threshold);
+  const Real reach = std::sqrt(threshold);
   constexpr int kStack = 64;
   int l[kStack], n[kStack], top = 0;
   int near_blocks[kStack], n_near = 0;
@@ -471,7 +485,8 @@ bool BranchAndBound::certify_blocks(const Projector& s, const Vec7& z, const Tab
       capsules_near(s, q, l + top, n + top, reach, near);
     else
       near[0] = capsule_near(s, q, l[top], n[top], reach);
-    const int nl[2] = {l[top], l[top + 1]}, nn[2] = {n[top], n[top + 1]};
+    const int nl[2] = {l[top], take == 2 ? l[top + 1] : 0};
+    const int nn[2] = {n[top], take == 2 ? n[top + 1] : 0};
     for (int k = 0; k < take; ++k) {
       if (!near[k]) continue;
       if (nl[k] == 0) {
@@ -486,8 +501,7 @@ bool BranchAndBound::certify_blocks(const Projector& s, const Vec7& z, const Tab
       top += 2;
     }
   }
-  for (int k = 0; k < n_near && !search.capped; ++k) search.block(q, near_blocks[k], -kInf);
-  return !search.capped && !(best.p.cost < answer.p.cost);
+  return n_near == 0 || search_blocks(near_blocks, n_near);
 }
 
 }  // namespace projection

@@ -763,7 +763,7 @@ void Projector::bound_capsules() {
         // chord within the farther of its ends' distances (the distance to a segment is
         // convex along a line).
         const Real A = interval_accel_[static_cast<std::size_t>(k)];
-        r = std::max(r, far + 0.125 * A * widest * widest);
+        r = std::max<Real>(r, far + 0.125 * A * widest * widest);
         y = y1;
       }
       if (!unwrapped) continue;  // inf: never excludes
