@@ -14,6 +14,7 @@
 #include <string>
 
 #include "branch_and_bound.hpp"
+#include "cold.hpp"
 #include "manreg/real.hpp"
 #include "newton_1d.hpp"
 #include "projection_refine.hpp"
@@ -123,7 +124,7 @@ const char* to_string(ProjectionStatus status) noexcept {
 
 void ProjectorOptions::validate() const { detail::raise_if(check()); }
 
-ConfigError ProjectorOptions::check() const noexcept {
+MANREG_COLD ConfigError ProjectorOptions::check() const noexcept {
   detail::Checker c;
   auto require = [&c](bool ok, const char* field, Real value, const char* what) {
     c.require(ok, field, value, what);
@@ -149,7 +150,8 @@ ConfigError ProjectorOptions::check() const noexcept {
 
 // ------------------------------------------------------------------------------ construction
 
-Projector::Projector(Trajectory trajectory, const Mat7& P, const ProjectorOptions& options)
+MANREG_COLD Projector::Projector(Trajectory trajectory, const Mat7& P,
+                                 const ProjectorOptions& options)
     : trajectory_(std::move(trajectory)), P_(P), options_(options) {
   detail::raise_if(check(trajectory_, P, options_));
   build_metric(P);  // projection_table.cpp
