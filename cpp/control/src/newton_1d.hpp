@@ -53,6 +53,8 @@ enum class Extrapolation {
 // toward the edge (or onto a curve end); once g has changed sign, bisect the bracket.
 // extrapolation: accept a last Newton step when its predicted error, |dH/dtau| / (2 H) *
 // step^2 with dH/dtau from the last two points, is far below the tau tolerance.
+// kProbeEnds: try a curve end once Newton converges only linearly toward it (the warm search;
+// an instance of its own, so the other searches' loop stays as it was).
 template <bool kProbeEnds = false, class Evaluate>
 inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, Real tau, Real lo,
                     Real hi, bool lo_end, bool hi_end, int max_iterations,
@@ -62,10 +64,10 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, Real 
   out.evaluations = 1;
   bool have_lo = false, have_hi = false;
   Real last_tau = 0.0, last_H = 0.0;  // the point before out.p (evaluations >= 2)
-  // An end tried early (below), once per solve: where from, and the cost there.
-  Real last_newton_step = 0.0;  // the last plain Newton step (0: none)
+  Real last_newton_step = 0.0;        // the last plain Newton step (0: none)
+  // kProbeEnds: an end tried early (below), once per solve: where from, and the cost there.
   Real probed_from = 0.0, probed_cost = std::numeric_limits<Real>::infinity();
-  bool probed = false, linear_before = false;  // the last step shrank linearly too
+  bool probed = false, linear_before = false;  // linear_before: the last step shrank linearly
   for (;;) {
     Point& p = out.p;
     // KKT at the ends: the cost increases into the interval.
@@ -107,16 +109,12 @@ inline Solve newton(const Evaluate& evaluate, const NewtonTolerances& tol, Real 
     Real next = p.tau - p.g / p.H;
     bool toward_open_edge = false, to_end = false;
     if (p.H > 0.0 && next > lo && next < hi) {
-      // Linear convergence toward a curve end, two steps running (a minimum of multiplicity
-      // above one there, as at a rest start, where g ~ tau^2 halves each step and never meets
-      // the tolerance; a simple root's steps shrink quadratically): the end is tried
-      // directly; its KKT test clamps, or it brackets the minimum.
       if (kProbeEnds) {
-        // Linear convergence toward a curve end (a minimum of multiplicity above one there,
-        // as at a rest start, where g ~ tau^2 halves each step and never meets the
-        // tolerance; a simple root's steps shrink quadratically): the end is tried directly,
-        // once. Its KKT test clamps (unless the end costs more than here), or it brackets
-        // the minimum.
+        // Linear convergence toward a curve end, two steps running (a minimum of
+        // multiplicity above one there, as at a rest start, where g ~ tau^2 halves each step
+        // and never meets the tolerance; a simple root's steps shrink quadratically): the end
+        // is tried directly, once. Its KKT test clamps (unless the end costs more than here),
+        // or it brackets the minimum.
         const Real step = next - p.tau;
         const bool linear =
             step * last_newton_step > 0.0 && std::abs(step) >= 0.4 * std::abs(last_newton_step);
