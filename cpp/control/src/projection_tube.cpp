@@ -249,6 +249,15 @@ TubeRadii tube_radii(const TubeGrid& grid) {
   std::vector<char> dropped(static_cast<std::size_t>(M));
   std::vector<int> newly;  // the cells one greedy step drops
   std::vector<char> in_set(static_cast<std::size_t>(blocks));
+  // Every table interval of grid cell j lies in a block of in_set (the greedy drops the cell).
+  auto cell_in_set = [&](int j) {
+    int f, n;
+    cell(j, f, n);
+    bool inside = n > 0;
+    for (int k = f; k < f + n && inside; k += kPruneBlock)
+      inside = in_set[static_cast<std::size_t>(block_of(k))] != 0;
+    return inside && in_set[static_cast<std::size_t>(block_of(f + n - 1))] != 0;
+  };
   for (int m = 0; m < M; ++m) {
     std::fill(per_j.begin(), per_j.end(), kInf);
     const Real local =
@@ -324,13 +333,7 @@ TubeRadii tube_radii(const TubeGrid& grid) {
           const int j_hi = std::min(M - 1, ((b + 1) * kPruneBlock) / stride + 1);
           for (int j = j_lo; j <= j_hi; ++j) {
             if (dropped[static_cast<std::size_t>(j)]) continue;
-            int f, n;
-            cell(j, f, n);
-            bool inside = n > 0;
-            for (int k = f; k < f + n && inside; k += kPruneBlock)
-              inside = in_set[static_cast<std::size_t>(block_of(k))] != 0;
-            inside = inside && in_set[static_cast<std::size_t>(block_of(f + n - 1))] != 0;
-            if (inside) {
+            if (cell_in_set(j)) {
               dropped[static_cast<std::size_t>(j)] = 1;
               newly.push_back(j);
             }
@@ -376,15 +379,7 @@ TubeRadii tube_radii(const TubeGrid& grid) {
         for (int b = runs.begin[order[u]]; b < runs.end[order[u]]; ++b)
           in_set[static_cast<std::size_t>(b)] = 1;
       // The cells inside those blocks (as the greedy drops them).
-      for (int j = 0; j < M; ++j) {
-        int f, n;
-        cell(j, f, n);
-        bool inside = n > 0;
-        for (int k = f; k < f + n && inside; k += kPruneBlock)
-          inside = in_set[static_cast<std::size_t>(block_of(k))] != 0;
-        inside = inside && in_set[static_cast<std::size_t>(block_of(f + n - 1))] != 0;
-        dropped[static_cast<std::size_t>(j)] = inside ? 1 : 0;
-      }
+      for (int j = 0; j < M; ++j) dropped[static_cast<std::size_t>(j)] = cell_in_set(j) ? 1 : 0;
       const Real rt =
           radius_at(grid, m, &dropped, nullptr) - grid.cell_slack[static_cast<std::size_t>(m)];
       if (!(rt > local)) continue;  // no better than the local tube: 0
