@@ -31,6 +31,17 @@ Vec7 as_state(const Eigen::Ref<const Eigen::VectorXd>& z) {
   return z;
 }
 
+// z as numbers: no strings, bools, datetimes or complex (TypeError naming the type).
+Eigen::VectorXd state_numbers(const py::object& z) {
+  manreg_bind::require_real_array(z);
+  try {
+    return z.cast<Eigen::VectorXd>();
+  } catch (const py::cast_error&) {
+    throw py::type_error("z must be 7 numbers [p (3), v (3), psi], got " +
+                         std::string(py::str(py::type::of(z).attr("__name__"))));
+  }
+}
+
 }  // namespace
 
 void bind_controller(py::module_& m) {
@@ -142,13 +153,7 @@ void bind_controller(py::module_& m) {
       .def(
           "reset",
           [](Controller& c, double t_start, const py::object& z) {
-            manreg_bind::require_real_array(z);
-            Eigen::VectorXd values;
-            try {
-              values = z.cast<Eigen::VectorXd>();
-            } catch (const py::cast_error&) {
-              throw py::type_error("z must be 7 numbers [p (3), v (3), psi]");
-            }
+            const Eigen::VectorXd values = state_numbers(z);
             if (values.size() != 7)
               throw py::value_error("z must have 7 entries, got " + std::to_string(values.size()));
             return c.reset(t_start, Vec7(values));
@@ -159,16 +164,8 @@ void bind_controller(py::module_& m) {
       .def(
           "step",
           [](Controller& c, double t, const py::object& z) {
-            manreg_bind::require_real_array(z);  // no strings, bools, datetimes or complex
-            Eigen::VectorXd values;
-            try {
-              values = z.cast<Eigen::VectorXd>();
-            } catch (const py::cast_error&) {
-              throw py::type_error("z must be 7 numbers [p (3), v (3), psi], got " +
-                                   std::string(py::str(py::type::of(z).attr("__name__"))));
-            }
             ControlOutput out;
-            c.step(t, as_state(values), out);
+            c.step(t, as_state(state_numbers(z)), out);
             return out;
           },
           py::arg("t"), py::arg("z"),

@@ -90,6 +90,11 @@ manreg_error_code create(const double* rows, std::size_t row_count, const manreg
   return MANREG_OK;
 }
 
+// The C interface is double in every build; a float build converts at this boundary.
+manreg::Vec7 state_of(const double z[7]) noexcept {
+  return Eigen::Map<const Eigen::Matrix<double, 7, 1>>(z).cast<manreg::Real>();
+}
+
 }  // namespace
 
 extern "C" {
@@ -151,7 +156,7 @@ std::uint32_t manreg_controller_arm(manreg_controller* controller, double t_star
     controller->controller.reset(static_cast<manreg::Real>(t_start));
     return MANREG_STATUS_INVALID_INPUT;
   }
-  const manreg::Vec7 state = Eigen::Map<const Eigen::Matrix<double, 7, 1>>(z).cast<manreg::Real>();
+  const manreg::Vec7 state = state_of(z);
   return static_cast<std::uint32_t>(
       controller->controller.reset(static_cast<manreg::Real>(t_start), state));
 }
@@ -159,8 +164,7 @@ std::uint32_t manreg_controller_arm(manreg_controller* controller, double t_star
 std::uint32_t manreg_controller_step(manreg_controller* controller, double t, const double z[7],
                                      manreg_output* out) {
   if (!controller || !z || !out) return MANREG_STATUS_INVALID_INPUT;
-  // The C interface is double in every build; a float build converts at this boundary.
-  const manreg::Vec7 state = Eigen::Map<const Eigen::Matrix<double, 7, 1>>(z).cast<manreg::Real>();
+  const manreg::Vec7 state = state_of(z);
   manreg::ControlOutput& o = controller->output;
   const std::uint32_t status = static_cast<std::uint32_t>(
       controller->controller.step(static_cast<manreg::Real>(t), state, o));
