@@ -37,10 +37,7 @@ TEST_CASE("a warm answer at the rest where a maneuver ends and started keeps its
   // The Crazyswarm figure8 starts and ends at rest at one point: a hover there is as close to
   // tau = 0 as to tau = T. Without the hysteresis in the warm certificate every such step
   // fell back to the global search.
-  const Trajectory traj = Trajectory::from_crazyswarm_csv(
-      manreg_test::data_dir() +
-          "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
-      Vec3(0, 0, -1));
+  const Trajectory traj = manreg_test::crazyswarm_figure8();
   const Mat7 P = lyapunov_metric(Gains::crazyflie_pd()).P_z;
   ProjectorOptions options;
   options.hysteresis_cost = 0.05 * 0.05 * P.diagonal().head<3>().minCoeff();  // 5 cm
@@ -103,10 +100,7 @@ TEST_CASE("a warm clamp where the curve stands still at its end is not taken on 
   // says nothing of a lower minimum just inside, which a vehicle moving off the rest point
   // makes. The figure8 starts and ends at rest; queries near z_d(s), s a few tenths of a
   // second from either end, warm from anywhere near that end, against the dense minimum.
-  const Trajectory traj = Trajectory::from_crazyswarm_csv(
-      manreg_test::data_dir() +
-          "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
-      Vec3(0, 0, -1));
+  const Trajectory traj = manreg_test::crazyswarm_figure8();
   const Mat7 P = lyapunov_metric(Gains::crazyflie_pd()).P_z;
   const double T = traj.duration();
   std::mt19937_64 gen(20261222);

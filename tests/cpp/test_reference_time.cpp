@@ -147,10 +147,7 @@ TEST_CASE("after arrival the projection starts warm from pi's own last answer") 
   // the warm window of pi, and every step would fall back to the global search. From pi's
   // last answer a step falls back only where pi itself jumps further than the window
   // (checked against a dense search). (The leash, where tau leads pi too: the leash test.)
-  const Trajectory traj = Trajectory::from_crazyswarm_csv(
-      manreg_test::data_dir() +
-          "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
-      Vec3(0, 0, -1));
+  const Trajectory traj = manreg_test::crazyswarm_figure8();
   Controller c(traj, law(TimeSource::projection));  // PID: pi of z + S eta
   const double T = traj.duration();
   const double window = std::max(4.0 * c.projector().table_spacing(), 0.05);
@@ -331,10 +328,7 @@ TEST_CASE("at a rest start the warm projection neither crawls nor falls back") {
   // halved its step each iteration, never met its tolerance and fell back to the global
   // search (80 evaluations) for the first dozen steps. The start is now tried as soon as the
   // steps shrink linearly. Answers within the branch hysteresis of a dense search.
-  const Trajectory traj = Trajectory::from_crazyswarm_csv(
-      manreg_test::data_dir() +
-          "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
-      Vec3(0, 0, -1));
+  const Trajectory traj = manreg_test::crazyswarm_figure8();
   Controller c(traj, law(TimeSource::projection, Gains::crazyflie_pd()));
   const double T = traj.duration();
   const VehicleParams vehicle;
@@ -359,10 +353,7 @@ TEST_CASE("at a rest start the warm projection neither crawls nor falls back") {
 }
 
 TEST_CASE("reset with the state projects at arming: the first step starts warm, same answer") {
-  const Trajectory traj = Trajectory::from_crazyswarm_csv(
-      manreg_test::data_dir() +
-          "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
-      Vec3(0, 0, -1));
+  const Trajectory traj = manreg_test::crazyswarm_figure8();
   for (const TimeSource source : {TimeSource::projection, TimeSource::leash}) {
     for (const double s : {0.0, 1.3, 4.0}) {
       Vec7 z = traj.state(s);

@@ -15,6 +15,7 @@
 #include "manreg/manreg.h"
 
 #include "manreg/model.hpp"
+#include "manreg/trajectory.hpp"
 #include "manreg/types.hpp"
 #include "manreg/vehicle.hpp"
 
@@ -23,6 +24,13 @@ namespace manreg_test {
 inline std::string data_dir() {
   if (const char* env = std::getenv("MANREG_DATA_DIR")) return env;
   return MANREG_DEFAULT_DATA_DIR;
+}
+
+// The Crazyswarm2 figure8 (starts and ends at rest at one point), flown 1 m up (NED).
+inline manreg::Trajectory crazyswarm_figure8() {
+  return manreg::Trajectory::from_crazyswarm_csv(
+      data_dir() + "/crazyswarm2__crazyflie_examples__crazyflie_examples__data__figure8.csv",
+      manreg::Vec3(0, 0, -1));
 }
 
 // A Crazyswarm CSV's numeric rows (MANREG_CRAZYSWARM_ROW values each), read with strtod:
